@@ -1,0 +1,58 @@
+"""The command line: ``companion run --config FILE``. Thin: it parses, configures logging and calls the library."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+
+from companion.errors import CompanionError
+
+
+def setup_logging(level: str) -> None:
+    """Plain lines when not on a terminal (journald adds its own time); timestamps on a terminal."""
+    fmt = "%(levelname)s %(name)s: %(message)s"
+    if sys.stderr.isatty():
+        fmt = "%(asctime)s " + fmt
+    logging.basicConfig(level=level.upper(), format=fmt, stream=sys.stderr, force=True)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from companion.config import load_config
+    from companion.service import CompanionService
+
+    config = load_config(args.config)
+    setup_logging(args.log_level or config.log.level)
+    service = CompanionService(config)
+    code = service.run()
+    if args.summary:
+        with open(args.summary, "w", encoding="utf-8") as f:
+            json.dump(service.summary(), f, indent=2)
+    return code
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="companion", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run the daemon")
+    run.add_argument("--config", required=True, help="the daemon's TOML configuration")
+    run.add_argument("--log-level", choices=["debug", "info", "warning", "error"], help="overrides [log] level")
+    run.add_argument("--summary", help="write a JSON summary of the run here on exit")
+    run.set_defaults(func=_run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except CompanionError as exc:
+        print(f"companion: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,128 @@
+"""The daemon's configuration: TOML -> validated frozen dataclasses. Errors name the file, the key and the value."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from companion.errors import ConfigError
+from companion.params import load_section, param
+
+PROFILES = ("arduplane", "px4")
+
+
+@dataclass(frozen=True, slots=True)
+class LinkConfig:
+    url: str = param("udpin:127.0.0.1:14551", doc="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+                     "tcpin:HOST:PORT, or a serial device path (/dev/ttyAMA0, /dev/serial/by-id/...)")
+    baud: int = param(921600, lo=1200, hi=12_000_000, unit="bit/s", doc="serial only")
+    system_id: int = param(1, lo=1, hi=255, doc="our MAVLink system id (usually the vehicle's own)")
+    component_id: int = param(191, lo=1, hi=255, doc="our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)")
+    heartbeat_hz: float = param(1.0, lo=0.2, hi=10.0, unit="Hz", doc="our heartbeat rate")
+    loss_timeout_s: float = param(3.0, lo=0.5, hi=60.0, unit="s", doc="silence after which the link is lost")
+    reconnect_min_s: float = param(0.5, lo=0.05, hi=60.0, unit="s", doc="first reopen back-off")
+    reconnect_max_s: float = param(8.0, lo=0.1, hi=600.0, unit="s", doc="largest reopen back-off")
+    stream_window_s: float = param(2.0, lo=0.5, hi=30.0, unit="s", doc="window over which stream rates are measured")
+    min_rate_fraction: float = param(0.7, lo=0.1, hi=1.0, doc="re-request a stream below this share of its rate")
+
+
+@dataclass(frozen=True, slots=True)
+class StreamConfig:
+    """Requested rates in Hz of the messages we read (0 = do not request)."""
+
+    heartbeat: float = param(0.0, lo=0.0, hi=0.0, unit="Hz", doc="always 1 Hz from the autopilot; not requested")
+    sys_status: float = param(2.0, lo=0.0, hi=50.0, unit="Hz")
+    attitude: float = param(25.0, lo=0.0, hi=250.0, unit="Hz", doc="drives the setpoint schedule")
+    raw_imu: float = param(25.0, lo=0.0, hi=250.0, unit="Hz")
+    highres_imu: float = param(0.0, lo=0.0, hi=250.0, unit="Hz")
+    gps_raw_int: float = param(5.0, lo=0.0, hi=50.0, unit="Hz")
+    vfr_hud: float = param(10.0, lo=0.0, hi=50.0, unit="Hz")
+    airspeed: float = param(10.0, lo=0.0, hi=50.0, unit="Hz", doc="ArduPilot 4.5+ AIRSPEED (#295)")
+    scaled_pressure: float = param(10.0, lo=0.0, hi=50.0, unit="Hz")
+    global_position_int: float = param(10.0, lo=0.0, hi=50.0, unit="Hz")
+
+
+@dataclass(frozen=True, slots=True)
+class ControlConfig:
+    profile: str = param("arduplane", choices=PROFILES, doc="how setpoints are encoded and modes are named")
+    setpoint_rate_hz: float = param(25.0, lo=10.0, hi=100.0, unit="Hz", doc="on the flight controller's clock")
+    max_input_age_s: float = param(0.5, lo=0.05, hi=5.0, unit="s", doc="attitude older than this: no setpoint")
+    max_gps_age_s: float = param(2.0, lo=0.2, hi=10.0, unit="s", doc="GPS fix older than this: estimate unhealthy")
+    request_guided: bool = param(False, doc="ask once for GUIDED/OFFBOARD when the estimate is healthy and the "
+                                 "vehicle is armed; never again after the pilot leaves it")
+
+
+@dataclass(frozen=True, slots=True)
+class HoldConfig:
+    """The heading-and-altitude hold (a placeholder for mission guidance)."""
+
+    heading_deg: float = param(0.0, lo=-360.0, hi=360.0, unit="deg", doc="true heading to hold")
+    alt_msl_m: float = param(100.0, lo=-500.0, hi=20000.0, unit="m", doc="altitude AMSL to hold")
+    airspeed_mps: float = param(12.0, lo=3.0, hi=100.0, unit="m/s", doc="airspeed to hold")
+    heading_tau_s: float = param(4.0, lo=0.5, hi=60.0, unit="s", doc="heading error time constant")
+    max_bank_deg: float = param(30.0, lo=5.0, hi=60.0, unit="deg")
+    alt_tau_s: float = param(5.0, lo=0.5, hi=60.0, unit="s", doc="height error time constant")
+    max_climb_mps: float = param(2.0, lo=0.2, hi=20.0, unit="m/s")
+    pitch_min_deg: float = param(-15.0, lo=-45.0, hi=0.0, unit="deg")
+    pitch_max_deg: float = param(15.0, lo=0.0, hi=45.0, unit="deg")
+    pitch_per_climb_deg: float = param(5.0, lo=0.0, hi=30.0, unit="deg/(m/s)", doc="climb-rate error to pitch")
+    pitch_integral_deg_per_m: float = param(1.0, lo=0.0, hi=20.0, unit="deg/m",
+                                            doc="integrated climb-rate error (a height error) to pitch")
+    thrust_trim: float = param(0.45, lo=0.0, hi=1.0, doc="thrust in level flight at the held airspeed")
+    thrust_per_mps: float = param(0.08, lo=0.0, hi=1.0, unit="1/(m/s)", doc="airspeed error to thrust")
+    thrust_per_climb: float = param(0.08, lo=0.0, hi=1.0, unit="1/(m/s)", doc="climb demand to thrust")
+    thrust_integral_per_ms: float = param(0.02, lo=0.0, hi=1.0, unit="1/m", doc="integral of airspeed error")
+
+
+@dataclass(frozen=True, slots=True)
+class GpsConfig:
+    nmea_device: str = param("", doc="a serial device with an NMEA 0183 GPS; empty = use the autopilot's GPS")
+    nmea_baud: int = param(9600, lo=1200, hi=921600, unit="bit/s")
+
+
+@dataclass(frozen=True, slots=True)
+class LogConfig:
+    level: str = param("info", choices=("debug", "info", "warning", "error"))
+
+
+@dataclass(frozen=True, slots=True)
+class CompanionConfig:
+    link: LinkConfig = field(default_factory=LinkConfig)
+    streams: StreamConfig = field(default_factory=StreamConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    hold: HoldConfig = field(default_factory=HoldConfig)
+    gps: GpsConfig = field(default_factory=GpsConfig)
+    log: LogConfig = field(default_factory=LogConfig)
+
+
+SECTIONS: dict[str, type[Any]] = {
+    "link": LinkConfig,
+    "streams": StreamConfig,
+    "control": ControlConfig,
+    "hold": HoldConfig,
+    "gps": GpsConfig,
+    "log": LogConfig,
+}
+
+
+def parse_config(data: dict[str, Any], file: Path | str = "<config>") -> CompanionConfig:
+    unknown = sorted(set(data) - set(SECTIONS))
+    if unknown:
+        raise ConfigError(f"{file}: unknown section [{unknown[0]}]; known sections: {', '.join(SECTIONS)}")
+    sections = {name: load_section(cls, data.get(name, {}), file, name) for name, cls in SECTIONS.items()}
+    return CompanionConfig(**sections)
+
+
+def load_config(path: Path | str) -> CompanionConfig:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the configuration: {exc.strerror}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
+    return parse_config(data, path)

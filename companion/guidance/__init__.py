@@ -1,0 +1,1 @@
+"""Guidance laws. Pure: estimates and targets in, setpoints out, time only from the estimates."""

@@ -1,0 +1,317 @@
+"""MAVLink messages -> typed samples in SI units. Every unit conversion of incoming fields happens here.
+
+The decoder keeps the little state decoding needs: the flight controller's newest clock reading (for messages
+without a timestamp), its identity, and its sensor health (to tell a real airspeed from ArduPlane's synthetic one).
+Bad messages (NaN, infinities, out-of-range values) are counted by reason and dropped.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import math
+from collections.abc import Callable
+from typing import Any
+
+from companion.mavlink import modes
+from companion.mavlink.dialect import mavlink
+from companion.types import (
+    AirData,
+    Autopilot,
+    BaroSample,
+    FcAttitude,
+    FcHealth,
+    FcPosition,
+    FcStatus,
+    GpsFix,
+    ImuSample,
+    Sample,
+)
+
+log = logging.getLogger(__name__)
+
+# Units, each once.
+G0_MPS2 = 9.80665
+MG_TO_MPS2 = G0_MPS2 / 1000.0  # SCALED_IMU*, RAW_IMU on ArduPilot: milli-g
+MRAD_TO_RAD = 1e-3  # milli-radians (per second)
+DEGE7_TO_DEG = 1e-7
+MM_TO_M = 1e-3
+CM_TO_M = 1e-2
+CDEG_TO_RAD = math.pi / 18000.0
+HPA_TO_PA = 100.0
+CDEGC_TO_K = 0.01  # then + 273.15
+UINT16_UNKNOWN = 0xFFFF
+UINT8_UNKNOWN = 0xFF
+UNIX_TIME_THRESHOLD_US = 10**15  # ~31 years after boot: larger time_usec values are UNIX time
+REBOOT_JUMP_US = 2_000_000  # the clock moving back by more than this is a reboot
+
+# ISA troposphere, for pressure altitude.
+ISA_P0_PA = 101325.0
+ISA_T0_K = 288.15
+ISA_LAPSE_KPM = 0.0065
+ISA_EXPONENT = 0.190263  # R * L / (g0 * M)
+
+
+def pressure_altitude_m(pressure_pa: float) -> float:
+    """ISA pressure altitude for a static pressure (troposphere)."""
+    return float(ISA_T0_K / ISA_LAPSE_KPM * (1.0 - (pressure_pa / ISA_P0_PA) ** ISA_EXPONENT))
+
+
+class BadMessageError(ValueError):
+    """A message with a value that cannot be physical; the reason is the text."""
+
+
+def _finite(*values: float) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise BadMessageError("non-finite value")
+
+
+def _optional(raw: int, unknown: int, scale: float) -> float | None:
+    return None if raw == unknown else raw * scale
+
+
+class Decoder:
+    """Turns the flight controller's MAVLink messages into samples."""
+
+    def __init__(self) -> None:
+        self.fc_system_id: int | None = None
+        self.fc_component_id: int | None = None
+        self.autopilot = Autopilot.OTHER
+        self.fc_time_us = 0
+        self.reboots = 0
+        self.rejected: collections.Counter[str] = collections.Counter()
+        self.decoded: collections.Counter[str] = collections.Counter()
+        self._airspeed_present = False
+        self._airspeed_healthy = False
+        self._airspeed_flags: int | None = None
+        self._handlers: dict[int, Callable[[Any], list[Sample]]] = {
+            mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._heartbeat,
+            mavlink.MAVLINK_MSG_ID_SYS_STATUS: self._sys_status,
+            mavlink.MAVLINK_MSG_ID_HIGHRES_IMU: self._highres_imu,
+            mavlink.MAVLINK_MSG_ID_RAW_IMU: self._raw_imu,
+            mavlink.MAVLINK_MSG_ID_SCALED_IMU: self._scaled_imu(0),
+            mavlink.MAVLINK_MSG_ID_SCALED_IMU2: self._scaled_imu(1),
+            mavlink.MAVLINK_MSG_ID_SCALED_IMU3: self._scaled_imu(2),
+            mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: self._gps(0),
+            mavlink.MAVLINK_MSG_ID_GPS2_RAW: self._gps(1),
+            mavlink.MAVLINK_MSG_ID_VFR_HUD: self._vfr_hud,
+            mavlink.MAVLINK_MSG_ID_AIRSPEED: self._airspeed,
+            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE: self._scaled_pressure(0),
+            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2: self._scaled_pressure(1),
+            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE3: self._scaled_pressure(2),
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: self._attitude,
+            mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._global_position,
+        }
+
+    # -- dispatch -----------------------------------------------------------------------------------------------
+    def decode(self, msg: Any) -> list[Sample]:
+        """Samples from one message; ``[]`` for messages we do not read, from others, or that are bad."""
+        msg_id = msg.get_msgId()
+        handler = self._handlers.get(msg_id)
+        if handler is None:
+            return []
+        if not self._from_autopilot(msg):
+            return []
+        try:
+            samples = handler(msg)
+        except (BadMessageError, ValueError, OverflowError) as exc:
+            self.rejected[f"{msg.get_type()}: {exc}"] += 1
+            return []
+        if samples:
+            self.decoded[msg.get_type()] += 1
+        return samples
+
+    def _from_autopilot(self, msg: Any) -> bool:
+        if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+            if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+                return False  # a GCS or another companion
+            if self.fc_system_id is None:
+                self.fc_system_id = msg.get_srcSystem()
+                self.fc_component_id = msg.get_srcComponent()
+        if self.fc_system_id is None:
+            return True  # before the first autopilot heartbeat, take what comes
+        return bool(msg.get_srcSystem() == self.fc_system_id and msg.get_srcComponent() == self.fc_component_id)
+
+    def _stamp_ms(self, time_boot_ms: int) -> int:
+        return self._advance(int(time_boot_ms) * 1000)
+
+    def _stamp_us(self, time_usec: int) -> int:
+        if time_usec >= UNIX_TIME_THRESHOLD_US:
+            return self.fc_time_us  # UNIX time on this message: we keep to the boot clock
+        return self._advance(int(time_usec))
+
+    def _advance(self, time_us: int) -> int:
+        if time_us + REBOOT_JUMP_US < self.fc_time_us:
+            self.reboots += 1
+            log.warning("flight controller clock went back %.1f s: reboot", (self.fc_time_us - time_us) / 1e6)
+            self.fc_time_us = time_us
+        elif time_us > self.fc_time_us:
+            self.fc_time_us = time_us
+        return time_us
+
+    # -- status -------------------------------------------------------------------------------------------------
+    def _heartbeat(self, msg: Any) -> list[Sample]:
+        if msg.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            self.autopilot = Autopilot.ARDUPILOT
+        elif msg.autopilot == mavlink.MAV_AUTOPILOT_PX4:
+            self.autopilot = Autopilot.PX4
+        custom = int(msg.custom_mode)
+        return [
+            FcStatus(
+                time_us=self.fc_time_us,
+                autopilot=self.autopilot,
+                mode=modes.mode_name(self.autopilot, custom),
+                custom_mode=custom,
+                armed=bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
+                external_control=modes.is_external_control(self.autopilot, custom),
+                system_status=int(msg.system_status),
+            )
+        ]
+
+    def _sys_status(self, msg: Any) -> list[Sample]:
+        bit_as = mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
+        present, health = msg.onboard_control_sensors_present, msg.onboard_control_sensors_health
+        self._airspeed_present = bool(present & bit_as)
+        self._airspeed_healthy = bool(present & bit_as and health & bit_as)
+        remaining = None if msg.battery_remaining < 0 else msg.battery_remaining / 100.0
+        return [
+            FcHealth(
+                time_us=self.fc_time_us,
+                airspeed_present=self._airspeed_present,
+                airspeed_healthy=self._airspeed_healthy,
+                gps_healthy=bool(health & mavlink.MAV_SYS_STATUS_SENSOR_GPS),
+                ahrs_healthy=bool(health & mavlink.MAV_SYS_STATUS_AHRS),
+                battery_remaining_frac=remaining,
+            )
+        ]
+
+    # -- IMU ----------------------------------------------------------------------------------------------------
+    def _highres_imu(self, msg: Any) -> list[Sample]:
+        if msg.fields_updated and (msg.fields_updated & 0x3F) != 0x3F:
+            return []  # this message carries no new accel+gyro (mag or baro only)
+        accel = (float(msg.xacc), float(msg.yacc), float(msg.zacc))
+        gyro = (float(msg.xgyro), float(msg.ygyro), float(msg.zgyro))
+        _finite(*accel, *gyro)
+        return [ImuSample(self._stamp_us(msg.time_usec), accel, gyro, instance=int(getattr(msg, "id", 0)))]
+
+    def _milli_imu(self, time_us: int, msg: Any, instance: int) -> list[Sample]:
+        accel = (msg.xacc * MG_TO_MPS2, msg.yacc * MG_TO_MPS2, msg.zacc * MG_TO_MPS2)
+        gyro = (msg.xgyro * MRAD_TO_RAD, msg.ygyro * MRAD_TO_RAD, msg.zgyro * MRAD_TO_RAD)
+        return [ImuSample(time_us, accel, gyro, instance=instance)]
+
+    def _raw_imu(self, msg: Any) -> list[Sample]:
+        # ArduPilot fills RAW_IMU with the same scaled units as SCALED_IMU (mG, mrad/s), not ADC counts.
+        return self._milli_imu(self._stamp_us(msg.time_usec), msg, int(getattr(msg, "id", 0)))
+
+    def _scaled_imu(self, instance: int) -> Callable[[Any], list[Sample]]:
+        def handle(msg: Any) -> list[Sample]:
+            return self._milli_imu(self._stamp_ms(msg.time_boot_ms), msg, instance)
+
+        return handle
+
+    # -- GPS ----------------------------------------------------------------------------------------------------
+    def _gps(self, instance: int) -> Callable[[Any], list[Sample]]:
+        def handle(msg: Any) -> list[Sample]:
+            lat, lon = msg.lat * DEGE7_TO_DEG, msg.lon * DEGE7_TO_DEG
+            if msg.fix_type >= 2 and not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+                raise BadMessageError("latitude or longitude out of range")
+            h_acc = getattr(msg, "h_acc", 0)
+            v_acc = getattr(msg, "v_acc", 0)
+            vel_acc = getattr(msg, "vel_acc", 0)
+            alt_ell = getattr(msg, "alt_ellipsoid", 0)
+            return [
+                GpsFix(
+                    time_us=self._stamp_us(msg.time_usec),
+                    fix_type=int(msg.fix_type),
+                    lat_deg=lat,
+                    lon_deg=lon,
+                    alt_msl_m=msg.alt * MM_TO_M,
+                    ground_speed_mps=_optional(msg.vel, UINT16_UNKNOWN, CM_TO_M),
+                    course_rad=_optional(msg.cog, UINT16_UNKNOWN, CDEG_TO_RAD),
+                    satellites=None if msg.satellites_visible == UINT8_UNKNOWN else int(msg.satellites_visible),
+                    hdop=_optional(msg.eph, UINT16_UNKNOWN, 0.01),
+                    vdop=_optional(msg.epv, UINT16_UNKNOWN, 0.01),
+                    h_acc_m=h_acc * MM_TO_M if h_acc else None,
+                    v_acc_m=v_acc * MM_TO_M if v_acc else None,
+                    vel_acc_mps=vel_acc * MM_TO_M if vel_acc else None,
+                    alt_ellipsoid_m=alt_ell * MM_TO_M if alt_ell else None,
+                    instance=instance,
+                )
+            ]
+
+        return handle
+
+    # -- air data -----------------------------------------------------------------------------------------------
+    def _vfr_hud(self, msg: Any) -> list[Sample]:
+        airspeed = float(msg.airspeed)
+        _finite(airspeed)
+        if not 0.0 <= airspeed < 200.0:
+            raise BadMessageError("airspeed out of range")
+        if self.autopilot is Autopilot.ARDUPILOT:
+            # ArduPlane fills VFR_HUD.airspeed from its AHRS estimate when the sensor is absent or unhealthy.
+            healthy = self._airspeed_healthy and (self._airspeed_flags is None or not self._airspeed_flags & 1)
+            synthetic = not healthy
+        else:
+            healthy, synthetic = self._airspeed_healthy or not self._airspeed_present, False
+        return [AirData(self.fc_time_us, airspeed, healthy=healthy, synthetic=synthetic, source="VFR_HUD")]
+
+    def _airspeed(self, msg: Any) -> list[Sample]:
+        airspeed = float(msg.airspeed)
+        _finite(airspeed)
+        if not 0.0 <= airspeed < 200.0:
+            raise BadMessageError("airspeed out of range")
+        self._airspeed_flags = int(msg.flags)
+        healthy = not msg.flags & mavlink.AIRSPEED_SENSOR_UNHEALTHY
+        return [AirData(self.fc_time_us, airspeed, healthy=healthy, synthetic=False, source="AIRSPEED")]
+
+    def _scaled_pressure(self, instance: int) -> Callable[[Any], list[Sample]]:
+        def handle(msg: Any) -> list[Sample]:
+            p_pa = float(msg.press_abs) * HPA_TO_PA
+            _finite(p_pa, float(msg.press_diff))
+            if not 1000.0 < p_pa < 120000.0:
+                raise BadMessageError("static pressure out of range")
+            return [
+                BaroSample(
+                    time_us=self._stamp_ms(msg.time_boot_ms),
+                    pressure_pa=p_pa,
+                    temperature_k=msg.temperature * CDEGC_TO_K + 273.15,
+                    pressure_alt_m=pressure_altitude_m(p_pa),
+                    diff_pressure_pa=float(msg.press_diff) * HPA_TO_PA,
+                    instance=instance,
+                )
+            ]
+
+        return handle
+
+    # -- the flight controller's own estimate -------------------------------------------------------------------
+    def _attitude(self, msg: Any) -> list[Sample]:
+        values = (msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
+        _finite(*values)
+        if abs(msg.roll) > 4.0 or abs(msg.pitch) > 2.0 or abs(msg.yaw) > 7.0:
+            raise BadMessageError("attitude angle out of range")
+        return [
+            FcAttitude(
+                time_us=self._stamp_ms(msg.time_boot_ms),
+                roll_rad=float(msg.roll),
+                pitch_rad=float(msg.pitch),
+                yaw_rad=float(msg.yaw),
+                rates_frd_radps=(float(msg.rollspeed), float(msg.pitchspeed), float(msg.yawspeed)),
+            )
+        ]
+
+    def _global_position(self, msg: Any) -> list[Sample]:
+        lat, lon = msg.lat * DEGE7_TO_DEG, msg.lon * DEGE7_TO_DEG
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            raise BadMessageError("latitude or longitude out of range")
+        return [
+            FcPosition(
+                time_us=self._stamp_ms(msg.time_boot_ms),
+                lat_deg=lat,
+                lon_deg=lon,
+                alt_msl_m=msg.alt * MM_TO_M,
+                rel_alt_m=msg.relative_alt * MM_TO_M,
+                vel_ned_mps=(msg.vx * CM_TO_M, msg.vy * CM_TO_M, msg.vz * CM_TO_M),
+                heading_rad=_optional(msg.hdg, UINT16_UNKNOWN, CDEG_TO_RAD),
+            )
+        ]

@@ -1,0 +1,18 @@
+"""The one import of pymavlink's generated code: the ardupilotmega dialect, MAVLink 2 (a superset of common)."""
+
+from __future__ import annotations
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+MAVLink = mavlink.MAVLink
+MAVLinkMessage = mavlink.MAVLink_message
+
+
+def new_codec(system_id: int, component_id: int) -> mavlink.MAVLink:
+    """A parser/packer that never raises on bad input: bad bytes come back as BAD_DATA messages."""
+    codec = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+    codec.robust_parsing = True
+    return codec
+
+
+__all__ = ["MAVLink", "MAVLinkMessage", "mavlink", "new_codec"]

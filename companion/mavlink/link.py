@@ -1,0 +1,191 @@
+"""The link to the flight controller: open with back-off, parse, heartbeat, liveness and stream upkeep.
+
+State: DISCONNECTED (no autopilot heard within the loss timeout) -> CONNECTED (its heartbeat heard) -> STREAMING
+(every requested stream arrives at >= 70 % of its rate). Transports that fail (a TCP peer restarts, a serial device
+disappears) are reopened inside the process with exponential back-off; every (re)connection and every
+flight-controller reboot re-requests the streams.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import enum
+import logging
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from companion.errors import LinkError
+from companion.mavlink import encode
+from companion.mavlink.dialect import mavlink, new_codec
+from companion.mavlink.streams import StreamManager
+from companion.mavlink.transport import Transport
+
+log = logging.getLogger(__name__)
+
+
+class LinkState(enum.Enum):
+    DISCONNECTED = "disconnected"
+    CONNECTED = "connected"
+    STREAMING = "streaming"
+
+
+class Link:
+    def __init__(
+        self,
+        transport: Transport,
+        clock: Callable[[], float],
+        *,
+        system_id: int = 1,
+        component_id: int = 191,
+        stream_rates_hz: Mapping[str, float] | None = None,
+        heartbeat_hz: float = 1.0,
+        loss_timeout_s: float = 3.0,
+        reconnect_min_s: float = 0.5,
+        reconnect_max_s: float = 8.0,
+        stream_window_s: float = 2.0,
+        min_rate_fraction: float = 0.7,
+    ) -> None:
+        self.transport = transport
+        self._clock = clock
+        self._codec = new_codec(system_id, component_id)
+        self._heartbeat_period_s = 1.0 / heartbeat_hz
+        self._loss_timeout_s = loss_timeout_s
+        self._backoff_min_s = reconnect_min_s
+        self._backoff_max_s = reconnect_max_s
+        self._backoff_s = reconnect_min_s
+        self._next_open_s = 0.0
+        self.is_open = False
+        self.state = LinkState.DISCONNECTED
+        self.target: tuple[int, int] | None = None
+        self.streams = StreamManager(stream_rates_hz or {}, self.send, stream_window_s, min_rate_fraction)
+        self.last_fc_heard_s: float | None = None
+        self._last_hb_wall_s = -1e9
+        self._last_hb_fc_us = -(10**12)
+        self.counters: collections.Counter[str] = collections.Counter()
+        self.state_changes: list[tuple[float, LinkState]] = []
+
+    # -- transport ----------------------------------------------------------------------------------------------
+    def _ensure_open(self, now: float) -> bool:
+        if self.is_open:
+            return True
+        if now < self._next_open_s:
+            return False
+        try:
+            self.transport.open()
+        except LinkError as exc:
+            log.warning("%s; retrying in %.1f s", exc, self._backoff_s)
+            self._next_open_s = now + self._backoff_s
+            self._backoff_s = min(self._backoff_s * 2.0, self._backoff_max_s)
+            self.counters["open_failures"] += 1
+            return False
+        log.info("opened %s", self.transport.description)
+        self.is_open = True
+        self.counters["opens"] += 1
+        return True
+
+    def _transport_failed(self, exc: LinkError, now: float) -> None:
+        log.warning("%s: reopening", exc)
+        self.counters["transport_failures"] += 1
+        self.is_open = False
+        with contextlib.suppress(OSError):
+            self.transport.close()
+        self._next_open_s = now + self._backoff_s
+        self._backoff_s = min(self._backoff_s * 2.0, self._backoff_max_s)
+        self._set_state(LinkState.DISCONNECTED, now)
+
+    def send(self, msg: Any) -> None:
+        if not self.is_open:
+            return
+        try:
+            self.transport.write(msg.pack(self._codec))
+        except LinkError as exc:
+            self._transport_failed(exc, self._clock())
+            return
+        self.counters["sent_" + msg.get_type()] += 1
+
+    def poll(self, timeout_s: float) -> list[Any]:
+        """Messages that arrived within the timeout, in order. Bad bytes are counted and dropped."""
+        now = self._clock()
+        if not self._ensure_open(now):
+            return []
+        try:
+            data = self.transport.read(timeout_s)
+        except LinkError as exc:
+            self._transport_failed(exc, now)
+            return []
+        if not data:
+            return []
+        try:
+            parsed = self._codec.parse_buffer(data) or []
+        except Exception as exc:  # pymavlink raises bare Exceptions from generated code; nothing may escape
+            self.counters["parse_errors"] += 1
+            log.debug("parser error: %s", exc)
+            return []
+        messages = []
+        for msg in parsed:
+            mtype = msg.get_type()
+            if mtype == "BAD_DATA" or mtype.startswith("UNKNOWN"):
+                self.counters["bad_frames"] += 1
+                continue
+            messages.append(msg)
+            self._observe(msg, now)
+        return messages
+
+    # -- what we learn from the stream --------------------------------------------------------------------------
+    def _observe(self, msg: Any, now: float) -> None:
+        msg_id = msg.get_msgId()
+        if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID:
+            target = (msg.get_srcSystem(), msg.get_srcComponent())
+            self.last_fc_heard_s = now
+            self._backoff_s = self._backoff_min_s
+            if self.state is LinkState.DISCONNECTED or target != self.target:
+                self.target = target
+                log.info("flight controller %d/%d heard (autopilot %d)", *target, msg.autopilot)
+                self._set_state(LinkState.CONNECTED, now)
+                self.streams.restart(*target, wall_s=now)
+        elif self.target is not None and (msg.get_srcSystem(), msg.get_srcComponent()) == self.target:
+            self.last_fc_heard_s = now
+            if msg_id == mavlink.MAVLINK_MSG_ID_COMMAND_ACK:
+                self.streams.on_ack(msg, now)
+            self.streams.on_message(msg_id)
+
+    def on_reboot(self) -> None:
+        """The flight controller rebooted (its clock went back): its stream rates are gone."""
+        if self.target is not None:
+            log.warning("flight controller rebooted: requesting streams again")
+            self.counters["fc_reboots"] += 1
+            self.streams.restart(*self.target, wall_s=self._clock())
+            self._set_state(LinkState.CONNECTED, self._clock())
+
+    def housekeeping(self, fc_time_us: int) -> None:
+        """Heartbeat, liveness and stream upkeep; call every loop iteration."""
+        now = self._clock()
+        hb_due_fc = fc_time_us - self._last_hb_fc_us >= self._heartbeat_period_s * 1e6
+        hb_due_wall = now - self._last_hb_wall_s >= self._heartbeat_period_s
+        if self.is_open and (hb_due_fc or hb_due_wall):
+            self.send(encode.heartbeat())
+            self._last_hb_wall_s = now
+            self._last_hb_fc_us = fc_time_us
+        if self.state is LinkState.DISCONNECTED:
+            return
+        if self.last_fc_heard_s is not None and now - self.last_fc_heard_s > self._loss_timeout_s:
+            log.warning("no message from the flight controller for %.1f s: link lost", now - self.last_fc_heard_s)
+            self._set_state(LinkState.DISCONNECTED, now)
+            return
+        self.streams.tick(fc_time_us, now)
+        if self.state is LinkState.CONNECTED and self.streams.all_streaming:
+            self._set_state(LinkState.STREAMING, now)
+        elif self.state is LinkState.STREAMING and not self.streams.all_streaming:
+            self._set_state(LinkState.CONNECTED, now)
+
+    def _set_state(self, state: LinkState, now: float) -> None:
+        if state is not self.state:
+            log.info("link %s -> %s", self.state.value, state.value)
+            self.state = state
+            self.state_changes.append((now, state))
+
+    def close(self) -> None:
+        if self.is_open:
+            self.transport.close()
+            self.is_open = False

@@ -1,0 +1,1 @@
+"""Navigation estimators. Pure: samples in, estimates out, time only from the samples."""

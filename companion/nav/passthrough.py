@@ -1,0 +1,76 @@
+"""The pass-through estimate: the newest GPS fix and the flight controller's own attitude, *not* a fused filter.
+
+It exists so the loop can close before the INS EKF lands; every NavState it makes says ``source="passthrough"``.
+The vertical velocity is the finite difference of successive GPS altitudes (seed 1, eq. 3.13; valid at near
+constant climb rate), the horizontal one is the receiver's ground speed and course.
+"""
+
+from __future__ import annotations
+
+import math
+
+from companion.geo import LocalFrame
+from companion.types import AirData, FcAttitude, GpsFix, NavState, Sample
+
+SOURCE = "passthrough"
+MAX_DIFF_INTERVAL_US = 2_000_000
+
+
+class PassThroughEstimator:
+    def __init__(self, max_gps_age_s: float = 2.0, max_attitude_age_s: float = 0.5) -> None:
+        self._max_gps_age_us = int(max_gps_age_s * 1e6)
+        self._max_att_age_us = int(max_attitude_age_s * 1e6)
+        self.reset()
+
+    def reset(self) -> None:
+        self.origin: LocalFrame | None = None
+        self._gps: GpsFix | None = None
+        self._att: FcAttitude | None = None
+        self._air: AirData | None = None
+        self._vel_d_mps = 0.0
+
+    def update(self, sample: Sample) -> None:
+        if isinstance(sample, GpsFix):
+            self._on_gps(sample)
+        elif isinstance(sample, FcAttitude):
+            self._att = sample
+        elif isinstance(sample, AirData) and sample.healthy and not sample.synthetic:
+            self._air = sample
+
+    def _on_gps(self, fix: GpsFix) -> None:
+        if not fix.has_3d_fix or fix.instance != 0:
+            return
+        prev = self._gps
+        if prev is not None and fix.time_us <= prev.time_us:
+            return  # the same fix sent again, or an older one
+        if self.origin is None:
+            self.origin = LocalFrame(fix.lat_deg, fix.lon_deg, fix.alt_msl_m)
+        if prev is not None and fix.time_us - prev.time_us <= MAX_DIFF_INTERVAL_US:
+            self._vel_d_mps = -(fix.alt_msl_m - prev.alt_msl_m) / ((fix.time_us - prev.time_us) * 1e-6)
+        self._gps = fix
+
+    def estimate(self, time_us: int) -> NavState | None:
+        gps, att, origin = self._gps, self._att, self.origin
+        if gps is None or att is None or origin is None:
+            return None
+        speed = gps.ground_speed_mps or 0.0
+        course = gps.course_rad if gps.course_rad is not None else att.yaw_rad
+        air = self._air
+        airspeed = air.airspeed_mps if air is not None and time_us - air.time_us <= self._max_gps_age_us else None
+        healthy = (
+            time_us - gps.time_us <= self._max_gps_age_us and time_us - att.time_us <= self._max_att_age_us
+        )
+        return NavState(
+            time_us=time_us,
+            lat_deg=gps.lat_deg,
+            lon_deg=gps.lon_deg,
+            alt_msl_m=gps.alt_msl_m,
+            pos_ned_m=origin.to_ned(gps.lat_deg, gps.lon_deg, gps.alt_msl_m),
+            vel_ned_mps=(speed * math.cos(course), speed * math.sin(course), self._vel_d_mps),
+            roll_rad=att.roll_rad,
+            pitch_rad=att.pitch_rad,
+            yaw_rad=att.yaw_rad,
+            airspeed_mps=airspeed,
+            source=SOURCE,
+            healthy=healthy,
+        )

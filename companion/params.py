@@ -1,0 +1,140 @@
+"""Declare a component's parameters once (default, unit, range, choices) and load them from TOML tables.
+
+A component's configuration is a frozen dataclass whose fields are made with :func:`param`. :func:`load_section`
+builds it from a TOML table, refusing unknown keys, wrong types and out-of-range values with one line that names the
+file, the key, the value and what is allowed. Both the daemon's and the simulator's files use it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+from companion.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def param(
+    default: Any,
+    *,
+    unit: str = "",
+    lo: float | None = None,
+    hi: float | None = None,
+    choices: tuple[str, ...] | None = None,
+    doc: str = "",
+) -> Any:
+    """A dataclass field carrying its unit, allowed range or choices, and a one-line description."""
+    meta = {"unit": unit, "lo": lo, "hi": hi, "choices": choices, "doc": doc}
+    if isinstance(default, (list, dict)):
+        frozen = tuple(default) if isinstance(default, list) else types.MappingProxyType(dict(default))
+        return dataclasses.field(default_factory=lambda: frozen, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def describe(field: dataclasses.Field[Any], tp: Any) -> str:
+    """What a field allows, in words: 'a number in [0, 1] (s)'."""
+    m = field.metadata
+    if m.get("choices"):
+        return "one of " + ", ".join(repr(c) for c in m["choices"])
+    kind = _type_name(tp)
+    lo, hi = m.get("lo"), m.get("hi")
+    if lo is not None and hi is not None:
+        kind += f" in [{lo:g}, {hi:g}]"
+    elif lo is not None:
+        kind += f" >= {lo:g}"
+    elif hi is not None:
+        kind += f" <= {hi:g}"
+    if m.get("unit"):
+        kind += f" ({m['unit']})"
+    return kind
+
+
+def _type_name(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if origin in (types.UnionType, typing.Union):
+        return " or ".join(_type_name(a) for a in typing.get_args(tp) if a is not type(None)) + " (or omitted)"
+    if origin is tuple:
+        return "a list"
+    return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}.get(tp, str(tp))
+
+
+def _check_value(value: Any, field: dataclasses.Field[Any], tp: Any, where: str) -> Any:
+    m = field.metadata
+    declared = tp
+    origin = typing.get_origin(tp)
+    if origin in (types.UnionType, typing.Union):
+        if value is None:
+            return None
+        tp = next(a for a in typing.get_args(tp) if a is not type(None))
+        origin = typing.get_origin(tp)
+
+    def bad(why: str) -> ConfigError:
+        return ConfigError(f"{where} = {value!r}: {why}; allowed: {describe(field, declared)}")
+
+    if origin is tuple:
+        if not isinstance(value, list):
+            raise bad("not a list")
+        return tuple(tuple(v) if isinstance(v, list) else v for v in value)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise bad("not a boolean")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad("not a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise bad("not finite")
+    elif tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad("not an integer")
+    elif tp is str:
+        if not isinstance(value, str):
+            raise bad("not a string")
+        if m.get("choices") and value not in m["choices"]:
+            raise bad("not a known choice")
+        return value
+    if m.get("lo") is not None and value < m["lo"]:
+        raise bad("below the minimum")
+    if m.get("hi") is not None and value > m["hi"]:
+        raise bad("above the maximum")
+    return value
+
+
+def load_section(cls: type[T], table: Mapping[str, Any], file: Path | str, section: str) -> T:
+    """Build the dataclass ``cls`` from a TOML table, validating every key."""
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{file}: [{section}] must be a table, not {table!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    hints = typing.get_type_hints(cls)
+    unknown = sorted(set(table) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"{file}: unknown key {section}.{unknown[0]}; known keys in [{section}]: {', '.join(sorted(fields))}"
+        )
+    values = {}
+    for name, value in table.items():
+        field, tp = fields[name], hints[name]
+        if dataclasses.is_dataclass(tp):
+            values[name] = load_section(tp, value, file, f"{section}.{name}")  # type: ignore[arg-type]
+        else:
+            values[name] = _check_value(value, field, tp, f"{file}: {section}.{name}")
+    return cls(**values)
+
+
+def document(cls: type[Any], section: str) -> str:
+    """A markdown table of a section's keys, for docs/."""
+    rows = [f"### [{section}]", "", "| key | default | allowed | meaning |", "| --- | --- | --- | --- |"]
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[operator]
+        if isinstance(default, types.MappingProxyType):
+            default = dict(default)
+        rows.append(f"| `{f.name}` | `{default!r}` | {describe(f, hints[f.name])} | {f.metadata.get('doc', '')} |")
+    return "\n".join(rows) + "\n"

@@ -1,0 +1,211 @@
+"""The shared vocabulary: small frozen samples and outputs passed between the rooms.
+
+Every value is in SI units with its frame in the name (``vel_ned_mps``, ``gyro_frd_radps``). Every timestamp is
+``time_us``: microseconds on the flight controller's clock (time since its boot). Nothing here imports anything
+heavy; this module is the project's uORB.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+Vec3 = tuple[float, float, float]
+
+
+class Autopilot(enum.Enum):
+    """Which flight-controller firmware is on the other end of the link."""
+
+    ARDUPILOT = "ardupilot"
+    PX4 = "px4"
+    OTHER = "other"
+
+
+@dataclass(frozen=True, slots=True)
+class ImuSample:
+    """One instantaneous IMU reading in the body frame (forward, right, down)."""
+
+    time_us: int
+    accel_frd_mps2: Vec3
+    gyro_frd_radps: Vec3
+    instance: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class GpsFix:
+    """One GNSS fix. Optional fields are ``None`` where the receiver reports them as unknown."""
+
+    time_us: int
+    fix_type: int  # 0-1 no fix, 2 2D, 3 3D, 4 DGPS, 5 RTK float, 6 RTK fixed
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    ground_speed_mps: float | None
+    course_rad: float | None  # course over ground, from north, clockwise
+    satellites: int | None
+    hdop: float | None
+    vdop: float | None
+    h_acc_m: float | None = None
+    v_acc_m: float | None = None
+    vel_acc_mps: float | None = None
+    alt_ellipsoid_m: float | None = None
+    instance: int = 0
+
+    @property
+    def has_3d_fix(self) -> bool:
+        return self.fix_type >= 3
+
+
+@dataclass(frozen=True, slots=True)
+class AirData:
+    """Airspeed as the flight controller reports it, and whether it comes from a healthy sensor.
+
+    ``synthetic`` is true when ArduPlane fills the airspeed field from its own estimate because the sensor is
+    missing or unhealthy: such a value must not be used as a measurement.
+    """
+
+    time_us: int
+    airspeed_mps: float  # calibrated (indicated) airspeed
+    healthy: bool
+    synthetic: bool
+    source: str  # the MAVLink message it came from
+
+
+@dataclass(frozen=True, slots=True)
+class BaroSample:
+    """A static-pressure reading with the pressure altitude it implies (ISA, 1013.25 hPa)."""
+
+    time_us: int
+    pressure_pa: float
+    temperature_k: float | None
+    pressure_alt_m: float
+    diff_pressure_pa: float | None = None
+    instance: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class FcStatus:
+    """The flight controller's heartbeat: who it is, its mode and whether it is armed.
+
+    HEARTBEAT carries no timestamp: ``time_us`` is the newest flight-controller time seen before it.
+    ``external_control`` is true in the mode that accepts a companion's setpoints (ArduPlane GUIDED,
+    PX4 OFFBOARD).
+    """
+
+    time_us: int
+    autopilot: Autopilot
+    mode: str
+    custom_mode: int
+    armed: bool
+    external_control: bool
+    system_status: int
+
+
+@dataclass(frozen=True, slots=True)
+class FcHealth:
+    """SYS_STATUS sensor health bits that matter to us."""
+
+    time_us: int
+    airspeed_present: bool
+    airspeed_healthy: bool
+    gps_healthy: bool
+    ahrs_healthy: bool
+    battery_remaining_frac: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class FcAttitude:
+    """The flight controller's own attitude estimate (ATTITUDE): Euler ZYX, body FRD relative to NED."""
+
+    time_us: int
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    rates_frd_radps: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class FcPosition:
+    """The flight controller's own position estimate (GLOBAL_POSITION_INT)."""
+
+    time_us: int
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    rel_alt_m: float
+    vel_ned_mps: Vec3
+    heading_rad: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class NavState:
+    """The companion's navigation estimate.
+
+    ``source`` names the estimator honestly: ``"passthrough"`` means the newest GPS fix and the flight controller's
+    own attitude, not a fused estimate.
+    """
+
+    time_us: int
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    pos_ned_m: Vec3  # about the navigation origin
+    vel_ned_mps: Vec3
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    airspeed_mps: float | None
+    source: str
+    healthy: bool
+
+
+@dataclass(frozen=True, slots=True)
+class HoldTarget:
+    """What the heading-and-altitude hold is asked to fly."""
+
+    heading_rad: float
+    alt_msl_m: float
+    airspeed_mps: float
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeSetpoint:
+    """An attitude-and-thrust demand for the flight controller's inner loops.
+
+    ``time_us`` is the time of the newest sample the setpoint was computed from.
+    """
+
+    time_us: int
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    thrust: float  # normalised 0..1
+
+
+@dataclass(frozen=True, slots=True)
+class ModeRequest:
+    """Ask the flight controller to enter the mode that accepts external setpoints."""
+
+    time_us: int
+    reason: str
+
+
+class EngageState(enum.Enum):
+    """Whether the companion is flying the aircraft."""
+
+    STANDBY = "standby"  # not in the external-control mode, or disarmed: nothing is sent
+    WAITING = "waiting"  # in the right mode, but the estimate or inputs are not good enough: nothing is sent
+    CONTROLLING = "controlling"  # setpoints are being sent
+
+
+@dataclass(frozen=True, slots=True)
+class EngageEvent:
+    """A change of engagement, with the reason in words."""
+
+    time_us: int
+    state: EngageState
+    reason: str
+
+
+Sample = ImuSample | GpsFix | AirData | BaroSample | FcStatus | FcHealth | FcAttitude | FcPosition
+CoreOutput = AttitudeSetpoint | ModeRequest | EngageEvent

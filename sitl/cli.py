@@ -1,0 +1,55 @@
+"""``sitl run SCENARIO.toml --out DIR [--realtime] [--companion HOST:PORT]``."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from companion.errors import CompanionError
+
+
+def _run(args: argparse.Namespace) -> int:
+    from sitl.runner import Runner, summary_text
+    from sitl.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out)
+    print(f"sitl: flying {scenario.scenario.name} ({scenario.scenario.duration_s:.0f} s simulated) -> {out}/",
+          flush=True)
+    runner = Runner(scenario, out, realtime=args.realtime, companion=args.companion, progress=sys.stdout)
+    metrics = runner.run()
+    print(summary_text(metrics), flush=True)
+    print(f"sitl: wrote {out / 'metrics.json'}, {out / 'truth.csv'}", flush=True)
+    return 0 if metrics["pass"] else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sitl", description="software-in-the-loop simulator for the companion")
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="fly one scenario with the real companion daemon")
+    run.add_argument("scenario", help="scenario TOML file")
+    run.add_argument("--out", required=True, help="output directory (metrics.json, truth.csv, companion.log)")
+    run.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lockstep")
+    run.add_argument("--companion", metavar="HOST:PORT",
+                     help="fly against a daemon already listening there (udpin) instead of starting one")
+    run.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
+    run.set_defaults(func=_run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args))
+    except CompanionError as exc:
+        print(f"sitl: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
