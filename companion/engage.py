@@ -23,6 +23,7 @@ class Engagement:
 
     def reset(self) -> None:
         self.state = EngageState.STANDBY
+        self._announced = False  # the first evaluation always says why we are (not) controlling
         self.status: FcStatus | None = None
         self._asked = False
         self._was_external = False
@@ -52,7 +53,8 @@ class Engagement:
             state, reason = EngageState.WAITING, "navigation estimate not healthy"
         else:
             state, reason = EngageState.CONTROLLING, f"{status.mode}, armed, estimate healthy"
-        if state is not self.state:
+        if state is not self.state or not self._announced:
+            self._announced = True
             self.state = state
             out.append(EngageEvent(time_us, state, reason))
         return out

@@ -97,6 +97,8 @@ class ArduPlaneEmulator:
         self.controls = Controls(0.0, plane.s.pitch_rad, self.throttle, 0.0)
         self.own_target = self._here_target()
         self.loiter_center: tuple[float, float] | None = None
+        if self.mode in (GUIDED, MODES["LOITER"]):
+            self.loiter_center = (plane.s.north_m, plane.s.east_m)
         self.outbox: list[Any] = []
 
     # -- commands from the companion ----------------------------------------------------------------------------

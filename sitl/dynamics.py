@@ -45,11 +45,15 @@ class Airframe:
 
 @dataclass(frozen=True, slots=True)
 class AttitudeResponse:
-    """How fast the inner loops plus airframe follow roll and pitch demands (emulator profile data)."""
+    """How fast the inner loops plus airframe follow roll and pitch demands (emulator profile data).
 
-    roll_tau_s: float = 0.33
-    roll_rate_max_radps: float = math.radians(80.0)
-    pitch_tau_s: float = 0.33
+    Matched to ArduPlane 4.7 SITL's answers to SET_ATTITUDE_TARGET (scripts/compare_arduplane.py): 63 % rise
+    0.43 s for a 30 deg roll step, 0.63 s for 60 deg (rate-limited), 0.39 s for a 7 deg pitch step.
+    """
+
+    roll_tau_s: float = 0.40
+    roll_rate_max_radps: float = math.radians(62.0)
+    pitch_tau_s: float = 0.37
     pitch_rate_max_radps: float = math.radians(60.0)
 
 

@@ -18,6 +18,7 @@ from typing import Any
 from companion.errors import LinkError
 from companion.mavlink import encode
 from companion.mavlink.dialect import mavlink, new_codec
+from companion.mavlink.framing import Framer
 from companion.mavlink.streams import StreamManager
 from companion.mavlink.transport import Transport
 
@@ -49,6 +50,7 @@ class Link:
         self.transport = transport
         self._clock = clock
         self._codec = new_codec(system_id, component_id)
+        self._framer = Framer(new_codec(system_id, component_id))
         self._heartbeat_period_s = 1.0 / heartbeat_hz
         self._loss_timeout_s = loss_timeout_s
         self._backoff_min_s = reconnect_min_s
@@ -116,19 +118,11 @@ class Link:
             return []
         if not data:
             return []
-        try:
-            parsed = self._codec.parse_buffer(data) or []
-        except Exception as exc:  # pymavlink raises bare Exceptions from generated code; nothing may escape
-            self.counters["parse_errors"] += 1
-            log.debug("parser error: %s", exc)
-            return []
-        messages = []
-        for msg in parsed:
-            mtype = msg.get_type()
-            if mtype == "BAD_DATA" or mtype.startswith("UNKNOWN"):
-                self.counters["bad_frames"] += 1
-                continue
-            messages.append(msg)
+        messages = self._framer.feed(data)
+        self.counters["bad_frames"] = self._framer.bad_frames
+        self.counters["skipped_bytes"] = self._framer.skipped_bytes
+        self.counters["unknown_messages"] = self._framer.unknown_ids
+        for msg in messages:
             self._observe(msg, now)
         return messages
 
