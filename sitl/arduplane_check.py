@@ -105,7 +105,7 @@ def measure(roll: Series, pitch: Series, throttle: Series, rudder: Series, phase
 
 def real_measures(tlog: Path, phases: dict[str, Any]) -> tuple[Measures, list[tuple[int, Any]]]:
     """Measures from the recorded vehicle; also the companion's command frames, for the replay."""
-    guided_us = phases["guided_entered"]["unix_us"]
+    guided_us = int(phases["guided_entered"]["unix_us"])
 
     def t_of(unix_us: int) -> float:
         return (unix_us - guided_us) / 1e6
@@ -134,8 +134,8 @@ def real_measures(tlog: Path, phases: dict[str, Any]) -> tuple[Measures, list[tu
 
 def emulated_measures(commands: list[tuple[int, Any]], phases: dict[str, Any]) -> Measures:
     """Replay the recorded commands into the emulator (airborne, in GUIDED at the recording's GUIDED entry)."""
-    guided_us = phases["guided_entered"]["unix_us"]
-    end_us = phases["end"]["unix_us"]
+    guided_us = int(phases["guided_entered"]["unix_us"])
+    end_us = int(phases["end"]["unix_us"])
     sc = parse_scenario({"scenario": {"name": "arduplane-check", "duration_s": 200}, "start": {"mode": "GUIDED",
                          "airspeed_mps": 12.0}}, Path("<arduplane-check>"), frozenset())
     sim = Simulation(sc)
