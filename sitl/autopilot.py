@@ -132,8 +132,10 @@ class ArduPlaneEmulator:
                 self._ack(cmd, mavlink.MAV_RESULT_DENIED)
                 return
             else:
-                self.intervals_hz[name] = 1e6 / interval_us
-                self._next_send.pop(name, None)
+                hz = 1e6 / interval_us
+                if abs(self.intervals_hz.get(name, 0.0) - hz) > 1e-9:
+                    self._next_send.pop(name, None)  # a new rate starts now; the same rate asked again keeps its phase
+                self.intervals_hz[name] = hz
             self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
         elif cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             self.armed = msg.param1 >= 0.5

@@ -213,16 +213,27 @@ class Runner:
         return False
 
     def _wait_for_daemon(self) -> None:
+        """Heartbeats only, until the daemon answers; then a TIMESYNC barrier, so that everything the daemon says
+        in reaction to our first heartbeat (its stream requests) is handled at t = 0 in every run. Sensor data
+        starts with the first loop: this is what makes a seed reproduce the same flight."""
         start = time.monotonic()
-        while not self.daemon_heard:
+        emu = self.sim.emulator
+        barrier = -1
+        while True:
             if self.daemon is not None and self.daemon.poll() is not None:
                 raise SitlError(f"the companion daemon exited with {self.daemon.returncode}:\n"
                                 f"{self._daemon_log_tail()}")
             if time.monotonic() - start > STARTUP_TIMEOUT_S:
-                raise SitlError(f"no heartbeat from the companion at {self.daemon_addr} within "
+                raise SitlError(f"no answer from the companion at {self.daemon_addr} within "
                                 f"{STARTUP_TIMEOUT_S:.0f} s")
-            self._send(self.sim.emulator.due_messages(0.0) or [self.sim.emulator._message("HEARTBEAT", 0.0)])
-            self._receive(0.2)
+            if not self.daemon_heard:
+                self._send([emu._message("HEARTBEAT", 0.0)])
+                self._receive(0.2)
+                continue
+            barrier -= 1  # negative ids never clash with the loop's
+            self._send([emu.timesync_request(barrier)])
+            if self._receive(1.0, until_ts1=barrier):
+                return
 
     # -- the loop -----------------------------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:

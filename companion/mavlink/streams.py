@@ -54,11 +54,13 @@ class StreamManager:
                 self.streams[msg_id] = StreamStatus(name.upper(), msg_id, hz, asked_hz=hz)
         self.target: tuple[int, int] = (1, 1)
         self._window_start_us: int | None = None
+        self._judge = False  # the first window after a restart is not judged: rates are still ramping up
 
     def restart(self, target_system: int, target_component: int, wall_s: float) -> None:
         """Ask for everything again: after (re)connection or a flight-controller reboot."""
         self.target = (target_system, target_component)
         self._window_start_us = None
+        self._judge = False
         for s in self.streams.values():
             s.asked_hz = s.wanted_hz
             s.tries = 0
@@ -118,11 +120,12 @@ class StreamManager:
         for s in self.streams.values():
             s.measured_hz = s.count * 1e6 / elapsed_us
             s.count = 0
-            if s.state == "accepted" and s.measured_hz < self._min_fraction * s.asked_hz:
+            if self._judge and s.state == "accepted" and s.measured_hz < self._min_fraction * s.asked_hz:
                 log.info("%s arrives at %.1f Hz of %.1f Hz asked: asking again", s.name, s.measured_hz, s.asked_hz)
                 s.tries = 0
                 self._request(s, wall_s)
         self._window_start_us = fc_time_us
+        self._judge = True
 
     @property
     def all_streaming(self) -> bool:
