@@ -77,6 +77,16 @@ class HoldConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class TrackerConfig:
+    """A trajectory tracker on the GPS fixes, beside the navigation estimate (seed 2's filters)."""
+
+    kind: str = param("none", choices=("none", "lkf", "ekf", "ukf"))
+    accel_sigma_mps2: float = param(1.0, lo=0.01, hi=50.0, unit="m/s^2", doc="manoeuvre (process) noise")
+    pos_sigma_m: float = param(1.0, lo=0.01, hi=100.0, unit="m", doc="used when the fix reports no accuracy")
+    vel_sigma_mps: float = param(0.3, lo=0.01, hi=20.0, unit="m/s", doc="used when the fix reports no accuracy")
+
+
+@dataclass(frozen=True, slots=True)
 class GpsConfig:
     nmea_device: str = param("", doc="a serial device with an NMEA 0183 GPS; empty = use the autopilot's GPS")
     nmea_baud: int = param(9600, lo=1200, hi=921600, unit="bit/s")
@@ -93,6 +103,7 @@ class CompanionConfig:
     streams: StreamConfig = field(default_factory=StreamConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
     hold: HoldConfig = field(default_factory=HoldConfig)
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
     gps: GpsConfig = field(default_factory=GpsConfig)
     log: LogConfig = field(default_factory=LogConfig)
 
@@ -102,6 +113,7 @@ SECTIONS: dict[str, type[Any]] = {
     "streams": StreamConfig,
     "control": ControlConfig,
     "hold": HoldConfig,
+    "tracker": TrackerConfig,
     "gps": GpsConfig,
     "log": LogConfig,
 }

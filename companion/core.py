@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import math
 
-from companion.config import ControlConfig, HoldConfig
+from companion.config import ControlConfig, HoldConfig, TrackerConfig
 from companion.engage import Engagement
 from companion.guidance.hold import HeadingAltitudeHold, HoldGains
+from companion.nav.gps_tracker import GpsTracker
 from companion.nav.passthrough import PassThroughEstimator
 from companion.types import (
     AttitudeSetpoint,
@@ -19,6 +20,7 @@ from companion.types import (
     EngageState,
     FcAttitude,
     FcStatus,
+    GpsFix,
     HoldTarget,
     NavState,
     Sample,
@@ -43,8 +45,13 @@ def hold_gains(cfg: HoldConfig) -> HoldGains:
 
 
 class CompanionCore:
-    def __init__(self, control: ControlConfig, hold: HoldConfig) -> None:
+    def __init__(self, control: ControlConfig, hold: HoldConfig, tracker: TrackerConfig | None = None) -> None:
         self.nav = PassThroughEstimator(control.max_gps_age_s, control.max_input_age_s)
+        tc = tracker or TrackerConfig()
+        self.tracker = (
+            None if tc.kind == "none"
+            else GpsTracker(tc.kind, tc.accel_sigma_mps2, tc.pos_sigma_m, tc.vel_sigma_mps)  # type: ignore[arg-type]
+        )
         self.guidance = HeadingAltitudeHold(hold_gains(hold))
         self.engage = Engagement(control.request_guided)
         self.target = HoldTarget(math.radians(hold.heading_deg), hold.alt_msl_m, hold.airspeed_mps)
@@ -56,6 +63,8 @@ class CompanionCore:
     def reset(self) -> None:
         """Forget everything learnt from the flight controller (after it reboots)."""
         self.nav.reset()
+        if self.tracker is not None:
+            self.tracker.reset()
         self.guidance.reset()
         self.engage.reset()
         self._next_due_us: int | None = None
@@ -68,6 +77,8 @@ class CompanionCore:
 
     def step(self, sample: Sample) -> list[CoreOutput]:
         self.nav.update(sample)
+        if isinstance(sample, GpsFix):
+            return self._track(sample)
         if isinstance(sample, FcStatus):
             self.engage.on_status(sample)
             return []
@@ -91,3 +102,10 @@ class CompanionCore:
         else:
             self.last_setpoint = None
         return outputs
+
+    def _track(self, fix: GpsFix) -> list[CoreOutput]:
+        origin = self.nav.origin
+        if self.tracker is None or origin is None or fix.instance != 0:
+            return []
+        estimate = self.tracker.update(fix, origin)
+        return [estimate] if estimate is not None else []

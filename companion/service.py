@@ -28,7 +28,7 @@ from companion.mavlink.link import Link, LinkState
 from companion.mavlink.modes import external_control_mode
 from companion.mavlink.transport import Transport, transport_from_url
 from companion.nmea import NmeaGps
-from companion.types import AttitudeSetpoint, EngageEvent, GpsFix, ModeRequest
+from companion.types import AttitudeSetpoint, EngageEvent, GpsFix, ModeRequest, TrackEstimate
 
 log = logging.getLogger(__name__)
 
@@ -86,6 +86,8 @@ class ServiceStats:
     setpoints_sent: int = 0
     mode_requests: int = 0
     timesync_replies: int = 0
+    track_estimates: int = 0
+    last_track: TrackEstimate | None = None
     engage_events: list[str] = dataclasses.field(default_factory=list)
 
 
@@ -112,7 +114,7 @@ class CompanionService:
             min_rate_fraction=link_cfg.min_rate_fraction,
         )
         self.decoder = Decoder()
-        self.core = CompanionCore(config.control, config.hold)
+        self.core = CompanionCore(config.control, config.hold, config.tracker)
         self.stats = ServiceStats()
         self._clock = clock
         self._reboots_seen = 0
@@ -161,6 +163,9 @@ class CompanionService:
                 self._send_setpoint(out)
             elif isinstance(out, ModeRequest):
                 self._request_mode(out)
+            elif isinstance(out, TrackEstimate):
+                self.stats.track_estimates += 1
+                self.stats.last_track = out  # recorded to MCAP once the recorder lands
             elif isinstance(out, EngageEvent):
                 self.stats.engage_events.append(f"{out.time_us / 1e6:.2f}s {out.state.value}: {out.reason}")
                 if out.state.value == "controlling":
@@ -211,6 +216,8 @@ class CompanionService:
             "setpoints_sent": self.stats.setpoints_sent,
             "mode_requests": self.stats.mode_requests,
             "timesync_replies": self.stats.timesync_replies,
+            "track_estimates": self.stats.track_estimates,
+            "last_track": None if self.stats.last_track is None else dataclasses.asdict(self.stats.last_track),
             "fc_reboots": self.decoder.reboots,
             "decoded": dict(self.decoder.decoded),
             "rejected": dict(self.decoder.rejected),

@@ -207,5 +207,17 @@ class EngageEvent:
     reason: str
 
 
+@dataclass(frozen=True, slots=True)
+class TrackEstimate:
+    """A trajectory tracker's estimate from GPS fixes (LKF, EKF or UKF on a constant-velocity model), beside the
+    navigation estimate; positions about the navigation origin."""
+
+    time_us: int
+    kind: str
+    pos_ne_m: tuple[float, float]
+    vel_ne_mps: tuple[float, float]
+    pos_sigma_m: float  # sqrt of the larger horizontal position variance
+
+
 Sample = ImuSample | GpsFix | AirData | BaroSample | FcStatus | FcHealth | FcAttitude | FcPosition
-CoreOutput = AttitudeSetpoint | ModeRequest | EngageEvent
+CoreOutput = AttitudeSetpoint | ModeRequest | EngageEvent | TrackEstimate

@@ -128,3 +128,23 @@ def test_same_samples_same_setpoints_bit_for_bit() -> None:
     a = run(core(), samples)
     b = run(core(), samples)
     assert a == b
+
+
+@pytest.mark.parametrize("kind", ["lkf", "ekf", "ukf"])
+def test_a_selected_tracker_runs_beside_the_estimate(kind: str) -> None:
+    from companion.config import TrackerConfig
+
+    c = CompanionCore(ControlConfig(), HoldConfig(), TrackerConfig(kind=kind))
+    lat0 = LAT
+    outs = []
+    for k in range(50):  # 10 m/s north at 5 Hz
+        t = k * 200_000
+        fix = GpsFix(t, 3, lat0 + 10.0 * k * 0.2 / 111_000.0, LON, 100.0, 10.0, 0.0, 12, 0.8, 1.2)
+        outs += c.step(fix)
+    from companion.types import TrackEstimate
+
+    tracks = [o for o in outs if isinstance(o, TrackEstimate)]
+    assert len(tracks) == 50 and tracks[-1].kind == kind
+    assert tracks[-1].vel_ne_mps[0] == pytest.approx(10.0, abs=0.2)
+    assert tracks[-1].pos_ne_m[0] == pytest.approx(98.0 * 1.0, rel=0.02)
+    assert not any(isinstance(o, AttitudeSetpoint) for o in outs)

@@ -1,0 +1,39 @@
+"""A seed-2 tracker (LKF, EKF or UKF) on the GPS fixes: constant velocity in north-east about the nav origin."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from companion.geo import LocalFrame
+from companion.nav.trackers import Kind, Tracker, constant_velocity_ne, make_tracker
+from companion.types import GpsFix, TrackEstimate
+
+MAX_GAP_US = 5_000_000  # a longer gap restarts the track
+
+
+class GpsTracker:
+    def __init__(self, kind: Kind, accel_sigma_mps2: float, pos_sigma_m: float, vel_sigma_mps: float) -> None:
+        self.kind = kind
+        self._model = constant_velocity_ne(accel_sigma_mps2, pos_sigma_m, vel_sigma_mps)
+        self._tracker: Tracker | None = None
+        self._last_us = 0
+
+    def reset(self) -> None:
+        self._tracker = None
+
+    def update(self, fix: GpsFix, origin: LocalFrame) -> TrackEstimate | None:
+        if not fix.has_3d_fix or fix.ground_speed_mps is None or fix.course_rad is None:
+            return None
+        n, e, _ = origin.to_ned(fix.lat_deg, fix.lon_deg, fix.alt_msl_m)
+        v = fix.ground_speed_mps
+        z = np.array([n, e, v * math.cos(fix.course_rad), v * math.sin(fix.course_rad)])
+        if self._tracker is None or not 0 < fix.time_us - self._last_us <= MAX_GAP_US:
+            self._tracker = make_tracker(self.kind, self._model, z, np.diag([4.0, 4.0, 1.0, 1.0]))
+        else:
+            self._tracker.step(z, np.zeros(0), (fix.time_us - self._last_us) * 1e-6)
+        self._last_us = fix.time_us
+        x, p = self._tracker.x, self._tracker.P
+        return TrackEstimate(fix.time_us, self.kind, (float(x[0]), float(x[1])), (float(x[2]), float(x[3])),
+                             math.sqrt(max(float(p[0, 0]), float(p[1, 1]))))
