@@ -43,15 +43,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+def run_command(prog: str, args: argparse.Namespace) -> int:
+    """Run a subcommand: our errors become one line and exit 2, Ctrl-C exits 130 (shared with ``sitl``)."""
     try:
         return int(args.func(args))
     except CompanionError as exc:
-        print(f"companion: {exc}", file=sys.stderr)
+        print(f"{prog}: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_command("companion", build_parser().parse_args(argv))
 
 
 if __name__ == "__main__":

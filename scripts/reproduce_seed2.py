@@ -17,6 +17,7 @@ import sys
 import time
 from collections import defaultdict
 from pathlib import Path
+from typing import Any
 
 from companion.nav.trackers import KINDS
 from sitl.seed2 import SCENARIOS, RunResult, run_one, simulate_truth
@@ -104,6 +105,12 @@ def plot(results: list[RunResult], out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    def save(fig: Any, path: Path) -> Path:
+        fig.tight_layout()
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        return path
+
     written = []
     first = {(r.scenario, r.config, r.kind): r for r in results if r.seed == 0}
     for name, sc in SCENARIOS.items():
@@ -129,11 +136,7 @@ def plot(results: list[RunResult], out: Path) -> list[Path]:
         for ax in axes[-1]:
             ax.set_xlabel("time (s)")
         fig.suptitle(f"Seed 2, {sc.title}: position relative to the truth (seed 0; grey: before the seed's window)")
-        fig.tight_layout()
-        path = out / f"seed2-{name}.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
-        written.append(path)
+        written.append(save(fig, out / f"seed2-{name}.png"))
         # the trajectory itself, as the seed's figures show it
         r = first[(name, "seed", "ukf")]
         fig, ax = plt.subplots(figsize=(7, 5))
@@ -151,11 +154,7 @@ def plot(results: list[RunResult], out: Path) -> list[Path]:
             ax.axis("equal")
         ax.legend()
         ax.set_title(f"Seed 2, {sc.title}: trajectory")
-        fig.tight_layout()
-        path = out / f"seed2-{name}-trajectory.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
-        written.append(path)
+        written.append(save(fig, out / f"seed2-{name}-trajectory.png"))
     return written
 
 

@@ -7,7 +7,7 @@ import logging
 import sys
 from pathlib import Path
 
-from companion.errors import CompanionError
+from companion.cli import run_command
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -42,13 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), format="%(levelname)s %(name)s: %(message)s")
-    try:
-        return int(args.func(args))
-    except CompanionError as exc:
-        print(f"sitl: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
+    return run_command("sitl", args)
 
 
 if __name__ == "__main__":

@@ -85,13 +85,15 @@ class Tracker:
         # per step: (x_prior, P_prior, x_post, P_post, F), for the smoother
         self.history: list[tuple[Array, Array, Array, Array, Array]] = []
 
+    _f: Any  # the wrapped filterpy filter
+
     @property
     def x(self) -> Array:
-        raise NotImplementedError
+        return np.asarray(self._f.x, dtype=float)
 
     @property
     def P(self) -> Array:
-        raise NotImplementedError
+        return np.asarray(self._f.P, dtype=float)
 
     def step(self, z: Array | None, u: Array, dt: float) -> TrackStep:
         F = self.model.jacobian(self.x, dt, u)
@@ -126,14 +128,7 @@ class LinearTracker(Tracker):
         self.kf.P = np.array(P0, dtype=float)
         self.kf.H = model.H
         self.kf.R = model.R
-
-    @property
-    def x(self) -> Array:
-        return np.asarray(self.kf.x, dtype=float)
-
-    @property
-    def P(self) -> Array:
-        return np.asarray(self.kf.P, dtype=float)
+        self._f = self.kf
 
     def step(self, z: Array | None, u: Array, dt: float) -> TrackStep:
         A, B, c = self.lin.at(self.k, dt)
@@ -170,15 +165,8 @@ class ExtendedTracker(Tracker):
         self.ekf.x = np.array(x0, dtype=float)
         self.ekf.P = np.array(P0, dtype=float)
         self.ekf.R = model.R
+        self._f = self.ekf
         self._z_angles = model.z_angles()
-
-    @property
-    def x(self) -> Array:
-        return np.asarray(self.ekf.x, dtype=float)
-
-    @property
-    def P(self) -> Array:
-        return np.asarray(self.ekf.P, dtype=float)
 
     def _predict(self, u: Array, dt: float, F: Array, Q: Array) -> None:
         self.ekf.dt = dt
@@ -214,14 +202,7 @@ class UnscentedTracker(Tracker):
         self.ukf.x = np.array(x0, dtype=float)
         self.ukf.P = np.array(P0, dtype=float)
         self.ukf.R = model.R
-
-    @property
-    def x(self) -> Array:
-        return np.asarray(self.ukf.x, dtype=float)
-
-    @property
-    def P(self) -> Array:
-        return np.asarray(self.ukf.P, dtype=float)
+        self._f = self.ukf
 
     def _predict(self, u: Array, dt: float, F: Array, Q: Array) -> None:
         self.ukf.Q = Q
