@@ -28,7 +28,7 @@ from companion.mavlink.link import Link, LinkState
 from companion.mavlink.modes import external_control_mode
 from companion.mavlink.transport import Transport, transport_from_url
 from companion.nmea import NmeaGps
-from companion.types import AttitudeSetpoint, EngageEvent, GpsFix, ModeRequest, TrackEstimate
+from companion.types import AttitudeSetpoint, EngageEvent, EngageState, GpsFix, ModeRequest, TrackEstimate
 
 log = logging.getLogger(__name__)
 
@@ -126,6 +126,7 @@ class CompanionService:
             self._nmea_reader = NmeaReader(config.gps.nmea_device, config.gps.nmea_baud)
         self._last_status_s = clock()
         self._last_link_state = self.link.state
+        self._was_controlling = False
         self.stop_event = threading.Event()
 
     # -- one iteration ------------------------------------------------------------------------------------------
@@ -168,10 +169,13 @@ class CompanionService:
                 self.stats.last_track = out  # recorded to MCAP once the recorder lands
             elif isinstance(out, EngageEvent):
                 self.stats.engage_events.append(f"{out.time_us / 1e6:.2f}s {out.state.value}: {out.reason}")
-                if out.state.value == "controlling":
+                if out.state is EngageState.CONTROLLING:
                     log.info("controlling: %s", out.reason)
+                elif self._was_controlling:
+                    log.warning("stopped controlling (%s): %s", out.state.value, out.reason)
                 else:
-                    log.warning("not controlling (%s): %s", out.state.value, out.reason)
+                    log.info("not controlling (%s): %s", out.state.value, out.reason)
+                self._was_controlling = out.state is EngageState.CONTROLLING
 
     def _send_setpoint(self, sp: AttitudeSetpoint) -> None:
         target = self.link.target

@@ -116,6 +116,13 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
     if "scenario" not in data:
         raise ConfigError(f"{path}: the [scenario] section is required (name, duration_s, seed)")
     sections = {name: load_section(cls, data.get(name, {}), path, name) for name, cls in SECTIONS.items()}
+    from sitl.dynamics import AIRCRAFT_DIR
+
+    model = sections["aircraft"].model
+    known = sorted(p.stem for p in AIRCRAFT_DIR.glob("*.toml"))
+    if model not in known:
+        later = " (JSBSim plants come with the JSBSim issue)" if model.startswith("jsbsim:") else ""
+        raise ConfigError(f"{path}: aircraft.model = {model!r}: no such airframe{later}; known: {', '.join(known)}")
     thresholds = {}
     for key, value in data.get("pass", {}).items():
         if key not in metric_keys:
