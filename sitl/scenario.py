@@ -119,10 +119,11 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
     from sitl.dynamics import AIRCRAFT_DIR
 
     model = sections["aircraft"].model
-    known = sorted(p.stem for p in AIRCRAFT_DIR.glob("*.toml"))
-    if model not in known:
+    airframes = sorted(p.stem for p in AIRCRAFT_DIR.glob("*.toml"))
+    if model not in airframes:
         later = " (JSBSim plants come with the JSBSim issue)" if model.startswith("jsbsim:") else ""
-        raise ConfigError(f"{path}: aircraft.model = {model!r}: no such airframe{later}; known: {', '.join(known)}")
+        raise ConfigError(f"{path}: aircraft.model = {model!r}: no such airframe{later}; "
+                          f"known: {', '.join(airframes)}")
     thresholds = {}
     for key, value in data.get("pass", {}).items():
         if key not in metric_keys:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from pathlib import Path
@@ -32,10 +33,8 @@ def pump(link: Link, master: int | None, cond: object, timeout: float = 5.0) -> 
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if master is not None:
-            try:
+            with contextlib.suppress(BlockingIOError, OSError):
                 os.write(master, HB)
-            except (BlockingIOError, OSError):
-                pass
         link.poll(0.02)
         link.housekeeping(0)
         if cond():  # type: ignore[operator]
@@ -59,7 +58,5 @@ def test_serial_device_that_disappears_and_returns(tmp_path: Path) -> None:
         assert pump(link, master, lambda: link.state is LinkState.CONNECTED and link.counters["opens"] >= 2)
     finally:
         link.close()
-        try:
+        with contextlib.suppress(OSError):
             os.close(master)
-        except OSError:
-            pass
