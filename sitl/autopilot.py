@@ -242,12 +242,12 @@ class ArduPlaneEmulator:
             nxt = self._next_send.get(name, t)
             if t + 1e-9 >= nxt:
                 self._next_send[name] = max(nxt + 1.0 / hz, t + 0.5 / hz)
-                out.append(self._message(name, t))
+                out.append(self.message(name, t))
         out.extend(self.outbox)
         self.outbox.clear()
         return out
 
-    def _message(self, name: str, t: float) -> Any:
+    def message(self, name: str, t: float) -> Any:
         s, sens = self.plane.s, self.sensors
         ms = round(t * 1000)
         us = round(t * 1e6)

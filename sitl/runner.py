@@ -30,7 +30,7 @@ import numpy as np
 from companion.errors import CompanionError
 from companion.geo import LocalFrame, wrap_pi
 from sitl.atmosphere import SteadyWind, calibrated_airspeed
-from sitl.autopilot import GUIDED, MODE_NAMES, ArduPlaneEmulator
+from sitl.autopilot import GUIDED, MODE_NAMES, ArduPlaneEmulator, ArduPlaneProfile
 from sitl.dynamics import AttitudeResponse, initial_state, load_airframe
 from sitl.metrics import MetricsRecorder
 from sitl.scenario import Scenario
@@ -87,11 +87,11 @@ class Simulation:
         rng = np.random.default_rng(sc.scenario.seed)
         s = sc.sensors
         self.sensors = SensorSuite(s.gps, s.imu, s.airspeed, s.baro, self.frame, rng)
-        self.emulator = ArduPlaneEmulator(self.plane, self.sensors, self.frame, mode=st.mode, armed=st.armed,
-                                          system_id=sc.autopilot.system_id)
-        self.emulator.p = type(self.emulator.p)(cruise_airspeed_mps=st.airspeed_mps)
+        self.emulator = ArduPlaneEmulator(self.plane, self.sensors, self.frame,
+                                          ArduPlaneProfile(cruise_airspeed_mps=st.airspeed_mps), mode=st.mode,
+                                          armed=st.armed, system_id=sc.autopilot.system_id)
         self.loop = 0
-        self.sensors.update(self.plane.s)
+        self.fresh = self.sensors.update(self.plane.s)  # the sensors that produced at the current loop
 
     @property
     def time_s(self) -> float:
@@ -106,7 +106,7 @@ class Simulation:
             self.plane.step(dt / SUBSTEPS, u, wind)
         self.loop += 1
         self.plane.s.time_s = self.time_s  # no drift from summing floats
-        self.sensors.update(self.plane.s)
+        self.fresh = self.sensors.update(self.plane.s)
         return self.emulator.due_messages(self.time_s)
 
 
@@ -227,7 +227,7 @@ class Runner:
                 raise SitlError(f"no answer from the companion at {self.daemon_addr} within "
                                 f"{STARTUP_TIMEOUT_S:.0f} s")
             if not self.daemon_heard:
-                self._send([emu._message("HEARTBEAT", 0.0)])
+                self._send([emu.message("HEARTBEAT", 0.0)])
                 self._receive(0.2)
                 continue
             barrier -= 1  # negative ids never clash with the loop's
@@ -307,13 +307,9 @@ class Runner:
         cas = calibrated_airspeed(s.airspeed_mps, s.alt_m)
         self.metrics.sample(t, s.alt_m - self.sc.hold_alt_m, cas - self.sc.hold_airspeed_mps, heading_err,
                             emu.controls.rudder)
-        if "gps" in self._fresh_sensors():
-            assert self.sim.sensors.gps is not None
-            self.metrics.gps(t, self.sim.sensors.gps.err_h_m)
-
-    def _fresh_sensors(self) -> set[str]:
-        g = self.sim.sensors.gps
-        return {"gps"} if g is not None and abs(g.time_s - self.sim.time_s) < 1e-9 else set()
+        gps = self.sim.sensors.gps
+        if "gps" in self.sim.fresh and gps is not None:
+            self.metrics.gps(t, gps.err_h_m)
 
     def _print_progress(self, t: float, wall: float) -> None:
         s, emu = self.sim.plane.s, self.sim.emulator

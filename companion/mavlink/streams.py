@@ -11,6 +11,7 @@ import logging
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from companion.mavlink import encode
 from companion.mavlink.dialect import mavlink
 
 log = logging.getLogger(__name__)
@@ -67,8 +68,6 @@ class StreamManager:
             self._request(s, wall_s)
 
     def _request(self, s: StreamStatus, wall_s: float) -> None:
-        from companion.mavlink import encode
-
         s.state = "pending"
         s.tries += 1
         s.requests += 1

@@ -40,7 +40,7 @@ EMU = _emulator()
 def test_imu_round_trip(accel: list[float], gyro: list[float], t_us: int) -> None:
     EMU.sensors.imu = ImuReading(t_us / 1e6, (accel[0], accel[1], accel[2]), (gyro[0], gyro[1], gyro[2]))
     d = Decoder()
-    (s,) = _through_the_wire(EMU, EMU._message("RAW_IMU", t_us / 1e6), d)
+    (s,) = _through_the_wire(EMU, EMU.message("RAW_IMU", t_us / 1e6), d)
     assert isinstance(s, ImuSample)
     # RAW_IMU quantises to 1 mG and 1 mrad/s
     assert np.allclose(s.accel_frd_mps2, accel, atol=0.5e-3 * 9.80665 + 1e-9)
@@ -53,7 +53,7 @@ def test_imu_round_trip(accel: list[float], gyro: list[float], t_us: int) -> Non
 def test_gps_round_trip(lat: float, lon: float, alt: float, speed: float, course: float) -> None:
     vel = (speed * math.cos(course), speed * math.sin(course), 0.0)
     EMU.sensors.gps = GpsReading(12.5, lat, lon, alt, vel, 0.0)
-    (s,) = _through_the_wire(EMU, EMU._message("GPS_RAW_INT", 12.5), Decoder())
+    (s,) = _through_the_wire(EMU, EMU.message("GPS_RAW_INT", 12.5), Decoder())
     assert isinstance(s, GpsFix)
     assert abs(s.lat_deg - lat) <= 0.6e-7 and abs(s.lon_deg - lon) <= 0.6e-7  # degE7
     assert abs(s.alt_msl_m - alt) <= 0.6e-3
@@ -68,7 +68,7 @@ def test_gps_round_trip(lat: float, lon: float, alt: float, speed: float, course
 def test_attitude_round_trip(roll: float, pitch: float, yaw: float, t_ms: int) -> None:
     emu = _emulator()
     emu.plane.s.roll_rad, emu.plane.s.pitch_rad, emu.plane.s.chi_rad = roll, pitch, yaw
-    (s,) = _through_the_wire(emu, emu._message("ATTITUDE", t_ms / 1000), Decoder())
+    (s,) = _through_the_wire(emu, emu.message("ATTITUDE", t_ms / 1000), Decoder())
     assert isinstance(s, FcAttitude)
     assert s.time_us == t_ms * 1000
     assert abs(s.roll_rad - roll) < 1e-6 and abs(s.pitch_rad - pitch) < 1e-6
