@@ -161,7 +161,8 @@ def plot(results: list[RunResult], out: Path) -> list[Path]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, default=20, help="measurement-noise seeds per run (default 20)")
-    parser.add_argument("--rate-hz", type=float, default=1.0, help="measurement rate (the seed's is 1 Hz)")
+    parser.add_argument("--rate-hz", type=float, default=1.0,
+                        help="measurement rate (the seed's is 1 Hz; its configuration keeps its Q per step as printed)")
     parser.add_argument("--out", type=Path, default=Path("runs/seed2"), help="where the PNG plots go")
     parser.add_argument("--scenarios", nargs="*", choices=list(SCENARIOS), help="a subset (default: all five)")
     parser.add_argument("--no-plots", action="store_true")
