@@ -96,9 +96,7 @@ class Tracker:
         return np.asarray(self._f.P, dtype=float)
 
     def step(self, z: Array | None, u: Array, dt: float) -> TrackStep:
-        F = self.model.jacobian(self.x, dt, u)
-        Q = self.model.Q(self.x, dt, u)
-        self._predict(u, dt, F, Q)
+        F = self._predict(u, dt, self.model.Q(self.x, dt, u))
         prior, p_prior = self.x.copy(), self.P.copy()
         if z is not None:
             self._update(np.asarray(z, dtype=float))
@@ -108,7 +106,8 @@ class Tracker:
             raise FloatingPointError(f"{self.kind} on {self.model.name} diverged at step {self.k}")
         return TrackStep(prior, self.x.copy(), self.P.copy())
 
-    def _predict(self, u: Array, dt: float, F: Array, Q: Array) -> None:
+    def _predict(self, u: Array, dt: float, Q: Array) -> Array:
+        """Predict over dt; return the state-transition matrix used (the smoother needs it)."""
         raise NotImplementedError
 
     def _update(self, z: Array) -> None:
@@ -130,19 +129,14 @@ class LinearTracker(Tracker):
         self.kf.R = model.R
         self._f = self.kf
 
-    def step(self, z: Array | None, u: Array, dt: float) -> TrackStep:
+    def _predict(self, u: Array, dt: float, Q: Array) -> Array:
         A, B, c = self.lin.at(self.k, dt)
-        Q = self.model.Q(self.x, dt, u)
         # the affine term rides on an extra, constant input of 1
         self.kf.predict(u=np.append(u[: B.shape[1]], 1.0), B=np.column_stack([B, c]), F=A, Q=Q)
-        prior, p_prior = self.x.copy(), self.P.copy()
-        if z is not None:
-            self.kf.update(np.asarray(z, dtype=float))
-        self.k += 1
-        self.history.append((prior, p_prior, self.x.copy(), self.P.copy(), A))
-        if not np.all(np.isfinite(self.x)):
-            raise FloatingPointError(f"lkf on {self.model.name} diverged at step {self.k}")
-        return TrackStep(prior, self.x.copy(), self.P.copy())
+        return A
+
+    def _update(self, z: Array) -> None:
+        self.kf.update(z)
 
 
 class _Ekf(ExtendedKalmanFilter):  # type: ignore[misc]
@@ -168,11 +162,13 @@ class ExtendedTracker(Tracker):
         self._f = self.ekf
         self._z_angles = model.z_angles()
 
-    def _predict(self, u: Array, dt: float, F: Array, Q: Array) -> None:
+    def _predict(self, u: Array, dt: float, Q: Array) -> Array:
+        F = self.model.jacobian(self.x, dt, u)
         self.ekf.dt = dt
         self.ekf.F = F
         self.ekf.Q = Q
         self.ekf.predict(u=u)
+        return F
 
     def _update(self, z: Array) -> None:
         H = self.model.H
@@ -204,9 +200,11 @@ class UnscentedTracker(Tracker):
         self.ukf.R = model.R
         self._f = self.ukf
 
-    def _predict(self, u: Array, dt: float, F: Array, Q: Array) -> None:
+    def _predict(self, u: Array, dt: float, Q: Array) -> Array:
+        F = self.model.jacobian(self.x, dt, u)  # not used by the UKF itself: for the (extended) RTS smoother
         self.ukf.Q = Q
         self.ukf.predict(dt=dt, u=u)
+        return F
 
     def _update(self, z: Array) -> None:
         self.ukf.update(z)
