@@ -8,6 +8,7 @@ file, the key, the value and what is allowed. Both the daemon's and the simulato
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 import types
 import typing
@@ -42,6 +43,8 @@ def describe(field: dataclasses.Field[Any], tp: Any) -> str:
     m = field.metadata
     if m.get("choices"):
         return "one of " + ", ".join(repr(c) for c in m["choices"])
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        return "one of " + ", ".join(repr(c.value) for c in tp)
     kind = _type_name(tp)
     lo, hi = m.get("lo"), m.get("hi")
     if lo is not None and hi is not None:
@@ -77,6 +80,11 @@ def _check_value(value: Any, field: dataclasses.Field[Any], tp: Any, where: str)
     def bad(why: str) -> ConfigError:
         return ConfigError(f"{where} = {value!r}: {why}; allowed: {describe(field, declared)}")
 
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        try:
+            return tp(value)
+        except ValueError:
+            raise bad("not a known choice") from None
     if origin is tuple:
         if not isinstance(value, list):
             raise bad("not a list")
@@ -136,5 +144,7 @@ def document(cls: type[Any], section: str) -> str:
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[operator]
         if isinstance(default, types.MappingProxyType):
             default = dict(default)
+        elif isinstance(default, enum.Enum):
+            default = default.value
         rows.append(f"| `{f.name}` | `{default!r}` | {describe(f, hints[f.name])} | {f.metadata.get('doc', '')} |")
     return "\n".join(rows) + "\n"
