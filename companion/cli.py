@@ -19,11 +19,11 @@ def setup_logging(level: str) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from companion.config import load_config
+    from companion.config_file import load_config
     from companion.service import CompanionService
 
     config = load_config(args.config)
-    setup_logging(args.log_level or config.log.level)
+    setup_logging(args.log_level or config.log.level.value)
     service = CompanionService(config)
     code = service.run()
     if args.summary:

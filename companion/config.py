@@ -1,16 +1,20 @@
-"""The daemon's configuration: TOML -> validated frozen dataclasses. Errors name the file, the key and the value."""
+"""The daemon's configuration types: a mapping (a parsed TOML document) -> validated frozen dataclasses.
+
+Pure: no file or TOML reading here (that is :mod:`companion.config_file`), so the core can import its parameter
+types. Errors name the file, the key and the value. Every field is in SI units; keys that users write in degrees
+(``heading_deg``, ``max_bank_deg`` ...) are converted once, at load (see :func:`companion.params.param`).
+"""
 
 from __future__ import annotations
 
-import tomllib
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from companion.errors import ConfigError
-from companion.params import load_section, param
-
-PROFILES = ("arduplane", "px4")
+from companion.params import DEG_TO_RAD, load_section, param
+from companion.types import LogLevel, Profile, TrackerKind
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,10 +50,14 @@ class StreamConfig:
 
 @dataclass(frozen=True, slots=True)
 class ControlConfig:
-    profile: str = param("arduplane", choices=PROFILES, doc="how setpoints are encoded and modes are named")
+    profile: Profile = param(Profile.ARDUPLANE, doc="how setpoints are encoded and modes are named")
     setpoint_rate_hz: float = param(25.0, lo=10.0, hi=100.0, unit="Hz", doc="on the flight controller's clock")
-    max_input_age_s: float = param(0.5, lo=0.05, hi=5.0, unit="s", doc="attitude older than this: no setpoint")
+    max_attitude_age_s: float = param(0.5, lo=0.05, hi=5.0, unit="s",
+                                      doc="attitude older than this: estimate unhealthy, no setpoint "
+                                      "(was max_input_age_s)")
     max_gps_age_s: float = param(2.0, lo=0.2, hi=10.0, unit="s", doc="GPS fix older than this: estimate unhealthy")
+    max_airspeed_age_s: float = param(2.0, lo=0.1, hi=10.0, unit="s",
+                                      doc="airspeed older than this is not used (ground speed stands in)")
     request_guided: bool = param(False, doc="ask once for GUIDED/OFFBOARD when the estimate is healthy and the "
                                  "vehicle is armed; never again after the pilot leaves it")
 
@@ -58,17 +66,23 @@ class ControlConfig:
 class HoldConfig:
     """The heading-and-altitude hold (a placeholder for mission guidance)."""
 
-    heading_deg: float = param(0.0, lo=-360.0, hi=360.0, unit="deg", doc="true heading to hold")
+    heading_rad: float = param(0.0, key="heading_deg", scale=DEG_TO_RAD, lo=-360.0, hi=360.0, unit="deg",
+                               doc="true heading to hold")
     alt_msl_m: float = param(100.0, lo=-500.0, hi=20000.0, unit="m", doc="altitude AMSL to hold")
     airspeed_mps: float = param(12.0, lo=3.0, hi=100.0, unit="m/s", doc="airspeed to hold")
     heading_tau_s: float = param(4.0, lo=0.5, hi=60.0, unit="s", doc="heading error time constant")
-    max_bank_deg: float = param(30.0, lo=5.0, hi=60.0, unit="deg")
+    max_bank_rad: float = param(math.radians(30.0), key="max_bank_deg", scale=DEG_TO_RAD, lo=5.0, hi=60.0,
+                                unit="deg")
     alt_tau_s: float = param(5.0, lo=0.5, hi=60.0, unit="s", doc="height error time constant")
     max_climb_mps: float = param(2.0, lo=0.2, hi=20.0, unit="m/s")
-    pitch_min_deg: float = param(-15.0, lo=-45.0, hi=0.0, unit="deg")
-    pitch_max_deg: float = param(15.0, lo=0.0, hi=45.0, unit="deg")
-    pitch_per_climb_deg: float = param(5.0, lo=0.0, hi=30.0, unit="deg/(m/s)", doc="climb-rate error to pitch")
-    pitch_integral_deg_per_m: float = param(1.0, lo=0.0, hi=20.0, unit="deg/m",
+    pitch_min_rad: float = param(math.radians(-15.0), key="pitch_min_deg", scale=DEG_TO_RAD, lo=-45.0, hi=0.0,
+                                 unit="deg")
+    pitch_max_rad: float = param(math.radians(15.0), key="pitch_max_deg", scale=DEG_TO_RAD, lo=0.0, hi=45.0,
+                                 unit="deg")
+    pitch_per_climb_rad_per_mps: float = param(math.radians(5.0), key="pitch_per_climb_deg", scale=DEG_TO_RAD,
+                                               lo=0.0, hi=30.0, unit="deg/(m/s)", doc="climb-rate error to pitch")
+    pitch_integral_rad_per_m: float = param(math.radians(1.0), key="pitch_integral_deg_per_m", scale=DEG_TO_RAD,
+                                            lo=0.0, hi=20.0, unit="deg/m",
                                             doc="integrated climb-rate error (a height error) to pitch")
     thrust_trim: float = param(0.45, lo=0.0, hi=1.0, doc="thrust in level flight at the held airspeed")
     thrust_per_mps: float = param(0.08, lo=0.0, hi=1.0, unit="1/(m/s)", doc="airspeed error to thrust")
@@ -80,7 +94,7 @@ class HoldConfig:
 class TrackerConfig:
     """A trajectory tracker on the GPS fixes, beside the navigation estimate (seed 2's filters)."""
 
-    kind: str = param("none", choices=("none", "lkf", "ekf", "ukf"))
+    kind: TrackerKind = param(TrackerKind.NONE)
     accel_sigma_mps2: float = param(1.0, lo=0.01, hi=50.0, unit="m/s^2", doc="manoeuvre (process) noise")
     pos_sigma_m: float = param(1.0, lo=0.01, hi=100.0, unit="m", doc="used when the fix reports no accuracy")
     vel_sigma_mps: float = param(0.3, lo=0.01, hi=20.0, unit="m/s", doc="used when the fix reports no accuracy")
@@ -94,7 +108,7 @@ class GpsConfig:
 
 @dataclass(frozen=True, slots=True)
 class LogConfig:
-    level: str = param("info", choices=("debug", "info", "warning", "error"))
+    level: LogLevel = param(LogLevel.INFO)
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,22 +133,19 @@ SECTIONS: dict[str, type[Any]] = {
 }
 
 
-def parse_config(data: dict[str, Any], file: Path | str = "<config>") -> CompanionConfig:
+RENAMED = {("control", "max_input_age_s"): "control.max_attitude_age_s"}
+
+
+def parse_config(data: Mapping[str, Any], source: str = "<config>") -> CompanionConfig:
+    """Validate a parsed configuration document; ``source`` names it in errors (a file name)."""
+    source = str(source)
     unknown = sorted(set(data) - set(SECTIONS))
     if unknown:
-        raise ConfigError(f"{file}: unknown section [{unknown[0]}]; known sections: {', '.join(SECTIONS)}")
-    sections = {name: load_section(cls, data.get(name, {}), file, name) for name, cls in SECTIONS.items()}
+        raise ConfigError(f"{source}: unknown section [{unknown[0]}]; known sections: {', '.join(SECTIONS)}")
+    for (section, key), new in RENAMED.items():
+        table = data.get(section, {})
+        if isinstance(table, Mapping) and key in table:
+            raise ConfigError(f"{source}: {section}.{key} was renamed {new} (each input now has its own freshness "
+                              f"limit: max_attitude_age_s, max_gps_age_s, max_airspeed_age_s)")
+    sections = {name: load_section(cls, data.get(name, {}), source, name) for name, cls in SECTIONS.items()}
     return CompanionConfig(**sections)
-
-
-def load_config(path: Path | str) -> CompanionConfig:
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the configuration: {exc.strerror}") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
-    return parse_config(data, path)

@@ -3,6 +3,11 @@
 A component's configuration is a frozen dataclass whose fields are made with :func:`param`. :func:`load_section`
 builds it from a TOML table, refusing unknown keys, wrong types and out-of-range values with one line that names the
 file, the key, the value and what is allowed. Both the daemon's and the simulator's files use it.
+
+A field may hold its value in SI units while users write it in another unit under another key: ``param(
+math.radians(30.0), key="max_bank_deg", unit="deg", scale=DEG_TO_RAD, lo=5.0, hi=60.0)`` declares a field (say
+``max_bank_rad``) read from ``max_bank_deg`` in degrees (range and documentation in degrees) and multiplied by
+``scale`` once, at load. So each component has one parameter dataclass, in SI units, declared once.
 """
 
 from __future__ import annotations
@@ -13,12 +18,15 @@ import math
 import types
 import typing
 from collections.abc import Mapping
-from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from companion.errors import ConfigError
 
+if TYPE_CHECKING:  # annotations only: the pure core imports no file machinery
+    from pathlib import Path
+
 T = TypeVar("T")
+DEG_TO_RAD = math.pi / 180.0  # the same factor as math.radians, so values are bit-identical to it
 
 
 def param(
@@ -29,9 +37,16 @@ def param(
     hi: float | None = None,
     choices: tuple[str, ...] | None = None,
     doc: str = "",
+    key: str | None = None,
+    scale: float | None = None,
 ) -> Any:
-    """A dataclass field carrying its unit, allowed range or choices, and a one-line description."""
-    meta = {"unit": unit, "lo": lo, "hi": hi, "choices": choices, "doc": doc}
+    """A dataclass field carrying its unit, allowed range or choices, and a one-line description.
+
+    ``key`` (with ``scale``): the name users write, in ``unit``; the field holds ``value * scale`` (SI).
+    """
+    if (key is None) != (scale is None):
+        raise ValueError("param(): key and scale go together")
+    meta = {"unit": unit, "lo": lo, "hi": hi, "choices": choices, "doc": doc, "key": key, "scale": scale}
     if isinstance(default, (list, dict)):
         frozen = tuple(default) if isinstance(default, list) else types.MappingProxyType(dict(default))
         return dataclasses.field(default_factory=lambda: frozen, metadata=meta)
@@ -119,7 +134,7 @@ def load_section(cls: type[T], table: Mapping[str, Any], file: Path | str, secti
     """Build the dataclass ``cls`` from a TOML table, validating every key."""
     if not isinstance(table, Mapping):
         raise ConfigError(f"{file}: [{section}] must be a table, not {table!r}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    fields = {key_of(f): f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     hints = typing.get_type_hints(cls)
     unknown = sorted(set(table) - set(fields))
     if unknown:
@@ -127,13 +142,23 @@ def load_section(cls: type[T], table: Mapping[str, Any], file: Path | str, secti
             f"{file}: unknown key {section}.{unknown[0]}; known keys in [{section}]: {', '.join(sorted(fields))}"
         )
     values = {}
-    for name, value in table.items():
-        field, tp = fields[name], hints[name]
+    for key, value in table.items():
+        field = fields[key]
+        name, tp = field.name, hints[field.name]
         if dataclasses.is_dataclass(tp):
-            values[name] = load_section(tp, value, file, f"{section}.{name}")  # type: ignore[arg-type]
+            values[name] = load_section(tp, value, file, f"{section}.{key}")  # type: ignore[arg-type]
         else:
-            values[name] = _check_value(value, field, tp, f"{file}: {section}.{name}")
+            values[name] = _check_value(value, field, tp, f"{file}: {section}.{key}")
+            scale = field.metadata.get("scale")
+            if scale is not None:
+                values[name] = values[name] * scale
     return cls(**values)
+
+
+def key_of(field: dataclasses.Field[Any]) -> str:
+    """The name users write for a field: its ``key`` if declared, else the field's own name."""
+    key = field.metadata.get("key")
+    return key if isinstance(key, str) else field.name
 
 
 def document(cls: type[Any], section: str) -> str:
@@ -146,5 +171,7 @@ def document(cls: type[Any], section: str) -> str:
             default = dict(default)
         elif isinstance(default, enum.Enum):
             default = default.value
-        rows.append(f"| `{f.name}` | `{default!r}` | {describe(f, hints[f.name])} | {f.metadata.get('doc', '')} |")
+        if f.metadata.get("scale") is not None:
+            default = round(default / f.metadata["scale"], 9)
+        rows.append(f"| `{key_of(f)}` | `{default!r}` | {describe(f, hints[f.name])} | {f.metadata.get('doc', '')} |")
     return "\n".join(rows) + "\n"

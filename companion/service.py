@@ -3,7 +3,13 @@
 One thread does everything that a setpoint depends on, in message order: read, decode, step the core, send.
 TIMESYNC requests are answered in that same order, so a peer that sends a request after a batch of samples gets
 its answer only after every setpoint those samples produced has been sent (the SITL's lockstep relies on this;
-see docs/architecture.md). Wall time is used only for link liveness, reconnection and retries.
+see docs/architecture.md). Wall time is used only for link liveness, reconnection and retries, and it is always the
+injected clock's (the SITL runs the service in-process on a simulated clock).
+
+The loop never dies of input: an exception while handling one message or one sample (decode, core, encode, a link
+service) is caught at that boundary, counted by exception type (``summary()["faults"]``) and logged at most once per
+type per ``FAULT_LOG_PERIOD_S``; the daemon goes on. Everything it keeps is bounded: ``ServiceStats.engage_events``
+(``ENGAGE_HISTORY``), the link's state changes, the decoder's reject reasons, the fault types (``MAX_FAULT_TYPES``).
 """
 
 from __future__ import annotations
@@ -15,25 +21,39 @@ import signal
 import socket
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable
 from typing import Any
 
 from companion.config import CompanionConfig
-from companion.core import CompanionCore
+from companion.factory import build_core
 from companion.mavlink import encode
 from companion.mavlink.decode import Decoder
-from companion.mavlink.dialect import mavlink
 from companion.mavlink.link import Link, LinkState
 from companion.mavlink.modes import external_control_mode
+from companion.mavlink.services import TimeSyncResponder
 from companion.mavlink.transport import Transport, transport_from_url
 from companion.nmea import NmeaGps
-from companion.types import AttitudeSetpoint, EngageEvent, EngageState, GpsFix, ModeRequest, TrackEstimate
+from companion.sink import NullSink, StepSink
+from companion.types import (
+    AttitudeSetpoint,
+    EngageEvent,
+    EngageState,
+    FcReboot,
+    GpsFix,
+    ModeRequest,
+    Sample,
+    TrackEstimate,
+)
 
 log = logging.getLogger(__name__)
 
 POLL_S = 0.02
 STATUS_PERIOD_S = 10.0
+ENGAGE_HISTORY = 100  # engagement changes kept in ServiceStats.engage_events
+MAX_FAULT_TYPES = 32  # distinct exception types counted apart; more go under OTHER_FAULTS
+OTHER_FAULTS = "other"
+FAULT_LOG_PERIOD_S = 10.0  # at most one log line per exception type per this long (injected clock)
 
 
 def sd_notify(message: str) -> None:
@@ -85,10 +105,10 @@ class NmeaReader(threading.Thread):
 class ServiceStats:
     setpoints_sent: int = 0
     mode_requests: int = 0
-    timesync_replies: int = 0
     track_estimates: int = 0
     last_track: TrackEstimate | None = None
-    engage_events: list[str] = dataclasses.field(default_factory=list)
+    engage_events: deque[str] = dataclasses.field(default_factory=lambda: deque(maxlen=ENGAGE_HISTORY))
+    faults: Counter[str] = dataclasses.field(default_factory=Counter)  # by exception type name
 
 
 class CompanionService:
@@ -97,6 +117,7 @@ class CompanionService:
         config: CompanionConfig,
         transport: Transport | None = None,
         clock: Callable[[], float] = time.monotonic,
+        sink: StepSink | None = None,
     ) -> None:
         self.config = config
         link_cfg = config.link
@@ -113,11 +134,14 @@ class CompanionService:
             stream_window_s=link_cfg.stream_window_s,
             min_rate_fraction=link_cfg.min_rate_fraction,
         )
+        self.timesync = TimeSyncResponder(self.link.send, clock)
+        self.link.services.append(self.timesync)
         self.decoder = Decoder()
-        self.core = CompanionCore(config.control, config.hold, config.tracker)
+        self.core = build_core(config)
+        self.sink: StepSink = sink if sink is not None else NullSink()
         self.stats = ServiceStats()
         self._clock = clock
-        self._reboots_seen = 0
+        self._fault_logged_s: dict[str, float] = {}
         self._profile = config.control.profile
         self._nmea: NmeaGps | None = None
         self._nmea_reader: NmeaReader | None = None
@@ -131,51 +155,72 @@ class CompanionService:
 
     # -- one iteration ------------------------------------------------------------------------------------------
     def step(self, timeout_s: float = POLL_S) -> None:
-        for msg in self.link.poll(timeout_s):
-            self.handle(msg)
+        self.link.poll(timeout_s, self.handle)
         if self._nmea is not None and self._nmea_reader is not None:
             for line in self._nmea_reader.take():
-                fix = self._nmea.feed(line, self.decoder.fc_time_us)
+                try:
+                    fix = self._nmea.feed(line, self.decoder.fc_time_us)
+                except Exception as exc:  # one bad line must not stop the loop
+                    self._fault(exc)
+                    continue
                 if fix is not None:
                     self._run_core(fix)
         self.link.housekeeping(self.decoder.fc_time_us)
         self._report()
 
     def handle(self, msg: Any) -> None:
-        msg_id = msg.get_msgId()
-        if msg_id == mavlink.MAVLINK_MSG_ID_TIMESYNC:
-            if msg.tc1 == 0:  # a request: answer with our clock, echoing theirs
-                self.link.send(encode.timesync_reply(time.monotonic_ns(), msg.ts1))
-                self.stats.timesync_replies += 1
+        """One message, in arrival order: the link and its services (TIMESYNC answered here), then its samples."""
+        try:
+            self.link.observe(msg)
+            samples = self.decoder.decode(msg)
+        except Exception as exc:  # the loop never dies of input
+            self._fault(exc)
             return
-        samples = self.decoder.decode(msg)
-        if self.decoder.reboots != self._reboots_seen:
-            self._reboots_seen = self.decoder.reboots
-            self.core.reset()
-            self.link.on_reboot()
         for sample in samples:
             if self._nmea is not None and isinstance(sample, GpsFix):
                 continue  # the attached NMEA receiver is the GPS in use
             self._run_core(sample)
 
-    def _run_core(self, sample: Any) -> None:
-        for out in self.core.step(sample):
-            if isinstance(out, AttitudeSetpoint):
-                self._send_setpoint(out)
-            elif isinstance(out, ModeRequest):
-                self._request_mode(out)
-            elif isinstance(out, TrackEstimate):
+    def _run_core(self, sample: Sample) -> None:
+        """One sample through the core and onto the link; a failure is counted and the loop goes on."""
+        try:
+            if isinstance(sample, FcReboot):
+                self.link.on_reboot()
+            result = self.core.step(sample)
+            if result.setpoint is not None:
+                self._send_setpoint(result.setpoint)
+            if result.mode_request is not None:
+                self._request_mode(result.mode_request)
+            if result.track is not None:
                 self.stats.track_estimates += 1
-                self.stats.last_track = out  # recorded to MCAP once the recorder lands
-            elif isinstance(out, EngageEvent):
-                self.stats.engage_events.append(f"{out.time_us / 1e6:.2f}s {out.state.value}: {out.reason}")
-                if out.state is EngageState.CONTROLLING:
-                    log.info("controlling: %s", out.reason)
-                elif self._was_controlling:
-                    log.warning("stopped controlling (%s): %s", out.state.value, out.reason)
-                else:
-                    log.info("not controlling (%s): %s", out.state.value, out.reason)
-                self._was_controlling = out.state is EngageState.CONTROLLING
+                self.stats.last_track = result.track
+            for event in result.events:
+                self._on_engage_event(event)
+            self.sink.record(sample, result)
+        except Exception as exc:  # the loop never dies of input
+            self._fault(exc)
+
+    def _on_engage_event(self, out: EngageEvent) -> None:
+        self.stats.engage_events.append(f"{out.time_us / 1e6:.2f}s {out.state.value}: {out.reason}")
+        if out.state is EngageState.CONTROLLING:
+            log.info("controlling: %s", out.reason)
+        elif self._was_controlling:
+            log.warning("stopped controlling (%s): %s", out.state.value, out.reason)
+        else:
+            log.info("not controlling (%s): %s", out.state.value, out.reason)
+        self._was_controlling = out.state is EngageState.CONTROLLING
+
+    def _fault(self, exc: Exception) -> None:
+        kind = type(exc).__name__
+        if kind not in self.stats.faults and len(self.stats.faults) >= MAX_FAULT_TYPES:
+            kind = OTHER_FAULTS
+        self.stats.faults[kind] += 1
+        now = self._clock()
+        last = self._fault_logged_s.get(kind)
+        if last is None or now - last >= FAULT_LOG_PERIOD_S:
+            self._fault_logged_s[kind] = now
+            log.error("dropped one input after %s: %s (%d so far; at most one line per %.0f s)", kind, exc,
+                      self.stats.faults[kind], FAULT_LOG_PERIOD_S, exc_info=exc)
 
     def _send_setpoint(self, sp: AttitudeSetpoint) -> None:
         target = self.link.target
@@ -219,7 +264,7 @@ class CompanionService:
             "engage_state": self.core.state.value,
             "setpoints_sent": self.stats.setpoints_sent,
             "mode_requests": self.stats.mode_requests,
-            "timesync_replies": self.stats.timesync_replies,
+            "timesync_replies": self.timesync.replies,
             "track_estimates": self.stats.track_estimates,
             "last_track": None if self.stats.last_track is None else dataclasses.asdict(self.stats.last_track),
             "fc_reboots": self.decoder.reboots,
@@ -227,7 +272,8 @@ class CompanionService:
             "rejected": dict(self.decoder.rejected),
             "link_counters": dict(Counter(self.link.counters)),
             "streams": self.link.streams.summary(),
-            "engage_events": self.stats.engage_events[-20:],
+            "engage_events": list(self.stats.engage_events)[-20:],
+            "faults": dict(self.stats.faults),
         }
 
     # -- the loop -----------------------------------------------------------------------------------------------
@@ -241,7 +287,7 @@ class CompanionService:
         if self._nmea_reader is not None:
             self._nmea_reader.start()
         log.info("companion daemon starting on %s (profile %s, pass-through estimate)",
-                 self.link.transport.description, self._profile)
+                 self.link.transport.description, self._profile.value)
         try:
             while not self.stop_event.is_set():
                 self.step()
@@ -249,6 +295,7 @@ class CompanionService:
             if self._nmea_reader is not None:
                 self._nmea_reader.stop.set()
             self.link.close()
+            self.sink.close()
             sd_notify("STOPPING=1")
             log.info("stopped: %s", self.status_line())
         return 0

@@ -8,9 +8,43 @@ heavy; this module is the project's uORB.
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
 
 Vec3 = tuple[float, float, float]
+
+EMPTY_DIAGNOSTICS: Mapping[str, float] = MappingProxyType({})
+
+
+class Profile(enum.Enum):
+    """How setpoints are encoded and which mode accepts them (see docs/mavlink.md)."""
+
+    ARDUPLANE = "arduplane"
+    PX4 = "px4"
+
+
+class TrackerKind(enum.Enum):
+    """Which trajectory tracker runs beside the navigation estimate (seed 2's filters), if any."""
+
+    NONE = "none"
+    LKF = "lkf"
+    EKF = "ekf"
+    UKF = "ukf"
+
+
+class LogLevel(enum.Enum):
+    DEBUG = "debug"
+    INFO = "info"
+    WARNING = "warning"
+    ERROR = "error"
+
+
+class HeightDatum(enum.Enum):
+    """What a height is measured from: mean sea level (the geoid) or the WGS-84 ellipsoid."""
+
+    AMSL = "amsl"
+    ELLIPSOID = "ellipsoid"
 
 
 class Autopilot(enum.Enum):
@@ -65,10 +99,11 @@ class AirData:
     """
 
     time_us: int
-    airspeed_mps: float  # calibrated (indicated) airspeed
+    cas_mps: float  # calibrated (indicated) airspeed: what ArduPilot's AIRSPEED and VFR_HUD report
     healthy: bool
     synthetic: bool
     source: str  # the MAVLink message it came from
+    tas_mps: float | None = None  # true airspeed; None when the source does not say it
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,11 +173,34 @@ class FcPosition:
 
 
 @dataclass(frozen=True, slots=True)
+class FcReboot:
+    """The flight controller rebooted: its clock went back from ``previous_time_us`` to ``time_us``.
+
+    An event as a sample: the decoder emits it, the core resets on it, the link re-requests its streams from it,
+    and a replay of recorded samples reproduces it.
+    """
+
+    time_us: int
+    previous_time_us: int
+
+
+@dataclass(frozen=True, slots=True)
+class NavOrigin:
+    """The geodetic origin of the local NED frame, with the datum its height is measured from."""
+
+    lat_deg: float
+    lon_deg: float
+    height_m: float
+    datum: HeightDatum
+
+
+@dataclass(frozen=True, slots=True)
 class NavState:
     """The companion's navigation estimate.
 
     ``source`` names the estimator honestly: ``"passthrough"`` means the newest GPS fix and the flight controller's
-    own attitude, not a fused estimate.
+    own attitude, not a fused estimate. ``origin`` is the origin of ``pos_ned_m``. Airspeeds are None when unknown
+    or stale; ``airspeed_tas_mps`` is None when no air density is known to convert the calibrated one.
     """
 
     time_us: int
@@ -154,9 +212,11 @@ class NavState:
     roll_rad: float
     pitch_rad: float
     yaw_rad: float
-    airspeed_mps: float | None
+    airspeed_cas_mps: float | None
+    airspeed_tas_mps: float | None
     source: str
     healthy: bool
+    origin: NavOrigin
 
 
 @dataclass(frozen=True, slots=True)
@@ -219,5 +279,29 @@ class TrackEstimate:
     pos_sigma_m: float  # sqrt of the larger horizontal position variance
 
 
-Sample = ImuSample | GpsFix | AirData | BaroSample | FcStatus | FcHealth | FcAttitude | FcPosition
-CoreOutput = AttitudeSetpoint | ModeRequest | EngageEvent | TrackEstimate
+@dataclass(frozen=True, slots=True)
+class GuidanceOutput:
+    """What a guidance law makes of one navigation state: the setpoint, and its internals for the log."""
+
+    setpoint: AttitudeSetpoint
+    diagnostics: Mapping[str, float] = field(default_factory=lambda: EMPTY_DIAGNOSTICS)
+
+
+@dataclass(frozen=True, slots=True)
+class StepResult:
+    """Everything one ``core.step(sample)`` produced.
+
+    ``nav`` is set when the step made a new navigation estimate (a setpoint tick); ``diagnostics`` holds the
+    estimator's and guidance's internals, keyed ``"nav.NAME"`` and ``"guidance.NAME"`` (read-only mapping).
+    """
+
+    time_us: int
+    nav: NavState | None = None
+    setpoint: AttitudeSetpoint | None = None
+    mode_request: ModeRequest | None = None
+    events: tuple[EngageEvent, ...] = ()
+    track: TrackEstimate | None = None
+    diagnostics: Mapping[str, float] = field(default_factory=lambda: EMPTY_DIAGNOSTICS)
+
+
+Sample = ImuSample | GpsFix | AirData | BaroSample | FcStatus | FcHealth | FcAttitude | FcPosition | FcReboot

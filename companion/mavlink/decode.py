@@ -2,7 +2,10 @@
 
 The decoder keeps the little state decoding needs: the flight controller's newest clock reading (for messages
 without a timestamp), its identity, and its sensor health (to tell a real airspeed from ArduPlane's synthetic one).
-Bad messages (NaN, infinities, out-of-range values) are counted by reason and dropped.
+Bad messages (NaN, infinities, out-of-range values) are counted by reason and dropped; the reasons kept apart are
+bounded (``MAX_REJECT_REASONS``; the rest are counted under ``OTHER_REASONS``), since the peer controls them.
+A reboot of the flight controller (its clock going back) is itself a sample, :class:`FcReboot`, emitted before the
+first sample on the new clock.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from companion.types import (
     FcAttitude,
     FcHealth,
     FcPosition,
+    FcReboot,
     FcStatus,
     GpsFix,
     ImuSample,
@@ -44,6 +48,8 @@ UINT16_UNKNOWN = 0xFFFF
 UINT8_UNKNOWN = 0xFF
 UNIX_TIME_THRESHOLD_US = 10**15  # ~31 years after boot: larger time_usec values are UNIX time
 REBOOT_JUMP_US = 2_000_000  # the clock moving back by more than this is a reboot
+MAX_REJECT_REASONS = 32  # distinct "TYPE: reason" keys in Decoder.rejected; more go under OTHER_REASONS
+OTHER_REASONS = "other reasons"
 
 # ISA troposphere, for pressure altitude.
 ISA_P0_PA = 101325.0
@@ -80,6 +86,7 @@ class Decoder:
         self.autopilot = Autopilot.OTHER
         self.fc_time_us = 0
         self.reboots = 0
+        self._reboot: FcReboot | None = None
         self.rejected: collections.Counter[str] = collections.Counter()
         self.decoded: collections.Counter[str] = collections.Counter()
         self._airspeed_present = False
@@ -116,11 +123,17 @@ class Decoder:
         try:
             samples = handler(msg)
         except (BadMessageError, ValueError, OverflowError) as exc:
-            self.rejected[f"{msg.get_type()}: {exc}"] += 1
-            return []
+            self._reject(f"{msg.get_type()}: {exc}")
+            samples = []
         if samples:
             self.decoded[msg.get_type()] += 1
-        return samples
+        reboot, self._reboot = self._reboot, None
+        return samples if reboot is None else [reboot, *samples]
+
+    def _reject(self, reason: str) -> None:
+        if reason not in self.rejected and len(self.rejected) >= MAX_REJECT_REASONS:
+            reason = OTHER_REASONS
+        self.rejected[reason] += 1
 
     def _from_autopilot(self, msg: Any) -> bool:
         if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
@@ -144,6 +157,7 @@ class Decoder:
     def _advance(self, time_us: int) -> int:
         if time_us + REBOOT_JUMP_US < self.fc_time_us:
             self.reboots += 1
+            self._reboot = FcReboot(time_us, self.fc_time_us)
             log.warning("flight controller clock went back %.1f s: reboot", (self.fc_time_us - time_us) / 1e6)
             self.fc_time_us = time_us
         elif time_us > self.fc_time_us:
@@ -254,7 +268,7 @@ class Decoder:
             synthetic = not healthy
         else:
             healthy, synthetic = self._airspeed_healthy or not self._airspeed_present, False
-        return [AirData(self.fc_time_us, airspeed, healthy=healthy, synthetic=synthetic, source="VFR_HUD")]
+        return [AirData(self.fc_time_us, cas_mps=airspeed, healthy=healthy, synthetic=synthetic, source="VFR_HUD")]
 
     def _airspeed(self, msg: Any) -> list[Sample]:
         airspeed = float(msg.airspeed)
@@ -263,7 +277,7 @@ class Decoder:
             raise BadMessageError("airspeed out of range")
         self._airspeed_flags = int(msg.flags)
         healthy = not msg.flags & mavlink.AIRSPEED_SENSOR_UNHEALTHY
-        return [AirData(self.fc_time_us, airspeed, healthy=healthy, synthetic=False, source="AIRSPEED")]
+        return [AirData(self.fc_time_us, cas_mps=airspeed, healthy=healthy, synthetic=False, source="AIRSPEED")]
 
     def _scaled_pressure(self, instance: int) -> Callable[[Any], list[Sample]]:
         def handle(msg: Any) -> list[Sample]:

@@ -15,7 +15,7 @@ from typing import Any
 
 from companion.geo import euler_to_quat
 from companion.mavlink.dialect import mavlink
-from companion.types import AttitudeSetpoint
+from companion.types import AttitudeSetpoint, Profile
 
 MASK_IGNORE_ROLL_RATE = 1
 MASK_IGNORE_PITCH_RATE = 2
@@ -25,16 +25,16 @@ MASK_IGNORE_ATTITUDE = 128
 MASK_ATTITUDE_THRUST = MASK_IGNORE_ROLL_RATE | MASK_IGNORE_PITCH_RATE | MASK_IGNORE_YAW_RATE  # 7
 MASK_ARDUPLANE_ROLL_PITCH_THRUST = MASK_IGNORE_ATTITUDE | MASK_IGNORE_YAW_RATE  # 132
 
-PROFILE_MASKS = {"arduplane": MASK_ARDUPLANE_ROLL_PITCH_THRUST, "px4": MASK_ATTITUDE_THRUST}
+PROFILE_MASKS = {Profile.ARDUPLANE: MASK_ARDUPLANE_ROLL_PITCH_THRUST, Profile.PX4: MASK_ATTITUDE_THRUST}
 
 
 def set_attitude_target(
-    sp: AttitudeSetpoint, profile: str, target_system: int, target_component: int
+    sp: AttitudeSetpoint, profile: Profile, target_system: int, target_component: int
 ) -> Any:
     """SET_ATTITUDE_TARGET for a setpoint; ``time_boot_ms`` echoes the newest sample it was computed from."""
     if not all(math.isfinite(v) for v in (sp.roll_rad, sp.pitch_rad, sp.yaw_rad, sp.thrust)):
         raise ValueError(f"refusing to encode a non-finite setpoint {sp}")
-    yaw = 0.0 if profile == "arduplane" else sp.yaw_rad
+    yaw = 0.0 if profile is Profile.ARDUPLANE else sp.yaw_rad
     q = euler_to_quat(sp.roll_rad, sp.pitch_rad, yaw)
     return mavlink.MAVLink_set_attitude_target_message(
         time_boot_ms=(sp.time_us // 1000) & 0xFFFFFFFF,

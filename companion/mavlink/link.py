@@ -3,7 +3,12 @@
 State: DISCONNECTED (no autopilot heard within the loss timeout) -> CONNECTED (its heartbeat heard) -> STREAMING
 (every requested stream arrives at >= 70 % of its rate). Transports that fail (a TCP peer restarts, a serial device
 disappears) are reopened inside the process with exponential back-off; every (re)connection and every
-flight-controller reboot re-requests the streams.
+flight-controller reboot restarts the link services (re-requesting the streams).
+
+The link hosts a list of :class:`~companion.mavlink.services.LinkService` (stream management first; TIMESYNC, and
+the mission and parameter clients, beside it): it restarts them on (re)connection and reboot, hands them every
+message in order, and ticks them; it has no branch per protocol. ``state_changes`` keeps the last
+``STATE_HISTORY`` changes.
 """
 
 from __future__ import annotations
@@ -19,10 +24,13 @@ from companion.errors import LinkError
 from companion.mavlink import encode
 from companion.mavlink.dialect import mavlink, new_codec
 from companion.mavlink.framing import Framer
+from companion.mavlink.services import LinkService
 from companion.mavlink.streams import StreamManager
 from companion.mavlink.transport import Transport
 
 log = logging.getLogger(__name__)
+
+STATE_HISTORY = 64  # link state changes kept in Link.state_changes
 
 
 class LinkState(enum.Enum):
@@ -61,11 +69,13 @@ class Link:
         self.state = LinkState.DISCONNECTED
         self.target: tuple[int, int] | None = None
         self.streams = StreamManager(stream_rates_hz or {}, self.send, stream_window_s, min_rate_fraction)
+        self.services: list[LinkService] = [self.streams]
         self.last_fc_heard_s: float | None = None
         self._last_hb_wall_s = -1e9
         self._last_hb_fc_us = -(10**12)
         self.counters: collections.Counter[str] = collections.Counter()
-        self.state_changes: list[tuple[float, LinkState]] = []
+        self.state_changes: collections.deque[tuple[float, LinkState]] = collections.deque(maxlen=STATE_HISTORY)
+        self._poll_wall_s = 0.0
 
     # -- transport ----------------------------------------------------------------------------------------------
     def _ensure_open(self, now: float) -> bool:
@@ -106,9 +116,14 @@ class Link:
             return
         self.counters["sent_" + msg.get_type()] += 1
 
-    def poll(self, timeout_s: float) -> list[Any]:
-        """Messages that arrived within the timeout, in order. Bad bytes are counted and dropped."""
-        now = self._clock()
+    def poll(self, timeout_s: float, handle: Callable[[Any], None] | None = None) -> list[Any]:
+        """Messages that arrived within the timeout, in order. Bad bytes are counted and dropped.
+
+        Without ``handle`` each message is observed (liveness, the services) here; with it, ``handle(msg)`` is called
+        for each in order instead and must call :meth:`observe` itself (the service does, so that its own work on a
+        message, and any failure, stays in message order with the link's).
+        """
+        now = self._poll_wall_s = self._clock()
         if not self._ensure_open(now):
             return []
         try:
@@ -123,11 +138,17 @@ class Link:
         self.counters["skipped_bytes"] = self._framer.skipped_bytes
         self.counters["unknown_messages"] = self._framer.unknown_ids
         for msg in messages:
-            self._observe(msg, now)
+            if handle is None:
+                self.observe(msg)
+            else:
+                handle(msg)
         return messages
 
     # -- what we learn from the stream --------------------------------------------------------------------------
-    def _observe(self, msg: Any, now: float) -> None:
+    def observe(self, msg: Any) -> None:
+        """Learn from one message polled just now (liveness, the flight controller's identity) and pass it to the
+        services."""
+        now = self._poll_wall_s
         msg_id = msg.get_msgId()
         if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID:
             target = (msg.get_srcSystem(), msg.get_srcComponent())
@@ -137,19 +158,22 @@ class Link:
                 self.target = target
                 log.info("flight controller %d/%d heard (autopilot %d)", *target, msg.autopilot)
                 self._set_state(LinkState.CONNECTED, now)
-                self.streams.restart(*target, wall_s=now)
+                self._restart_services(target, now)
         elif self.target is not None and (msg.get_srcSystem(), msg.get_srcComponent()) == self.target:
             self.last_fc_heard_s = now
-            if msg_id == mavlink.MAVLINK_MSG_ID_COMMAND_ACK:
-                self.streams.on_ack(msg, now)
-            self.streams.on_message(msg_id)
+        for service in self.services:
+            service.on_message(msg, now)
+
+    def _restart_services(self, target: tuple[int, int], wall_s: float) -> None:
+        for service in self.services:
+            service.restart(target, wall_s)
 
     def on_reboot(self) -> None:
         """The flight controller rebooted (its clock went back): its stream rates are gone."""
         if self.target is not None:
             log.warning("flight controller rebooted: requesting streams again")
             self.counters["fc_reboots"] += 1
-            self.streams.restart(*self.target, wall_s=self._clock())
+            self._restart_services(self.target, self._clock())
             self._set_state(LinkState.CONNECTED, self._clock())
 
     def housekeeping(self, fc_time_us: int) -> None:
@@ -167,7 +191,8 @@ class Link:
             log.warning("no message from the flight controller for %.1f s: link lost", now - self.last_fc_heard_s)
             self._set_state(LinkState.DISCONNECTED, now)
             return
-        self.streams.tick(fc_time_us, now)
+        for service in self.services:
+            service.tick(fc_time_us, now)
         if self.state is LinkState.CONNECTED and self.streams.all_streaming:
             self._set_state(LinkState.STREAMING, now)
         elif self.state is LinkState.STREAMING and not self.streams.all_streaming:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from companion.types import Autopilot
+from companion.types import Autopilot, Profile
 
 # ArduPlane's Mode::Number (ArduPlane/mode.h).
 ARDUPLANE_MODES = {
@@ -36,6 +36,9 @@ def is_external_control(autopilot: Autopilot, custom_mode: int) -> bool:
     return False
 
 
-def external_control_mode(profile: str) -> int:
+EXTERNAL_CONTROL_MODES = {Profile.ARDUPLANE: ARDUPLANE_GUIDED, Profile.PX4: PX4_OFFBOARD}
+
+
+def external_control_mode(profile: Profile) -> int:
     """The custom_mode to request with MAV_CMD_DO_SET_MODE for a profile."""
-    return ARDUPLANE_GUIDED if profile == "arduplane" else PX4_OFFBOARD
+    return EXTERNAL_CONTROL_MODES[profile]

@@ -1,4 +1,8 @@
-"""A seed-2 tracker (LKF, EKF or UKF) on the GPS fixes: constant velocity in north-east about the nav origin."""
+"""A seed-2 tracker (LKF, EKF or UKF) on the GPS fixes: constant velocity in north-east about the nav origin.
+
+Heights going into the local frame are taken in the origin's own datum (the fix's AMSL height for an AMSL origin,
+else its ellipsoidal one): only north and east are tracked, and those barely depend on the datum.
+"""
 
 from __future__ import annotations
 
@@ -8,14 +12,20 @@ import numpy as np
 
 from companion.geo import LocalFrame
 from companion.nav.trackers import Kind, Tracker, constant_velocity_ne, make_tracker
-from companion.types import GpsFix, TrackEstimate
+from companion.types import GpsFix, HeightDatum, NavOrigin, TrackerKind, TrackEstimate
 
 MAX_GAP_US = 5_000_000  # a longer gap restarts the track
 
 
+FILTERS: dict[TrackerKind, Kind] = {TrackerKind.LKF: "lkf", TrackerKind.EKF: "ekf", TrackerKind.UKF: "ukf"}
+
+
 class GpsTracker:
-    def __init__(self, kind: Kind, accel_sigma_mps2: float, pos_sigma_m: float, vel_sigma_mps: float) -> None:
-        self.kind = kind
+    def __init__(self, kind: TrackerKind, accel_sigma_mps2: float, pos_sigma_m: float, vel_sigma_mps: float) -> None:
+        if kind not in FILTERS:
+            raise ValueError(f"no tracker filter for {kind}")
+        self.kind: Kind = FILTERS[kind]
+        self._frame: tuple[NavOrigin, LocalFrame] | None = None
         self._model = constant_velocity_ne(accel_sigma_mps2, pos_sigma_m, vel_sigma_mps)
         self._tracker: Tracker | None = None
         self._last_us = 0
@@ -23,10 +33,15 @@ class GpsTracker:
     def reset(self) -> None:
         self._tracker = None
 
-    def update(self, fix: GpsFix, origin: LocalFrame) -> TrackEstimate | None:
+    def update(self, fix: GpsFix, origin: NavOrigin) -> TrackEstimate | None:
         if not fix.has_3d_fix or fix.ground_speed_mps is None or fix.course_rad is None:
             return None
-        n, e, _ = origin.to_ned(fix.lat_deg, fix.lon_deg, fix.alt_msl_m)
+        if self._frame is None or self._frame[0] != origin:
+            self._frame = (origin, LocalFrame(origin.lat_deg, origin.lon_deg, origin.height_m))
+        height = fix.alt_msl_m
+        if origin.datum is HeightDatum.ELLIPSOID and fix.alt_ellipsoid_m is not None:
+            height = fix.alt_ellipsoid_m
+        n, e, _ = self._frame[1].to_ned(fix.lat_deg, fix.lon_deg, height)
         v = fix.ground_speed_mps
         z = np.array([n, e, v * math.cos(fix.course_rad), v * math.sin(fix.course_rad)])
         if self._tracker is None or not 0 < fix.time_us - self._last_us <= MAX_GAP_US:

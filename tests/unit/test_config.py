@@ -2,20 +2,24 @@
 
 from __future__ import annotations
 
+import math
+import re
 from pathlib import Path
 
 import pytest
 
-from companion.config import load_config, parse_config
+from companion.config import parse_config
+from companion.config_file import load_config
 from companion.errors import ConfigError
 from companion.params import document
+from companion.types import LogLevel, Profile, TrackerKind
 
 
 def test_defaults_are_valid() -> None:
     cfg = parse_config({})
-    assert cfg.control.profile == "arduplane"
-    assert cfg.control.setpoint_rate_hz == 25.0
-    assert cfg.link.component_id == 191
+    assert cfg.control.profile is Profile.ARDUPLANE
+    assert cfg.tracker.kind is TrackerKind.NONE
+    assert cfg.log.level is LogLevel.INFO
 
 
 @pytest.mark.parametrize(
@@ -51,7 +55,29 @@ def test_file_errors(tmp_path: Path) -> None:
     good.write_text('[link]\nurl = "tcp:127.0.0.1:5760"\n[hold]\nheading_deg = 270\n')
     cfg = load_config(good)
     assert cfg.link.url == "tcp:127.0.0.1:5760"
-    assert cfg.hold.heading_deg == 270.0
+    assert cfg.hold.heading_rad == math.radians(270.0)
+
+
+def test_degree_keys_are_held_in_radians_converted_once_at_load() -> None:
+    hold = parse_config({"hold": {"heading_deg": 90, "max_bank_deg": 20.0, "pitch_per_climb_deg": 4.0}}).hold
+    assert (hold.heading_rad, hold.max_bank_rad) == (math.radians(90.0), math.radians(20.0))  # bit for bit
+    assert hold.pitch_per_climb_rad_per_mps == math.radians(4.0)
+    with pytest.raises(ConfigError, match=re.escape("hold.max_bank_deg = 70.0: above the maximum; allowed: a number "
+                                                    "in [5, 60] (deg)")):
+        parse_config({"hold": {"max_bank_deg": 70}})
+    with pytest.raises(ConfigError, match=re.escape("unknown key hold.max_bank_rad")):
+        parse_config({"hold": {"max_bank_rad": 0.3}})
+
+
+def test_enum_options_load_as_members() -> None:
+    cfg = parse_config({"control": {"profile": "px4"}, "tracker": {"kind": "ukf"}, "log": {"level": "debug"}})
+    assert (cfg.control.profile, cfg.tracker.kind, cfg.log.level) == (Profile.PX4, TrackerKind.UKF, LogLevel.DEBUG)
+
+
+def test_the_old_single_freshness_key_is_refused_with_its_new_name() -> None:
+    renamed = "c.toml: control.max_input_age_s was renamed control.max_attitude_age_s"
+    with pytest.raises(ConfigError, match=re.escape(renamed)):
+        parse_config({"control": {"max_input_age_s": 0.5}}, "c.toml")
 
 
 def test_the_example_config_in_systemd_loads() -> None:
@@ -64,3 +90,4 @@ def test_document_lists_every_key() -> None:
 
     text = document(HoldConfig, "hold")
     assert "| `heading_deg` | `0.0` | a number in [-360, 360] (deg) |" in text
+    assert "| `max_bank_deg` | `30.0` | a number in [5, 60] (deg) |" in text

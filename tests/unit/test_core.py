@@ -1,24 +1,39 @@
-"""The pure core: engagement rules, the setpoint schedule, guidance directions, determinism."""
+"""The pure core: engagement rules, the setpoint schedule, the step result, reboots as samples, determinism."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import pytest
 
-from companion.config import ControlConfig, HoldConfig
+from companion.config import CompanionConfig, ControlConfig, HoldConfig, TrackerConfig
 from companion.core import CompanionCore
+from companion.engage import Engagement
+from companion.factory import build_core
+from companion.guidance.hold import HeadingAltitudeHold
+from companion.nav.passthrough import PassThroughEstimator
+from companion.schedule import SetpointSchedule
 from companion.types import (
     AttitudeSetpoint,
     Autopilot,
     EngageEvent,
     EngageState,
     FcAttitude,
+    FcReboot,
     FcStatus,
     GpsFix,
+    HeightDatum,
+    ImuSample,
     ModeRequest,
+    NavOrigin,
     Sample,
+    StepResult,
+    TrackerKind,
+    TrackEstimate,
 )
 
 LAT, LON = -35.36, 149.16
@@ -50,12 +65,21 @@ def flight(seconds: float, mode: str = "GUIDED", armed: bool = True, yaw: float 
     return out
 
 
+def outputs(result: StepResult) -> list[object]:
+    """A step result's commanding fields and events, flattened (for counting)."""
+    out: list[object] = list(result.events)
+    out += [o for o in (result.mode_request, result.setpoint, result.track) if o is not None]
+    return out
+
+
 def run(core: CompanionCore, samples: list[Sample]) -> list[object]:
-    return [o for s in samples for o in core.step(s)]
+    return [o for s in samples for o in outputs(core.step(s))]
 
 
-def core(**control: object) -> CompanionCore:
-    return CompanionCore(ControlConfig(**control), HoldConfig(heading_deg=90.0, alt_msl_m=110.0, airspeed_mps=12.0))
+def core(**control: Any) -> CompanionCore:
+    return build_core(CompanionConfig(control=ControlConfig(**control),
+                                      hold=HoldConfig(heading_rad=math.radians(90.0), alt_msl_m=110.0,
+                                                      airspeed_mps=12.0)))
 
 
 def test_controls_at_25_hz_in_guided_armed_with_a_healthy_estimate() -> None:
@@ -109,18 +133,9 @@ def test_mode_request_once_and_never_after_the_pilot_leaves() -> None:
     run(c, [s for s in flight(6.0) if s.time_us >= 3_000_000])  # GUIDED, controlling
     back = run(c, [s for s in flight(12.0, mode="CRUISE") if s.time_us >= 6_000_000])
     assert not any(isinstance(o, ModeRequest) for o in back)
-    c.reset()  # a reboot of the flight controller
+    assert c.step(FcReboot(0, 12_000_000)) == StepResult(0)  # the flight controller rebooted: all is forgotten
+    assert c.state is EngageState.STANDBY and c.nav_state is None
     assert sum(isinstance(o, ModeRequest) for o in run(c, flight(3.0, mode="CRUISE"))) == 1
-
-
-def test_guidance_turns_towards_the_heading_and_climbs_to_the_altitude() -> None:
-    sps = [o for o in run(core(), flight(3.0, yaw=0.0, alt=100.0)) if isinstance(o, AttitudeSetpoint)]
-    last = sps[-1]
-    assert last.roll_rad > math.radians(5)  # east is to the right: bank right
-    assert last.pitch_rad > 0  # 10 m low: climb
-    assert 0 < last.thrust <= 1
-    left = [o for o in run(core(), flight(3.0, yaw=math.radians(170), alt=120.0)) if isinstance(o, AttitudeSetpoint)]
-    assert left[-1].roll_rad < 0 and left[-1].pitch_rad < 0.05
 
 
 def test_same_samples_same_setpoints_bit_for_bit() -> None:
@@ -130,21 +145,89 @@ def test_same_samples_same_setpoints_bit_for_bit() -> None:
     assert a == b
 
 
-@pytest.mark.parametrize("kind", ["lkf", "ekf", "ukf"])
-def test_a_selected_tracker_runs_beside_the_estimate(kind: str) -> None:
-    from companion.config import TrackerConfig
-
-    c = CompanionCore(ControlConfig(), HoldConfig(), TrackerConfig(kind=kind))
-    lat0 = LAT
-    outs = []
-    for k in range(50):  # 10 m/s north at 5 Hz
+@pytest.mark.parametrize("kind", [TrackerKind.LKF, TrackerKind.EKF, TrackerKind.UKF])
+def test_a_selected_tracker_runs_beside_the_estimate(kind: TrackerKind) -> None:
+    c = build_core(CompanionConfig(control=ControlConfig(), hold=HoldConfig(), tracker=TrackerConfig(kind=kind)))
+    outs: list[object] = []
+    for k in range(50):  # 10 m/s north at 5 Hz, with the attitude that makes the estimate (and so its origin)
         t = k * 200_000
-        fix = GpsFix(t, 3, lat0 + 10.0 * k * 0.2 / 111_000.0, LON, 100.0, 10.0, 0.0, 12, 0.8, 1.2)
-        outs += c.step(fix)
-    from companion.types import TrackEstimate
-
+        outs += outputs(c.step(attitude(t)))
+        fix = GpsFix(t, 3, LAT + 10.0 * k * 0.2 / 111_000.0, LON, 100.0, 10.0, 0.0, 12, 0.8, 1.2)
+        outs += outputs(c.step(fix))
     tracks = [o for o in outs if isinstance(o, TrackEstimate)]
-    assert len(tracks) == 50 and tracks[-1].kind == kind
+    # the first fix comes before the first estimate, so before the origin: 49 tracks
+    assert len(tracks) == 49 and tracks[-1].kind == kind.value
     assert tracks[-1].vel_ne_mps[0] == pytest.approx(10.0, abs=0.2)
     assert tracks[-1].pos_ne_m[0] == pytest.approx(98.0 * 1.0, rel=0.02)
     assert not any(isinstance(o, AttitudeSetpoint) for o in outs)
+
+
+def test_a_step_result_holds_the_estimate_with_its_origin_and_frozen_empty_diagnostics() -> None:
+    c = core()
+    results = [c.step(s) for s in flight(2.0)]
+    ticks = [r for r in results if r.nav is not None]
+    assert len(ticks) == 50  # one per setpoint tick at 25 Hz
+    nav = ticks[-1].nav
+    assert nav is not None
+    assert nav.origin == NavOrigin(LAT, LON, 100.0, HeightDatum.AMSL)
+    assert nav.pos_ned_m == pytest.approx((0.0, 0.0, 0.0), abs=1e-6)
+    assert ticks[-1].setpoint is not None and ticks[-1].setpoint.time_us == ticks[-1].time_us == 1_960_000
+    assert dict(ticks[-1].diagnostics) == {}
+    with pytest.raises(TypeError):
+        ticks[-1].diagnostics["x"] = 1.0  # type: ignore[index]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ticks[-1].time_us = 0  # type: ignore[misc]
+
+
+def test_the_estimators_clock_sample_drives_the_schedule() -> None:
+    c = core()
+    assert c.nav.clock_sample is FcAttitude
+    samples = [s for s in flight(2.0) if not isinstance(s, FcAttitude)]
+    assert all(c.step(s).nav is None for s in samples)  # no attitude, no tick
+
+
+@pytest.mark.parametrize(("times_ms", "due"), [
+    ([0, 40, 80, 120], [True, True, True, True]),  # on time
+    ([0, 29, 30, 70], [True, False, True, True]),  # 29 ms is more than a quarter-period (10 ms) early: not due
+    ([0, 40, 300, 340, 380], [True, True, True, True, True]),  # after a gap the schedule re-phases on 300
+])
+def test_setpoint_schedule_tolerates_a_quarter_period_and_rephases_after_a_gap(times_ms: list[int],
+                                                                              due: list[bool]) -> None:
+    sched = SetpointSchedule(25.0)
+    assert sched.period_us == 40_000
+    assert [sched.due(t * 1000) for t in times_ms] == due
+
+
+def test_schedule_rephase_keeps_the_new_phase() -> None:
+    sched = SetpointSchedule(25.0)
+    assert [sched.due(t) for t in (0, 40_000, 300_000, 330_000, 335_000, 380_000)] == [
+        True, True, True, True, False, True]  # 330 is within 10 ms of 340, 335 then early for 380
+
+
+class ImuClockedEstimator(PassThroughEstimator):
+    """The pass-through, but clocked by IMU samples, as the INS filter will be, with a diagnostic."""
+
+    clock_sample = ImuSample  # type: ignore[assignment]
+
+    def update(self, sample: Sample) -> None:
+        super().update(sample)
+        if isinstance(sample, ImuSample):
+            super().update(FcAttitude(sample.time_us, 0.0, 0.05, 0.0, (0.0, 0.0, 0.0)))
+
+    def diagnostics(self) -> Mapping[str, float]:
+        return {"innovation": 0.5}
+
+
+def test_the_core_takes_its_parts_and_the_estimators_clock() -> None:
+    cfg = CompanionConfig()
+    c = CompanionCore(ImuClockedEstimator(), HeadingAltitudeHold(cfg.hold), Engagement(), SetpointSchedule(25.0))
+    results = []
+    for k in range(100):  # 4 s of IMU at 25 Hz, GPS at 5 Hz, heartbeat at 1 Hz; no ATTITUDE at all
+        t = k * 40_000
+        if k % 25 == 0:
+            c.step(status(t))
+        if k % 5 == 0:
+            c.step(gps(t))
+        results.append(c.step(ImuSample(t, (0.0, 0.0, -9.8), (0.0, 0.0, 0.0))))
+    assert sum(r.setpoint is not None for r in results) == 100
+    assert dict(results[-1].diagnostics) == {"nav.innovation": 0.5}

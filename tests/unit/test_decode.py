@@ -7,8 +7,18 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from companion.mavlink.decode import Decoder, pressure_altitude_m
-from companion.types import AirData, Autopilot, BaroSample, FcAttitude, FcPosition, FcStatus, GpsFix, ImuSample
+from companion.mavlink.decode import MAX_REJECT_REASONS, OTHER_REASONS, Decoder, pressure_altitude_m
+from companion.types import (
+    AirData,
+    Autopilot,
+    BaroSample,
+    FcAttitude,
+    FcPosition,
+    FcReboot,
+    FcStatus,
+    GpsFix,
+    ImuSample,
+)
 
 G0 = 9.80665
 
@@ -122,7 +132,7 @@ def test_arduplane_synthetic_airspeed_is_detected() -> None:
     d.decode(_sys_status(airspeed_healthy=False))
     (a,) = d.decode(_wire(mavlink.MAVLink_vfr_hud_message(21.5, 20.0, 90, 50, 100.0, 0.0)))
     assert isinstance(a, AirData)
-    assert (a.airspeed_mps, a.synthetic, a.healthy) == (21.5, True, False)
+    assert (a.cas_mps, a.tas_mps, a.synthetic, a.healthy) == (21.5, None, True, False)
     d.decode(_sys_status(airspeed_healthy=True))
     (a,) = d.decode(_wire(mavlink.MAVLink_vfr_hud_message(21.5, 20.0, 90, 50, 100.0, 0.0)))
     assert isinstance(a, AirData)
@@ -180,6 +190,19 @@ def test_reboot_detected_when_the_clock_goes_back() -> None:
     d.decode(_wire(mavlink.MAVLink_attitude_message(60_000, 0, 0, 0, 0, 0, 0)))
     d.decode(_wire(mavlink.MAVLink_attitude_message(59_500, 0, 0, 0, 0, 0, 0)))  # jitter, not a reboot
     assert d.reboots == 0
-    d.decode(_wire(mavlink.MAVLink_attitude_message(1_000, 0, 0, 0, 0, 0, 0)))
+    samples = d.decode(_wire(mavlink.MAVLink_attitude_message(1_000, 0, 0, 0, 0, 0, 0)))
     assert d.reboots == 1
     assert d.fc_time_us == 1_000_000
+    # the reboot is a sample, before the first one on the new clock, so a replay of samples reproduces it
+    assert samples[0] == FcReboot(time_us=1_000_000, previous_time_us=60_000_000)
+    assert isinstance(samples[1], FcAttitude) and samples[1].time_us == 1_000_000
+    assert d.decode(_wire(mavlink.MAVLink_attitude_message(1_040, 0, 0, 0, 0, 0, 0)))[0].time_us == 1_040_000
+
+
+def test_reject_reasons_are_bounded() -> None:
+    d = _decoder()
+    for k in range(3 * MAX_REJECT_REASONS):  # a peer inventing a new reason with every message
+        d._reject(f"ATTITUDE: reason {k}")
+    assert len(d.rejected) == MAX_REJECT_REASONS + 1
+    assert d.rejected[OTHER_REASONS] == 2 * MAX_REJECT_REASONS
+    assert sum(d.rejected.values()) == 3 * MAX_REJECT_REASONS

@@ -9,7 +9,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from companion.geo import quat_to_euler
 from companion.mavlink import encode
-from companion.types import AttitudeSetpoint
+from companion.types import AttitudeSetpoint, Profile
 
 
 def _wire(msg: object) -> object:
@@ -20,7 +20,7 @@ SP = AttitudeSetpoint(12_345_678, math.radians(25), math.radians(4), math.radian
 
 
 def test_arduplane_profile_mask_132_and_no_yaw_in_q() -> None:
-    m = _wire(encode.set_attitude_target(SP, "arduplane", 1, 1))
+    m = _wire(encode.set_attitude_target(SP, Profile.ARDUPLANE, 1, 1))
     assert m.type_mask == 132
     # ArduPlane's reading: inverted mask, bits 0b10000111: attitude bit set, roll and pitch rate bits clear
     use = (~m.type_mask) & 0b10000111
@@ -32,17 +32,17 @@ def test_arduplane_profile_mask_132_and_no_yaw_in_q() -> None:
 
 
 def test_px4_profile_mask_7_with_yaw() -> None:
-    m = _wire(encode.set_attitude_target(SP, "px4", 1, 1))
+    m = _wire(encode.set_attitude_target(SP, Profile.PX4, 1, 1))
     assert m.type_mask == 7
     assert quat_to_euler(tuple(m.q)) == pytest.approx((SP.roll_rad, SP.pitch_rad, SP.yaw_rad), abs=1e-6)
     assert abs(sum(c * c for c in m.q) - 1.0) < 1e-6
 
 
 def test_thrust_is_clamped_and_nan_refused() -> None:
-    m = _wire(encode.set_attitude_target(AttitudeSetpoint(0, 0, 0, 0, 1.7), "px4", 1, 1))
+    m = _wire(encode.set_attitude_target(AttitudeSetpoint(0, 0, 0, 0, 1.7), Profile.PX4, 1, 1))
     assert m.thrust == 1.0
     with pytest.raises(ValueError, match="non-finite"):
-        encode.set_attitude_target(AttitudeSetpoint(0, float("nan"), 0, 0, 0.5), "px4", 1, 1)
+        encode.set_attitude_target(AttitudeSetpoint(0, float("nan"), 0, 0, 0.5), Profile.PX4, 1, 1)
 
 
 def test_heartbeat_is_an_onboard_controller() -> None:

@@ -1,0 +1,33 @@
+"""``build_core(config)``: the one place that picks the core's parts from the configuration.
+
+Used by the daemon (:class:`companion.service.CompanionService`), and meant for the log replayer and the SITL's
+in-process driver, so all of them fly the same core. Pure, like the core.
+"""
+
+from __future__ import annotations
+
+from companion.config import CompanionConfig
+from companion.core import CompanionCore
+from companion.engage import Engagement
+from companion.guidance.hold import HeadingAltitudeHold
+from companion.nav.gps_tracker import GpsTracker
+from companion.nav.passthrough import PassThroughEstimator
+from companion.schedule import SetpointSchedule
+from companion.types import TrackerKind
+
+
+def build_core(config: CompanionConfig) -> CompanionCore:
+    control, tracker = config.control, config.tracker
+    estimator = PassThroughEstimator(
+        max_gps_age_s=control.max_gps_age_s,
+        max_attitude_age_s=control.max_attitude_age_s,
+        max_airspeed_age_s=control.max_airspeed_age_s,
+    )
+    return CompanionCore(
+        estimator=estimator,
+        guidance=HeadingAltitudeHold(config.hold),
+        engagement=Engagement(control.request_guided),
+        schedule=SetpointSchedule(control.setpoint_rate_hz),
+        tracker=None if tracker.kind is TrackerKind.NONE else GpsTracker(
+            tracker.kind, tracker.accel_sigma_mps2, tracker.pos_sigma_m, tracker.vel_sigma_mps),
+    )

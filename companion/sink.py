@@ -1,0 +1,31 @@
+"""Where every (sample, step result) pair goes: the seam for the flight log (the MCAP recorder lands here).
+
+The service hands each sample and the :class:`~companion.types.StepResult` it produced to one :class:`StepSink`.
+Pure interface; :class:`NullSink` drops everything.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from companion.types import Sample, StepResult
+
+
+class StepSink(Protocol):
+    def record(self, sample: Sample, result: StepResult) -> None:
+        """Take one step's input and output. Must not raise for ordinary input; the service counts what it does."""
+        ...
+
+    def close(self) -> None:
+        """Flush and release whatever the sink holds (called once, when the service stops)."""
+        ...
+
+
+class NullSink:
+    """Records nothing."""
+
+    def record(self, sample: Sample, result: StepResult) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
