@@ -211,3 +211,65 @@ def test_tcp_peer_restart_reconnects_in_process() -> None:
         server2.stop.set()
         server2.join()
         link.close()
+
+
+class RecordingService:
+    """A LinkService that writes down what the link tells it."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, object]] = []
+
+    def restart(self, target: tuple[int, int], wall_s: float) -> None:
+        self.calls.append(("restart", target))
+
+    def on_message(self, msg: object, wall_s: float) -> None:
+        self.calls.append(("message", msg.get_type()))  # type: ignore[attr-defined]
+
+    def tick(self, fc_time_us: int, wall_s: float) -> None:
+        self.calls.append(("tick", fc_time_us))
+
+    def summary(self) -> dict[str, object]:
+        return {"calls": len(self.calls)}
+
+
+def test_link_services_side_by_side_restart_see_messages_in_order_and_tick() -> None:
+    link, tr, _ = make()
+    svc = RecordingService()
+    link.services.append(svc)
+    link.poll(0)
+    tr.feed(hb() + att(1000))
+    link.poll(0)
+    link.housekeeping(1_000_000)
+    link.on_reboot()
+    assert svc.calls == [("restart", (1, 1)), ("message", "HEARTBEAT"), ("message", "ATTITUDE"), ("tick", 1_000_000),
+                         ("restart", (1, 1))]
+    assert link.streams in link.services
+
+
+def test_timesync_is_answered_with_the_injected_clock_in_nanoseconds() -> None:
+    from companion.mavlink.services import TimeSyncResponder
+
+    link, tr, clock = make()
+    link.services.append(TimeSyncResponder(link.send, clock))
+    link.poll(0)
+    clock.t = 1234.5
+    tr.feed(bytes(mavlink.MAVLink_timesync_message(0, 42).pack(FC))
+            + bytes(mavlink.MAVLink_timesync_message(7, 43).pack(FC)))  # an answer, not a request: ignored
+    link.poll(0)
+    replies = [m for m in sent_messages(tr) if m.get_type() == "TIMESYNC"]
+    assert [(m.tc1, m.ts1) for m in replies] == [(1_234_500_000_000, 42)]
+
+
+def test_stream_states_are_an_enum() -> None:
+    from companion.mavlink.streams import StreamState
+
+    link, tr, _ = make()
+    link.poll(0)
+    assert link.streams.streams[30].state is StreamState.UNREQUESTED
+    tr.feed(hb())
+    link.poll(0)
+    assert link.streams.streams[30].state is StreamState.PENDING
+    tr.feed(ack(mavlink.MAV_RESULT_ACCEPTED))
+    link.poll(0)
+    assert link.streams.streams[30].state is StreamState.ACCEPTED
+    assert link.streams.summary()["ATTITUDE"]["state"] == "accepted"
