@@ -8,6 +8,7 @@ import logging
 import sys
 
 from companion.errors import CompanionError
+from companion.types import LogLevel
 
 
 def setup_logging(level: str) -> None:
@@ -37,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run the daemon")
     run.add_argument("--config", required=True, help="the daemon's TOML configuration")
-    run.add_argument("--log-level", choices=["debug", "info", "warning", "error"], help="overrides [log] level")
+    run.add_argument("--log-level", choices=[level.value for level in LogLevel], help="overrides [log] level")
     run.add_argument("--summary", help="write a JSON summary of the run here on exit")
     run.set_defaults(func=_run)
     return parser
