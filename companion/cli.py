@@ -32,6 +32,18 @@ def _run(args: argparse.Namespace) -> int:
     return code
 
 
+def _keygen(args: argparse.Namespace) -> int:
+    from companion.mavlink.signing import generate_key
+
+    passphrase = generate_key(args.out, overwrite=args.force)
+    print(f"wrote a MAVLink 2 signing key to {args.out} (mode 0600)\n"
+          "load the same key into the flight controller (see docs/signing.md), e.g. over USB with MAVProxy:\n"
+          f"  signing setup {passphrase}\n"
+          "(MAVProxy sends it as SETUP_SIGNING; ArduPilot and PX4 both take that message.)\n"
+          "The passphrase is not stored: keep it secret, and clear it from your terminal history.")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="companion", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -40,6 +52,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--log-level", choices=["debug", "info", "warning", "error"], help="overrides [log] level")
     run.add_argument("--summary", help="write a JSON summary of the run here on exit")
     run.set_defaults(func=_run)
+    keygen = sub.add_parser("keygen", help="write a new MAVLink 2 signing key (mode 0600)")
+    keygen.add_argument("--out", required=True, help="the key file to write (e.g. in the state directory)")
+    keygen.add_argument("--force", action="store_true", help="replace an existing key file")
+    keygen.set_defaults(func=_keygen)
     return parser
 
 

@@ -200,3 +200,17 @@ def test_signing_config_checks_its_values(tmp_path: Path) -> None:
         SigningConfig(key_path=tmp_path / "k", link_id=300)
     with pytest.raises(SigningError, match="NOT_A_MESSAGE"):
         SigningConfig(key_path=tmp_path / "k", allow_unsigned=frozenset({"NOT_A_MESSAGE"}))
+
+
+def test_companion_keygen_writes_0600_and_prints_the_passphrase(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from companion.cli import main
+
+    out = tmp_path / "signing.key"
+    assert main(["keygen", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    passphrase = printed.split("signing setup ")[1].split()[0]
+    assert load_key(out) == passphrase_to_key(passphrase) and stat.S_IMODE(out.stat().st_mode) == 0o600
+    assert main(["keygen", "--out", str(out)]) == 2  # one line, no traceback, the key kept
+    assert "already exists" in capsys.readouterr().err and load_key(out) == passphrase_to_key(passphrase)
