@@ -39,6 +39,7 @@ _FOREIGN_SENDERS_MAX = 64
 _HOST_NAME = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?"
                         r"(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*\.?$")
 LOOPBACK = "127.0.0.1"
+READ_BUDGET_BYTES = 1 << 16
 EVERY_INTERFACE = "0.0.0.0"
 
 
@@ -123,11 +124,13 @@ class UdpInTransport:
     controller's address, once the link trusts it) drops datagrams from everyone else, counted by sender in
     ``foreign_senders`` (at most 64 addresses; the rest in ``foreign_other``), and sends only to that peer.
     ``read_datagrams`` gives each datagram with its sender; ``read`` joins them (``last_peer`` is the newest
-    sender).
+    sender). One read takes at most ``max_read_bytes`` (dropped ones included); the rest waits in the kernel for
+    the next read, so a flood cannot keep the loop on input past its deadlines.
     """
 
-    def __init__(self, host: str, port: int) -> None:
+    def __init__(self, host: str, port: int, max_read_bytes: int = READ_BUDGET_BYTES) -> None:
         self.description = f"udpin:{host}:{port}"
+        self.max_read_bytes = max_read_bytes
         check_host(host, self.description)
         check_port(port, self.description, allow_zero=True)
         self._host, self._port = host, port
@@ -197,7 +200,8 @@ class UdpInTransport:
         if not ready:
             return []
         out: list[tuple[bytes, Address]] = []
-        while True:
+        budget = self.max_read_bytes
+        while budget > 0:
             try:
                 data, raw = sock.recvfrom(_UDP_MAX)
             except BlockingIOError:
@@ -206,6 +210,7 @@ class UdpInTransport:
                 continue
             except OSError as exc:
                 raise LinkError(f"{self.description}: read failed: {exc.strerror}") from exc
+            budget -= len(data) or 1
             addr = (str(raw[0]), int(raw[1]))
             if self.locked_peer is not None and addr != self.locked_peer:
                 self._foreign(addr)
@@ -243,8 +248,9 @@ class UdpOutTransport(UdpInTransport):
     kernel delivers only the target's datagrams, and the peer is locked to the target.
     """
 
-    def __init__(self, host: str, port: int, bind_host: str | None = None) -> None:
-        super().__init__(bind_host or LOOPBACK, 0)
+    def __init__(self, host: str, port: int, bind_host: str | None = None,
+                 max_read_bytes: int = READ_BUDGET_BYTES) -> None:
+        super().__init__(bind_host or LOOPBACK, 0, max_read_bytes)
         self.description = f"udpout:{host}:{port}"
         check_host(host, self.description)
         check_port(port, self.description)

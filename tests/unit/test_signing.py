@@ -80,6 +80,7 @@ def test_wrong_key_is_dropped_whole_and_counted() -> None:
     assert framer.bad_signatures == 1 and verifier.bad == 1
     # a badly signed but otherwise valid frame is skipped whole, not byte by byte: no false starts inside it
     assert framer.skipped_bytes == len(forged) and framer.bad_frames == 0
+    assert framer.bytes_fed == framer.frame_bytes + framer.skipped_bytes and framer.frames == 1
     # even an id allowed unsigned is refused with a bad signature
     assert framer.feed(radio(fc(OTHER))) == [] and framer.bad_signatures == 2
 
@@ -90,6 +91,7 @@ def test_unsigned_dropped_when_required_passed_when_not() -> None:
     out = framer.feed(att(plain, 1) + radio(plain) + att(plain, 2))
     assert [m.get_type() for m in out] == ["RADIO_STATUS"]  # the one id allowed unsigned
     assert framer.unsigned == 2 and framer.skipped_bytes == 2 * len(att(plain, 1))
+    assert framer.bytes_fed == framer.frame_bytes + framer.skipped_bytes + framer.buffered  # every byte accounted
     framer, _ = verifying_framer(require=False)
     out = framer.feed(att(plain, 1) + att(plain, 2) + att(fc(OTHER), 3))
     assert [m.time_boot_ms for m in out] == [1, 2]  # unsigned passes; a bad signature never does

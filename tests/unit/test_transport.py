@@ -231,3 +231,19 @@ def test_the_baud_argument_is_range_checked_too() -> None:
     assert transport_from_url("/dev/ttyACM0", 57600).description == "serial:/dev/ttyACM0@57600"
     with pytest.raises(LinkError, match="baud 10 is out of range"):
         transport_from_url("/dev/ttyACM0", 10)
+
+
+def test_one_read_takes_at_most_its_budget_and_leaves_the_rest_queued() -> None:
+    tr = UdpInTransport("127.0.0.1", 0, max_read_bytes=10_000)
+    tr.open()
+    s = sender()
+    try:
+        for _ in range(10):
+            s.sendto(b"x" * 2000, tr.local_address)
+        first = tr.read_datagrams(0.5)
+        assert len(first) == 5  # 5 x 2000 bytes reach the budget; the other five wait
+        rest = read_all(tr, 5)
+        assert len(rest) == 5
+    finally:
+        s.close()
+        tr.close()
