@@ -127,20 +127,31 @@ def test_unknown_ids_and_bad_flags_are_false_starts() -> None:
 
 @settings(max_examples=150, deadline=None)
 @given(
-    items=st.lists(st.tuples(st.integers(0, 2**31), st.binary(max_size=60), st.booleans()), min_size=1, max_size=30),
+    items=st.lists(st.tuples(st.integers(0, 2**31), st.binary(max_size=60), st.booleans(), st.integers(-1, 27)),
+                   min_size=1, max_size=30),
     chunk=st.integers(1, 400),
 )
-def test_every_valid_frame_is_recovered_in_order_from_noise(items: list[tuple[int, bytes, bool]], chunk: int) -> None:
-    """Frames with random junk between them (junk heavy in magic bytes) come out all, in order, however fed."""
+def test_every_valid_frame_is_recovered_in_order_from_noise(
+    items: list[tuple[int, bytes, bool, int]], chunk: int
+) -> None:
+    """Frames with random junk between them (junk heavy in magic bytes) and some with a corrupt payload byte: every
+    intact frame comes out, in order, however the stream is cut into feeds; the corrupt ones do not."""
     stream = bytearray()
-    for ms, noise, magic_heavy in items:
+    expected = []
+    for ms, noise, magic_heavy, corrupt_at in items:
         junk = bytes(b if b % 3 else (0xFD if b % 2 else 0xFE) for b in noise) if magic_heavy else noise
-        stream += junk + att(ms)
+        frame = bytearray(att(ms))
+        if corrupt_at >= 0:
+            frame[10 + corrupt_at] ^= 0xA5  # inside the payload: a CRC-16 always sees a burst this short
+        else:
+            expected.append(ms)
+        stream += junk + frame
     f = Framer(new_codec(1, 191))
     out = []
     for i in range(0, len(stream), chunk):
         out += f.feed(bytes(stream[i : i + chunk]))
-    # a frame can only be lost if junk right before it forms a complete frame with a good CRC: ignore none here
-    assert [m.time_boot_ms for m in out] == [ms for ms, _, _ in items]
-    assert balanced(f) and f.buffered == 0
-    assert f.frame_bytes == len(items) * len(att(0))
+    assert [m.time_boot_ms for m in out] == expected
+    # a corrupt last frame may leave a magic byte of its tail waiting as a possible start; an intact one nothing
+    assert balanced(f)
+    assert f.buffered == (0 if items[-1][3] < 0 else f.buffered) < len(att(0))
+    assert f.frame_bytes == len(expected) * len(att(0)) and f.frames == len(expected)
