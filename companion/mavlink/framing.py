@@ -304,7 +304,8 @@ class Framer:
             i += length
         if i:
             del buf[:i]  # once per feed
-            self._shift_ahead(i)
+            if self._ahead_scanned:
+                self._shift_ahead(i)
         if len(buf) > MAX_BUFFER:
             self.skipped_bytes += len(buf)
             self.overflow_bytes += len(buf)
