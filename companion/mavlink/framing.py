@@ -13,6 +13,8 @@ after it are searched for a complete frame with a good CRC; if one is there, the
 candidate is CRC-checked at most twice (once in this look-ahead, once as the head), and the look-ahead remembers
 what it has examined across feeds, so the total work stays linear in the bytes received (``crc_bytes`` and
 ``candidates`` count it).
+The price: a real frame still arriving that carries a whole valid frame inside its payload (a tunnelled
+MAVLink frame) is taken for a false start when that inner frame is complete first.
 
 Accounting: every byte fed ends up in exactly one of ``frame_bytes`` (returned frames), ``skipped_bytes`` (noise,
 false starts, refused frames, buffer overflow) and ``buffered``.
