@@ -350,6 +350,10 @@ class TcpServerTransport(_StreamTransport):
     The listening rules are udpin's: the host given (loopback for an empty one, every interface only for an
     explicit 0.0.0.0). SO_REUSEADDR is set so a restart can rebind over connections in TIME_WAIT; on Linux it does
     not let a second listener share the port, so a port in use is still an error at open.
+
+    ``lock_peer(addr)`` keeps the client from addr's host: a connection from any other host is closed at once and
+    counted in ``refused_clients`` (a reconnect from the locked host, on a new port, still replaces the old one).
+    ``last_peer`` is the connected client's address.
     """
 
     def __init__(self, host: str, port: int) -> None:
@@ -358,6 +362,15 @@ class TcpServerTransport(_StreamTransport):
         check_port(port, self.description, allow_zero=True)
         self._host, self._port = host, port
         self._listener: socket.socket | None = None
+        self.last_peer: Address | None = None
+        self.locked_host: str | None = None
+        self.refused_clients = 0
+
+    def lock_peer(self, addr: Address) -> None:
+        self.locked_host = str(addr[0])
+
+    def unlock_peer(self) -> None:
+        self.locked_host = None
 
     @property
     def local_address(self) -> Address:
@@ -384,7 +397,16 @@ class TcpServerTransport(_StreamTransport):
             raise LinkError(f"{self.description}: not open")
         ready, _, _ = select.select([self._listener], [], [], 0.0)
         if ready:
-            conn, _ = self._listener.accept()
+            try:
+                conn, raw = self._listener.accept()
+            except (BlockingIOError, ConnectionAbortedError):
+                return self._sock
+            addr = (str(raw[0]), int(raw[1]))
+            if self.locked_host is not None and addr[0] != self.locked_host:
+                conn.close()
+                self.refused_clients += 1
+                return self._sock
+            self.last_peer = addr
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             conn.setblocking(False)
             self.close()

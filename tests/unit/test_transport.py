@@ -247,3 +247,34 @@ def test_one_read_takes_at_most_its_budget_and_leaves_the_rest_queued() -> None:
     finally:
         s.close()
         tr.close()
+
+
+def test_tcpin_locked_to_a_host_refuses_clients_from_other_hosts() -> None:
+    server = TcpServerTransport("127.0.0.1", 0)  # the intruder comes from 127.0.0.2, on loopback too
+    server.open()
+    port = server.local_address[1]
+    fc = socket.create_connection(("127.0.0.1", port))
+    try:
+        assert server.read(0.05) == b"" and server.last_peer is not None
+        server.lock_peer(server.last_peer)
+        intruder = socket.socket()
+        intruder.bind(("127.0.0.2", 0))
+        intruder.connect(("127.0.0.1", port))
+        for _ in range(20):
+            server.read(0.01)
+            if server.refused_clients:
+                break
+        assert server.refused_clients == 1 and server.last_peer[0] == "127.0.0.1"
+        fc.sendall(b"still here")
+        got = b""
+        for _ in range(20):
+            got += server.read(0.05)
+            if got:
+                break
+        assert got == b"still here"
+        intruder.settimeout(1.0)
+        assert intruder.recv(10) == b""  # closed by the server
+        intruder.close()
+    finally:
+        fc.close()
+        server.shutdown()
