@@ -20,7 +20,9 @@ from companion.types import LogLevel, Profile, TrackerKind
 @dataclass(frozen=True, slots=True)
 class LinkConfig:
     url: str = param("udpin:127.0.0.1:14551", doc="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
-                     "tcpin:HOST:PORT, or a serial device path (/dev/ttyAMA0, /dev/serial/by-id/...)")
+                     "tcpin:HOST:PORT, or a serial device path (/dev/ttyAMA0, /dev/serial/by-id/...,"
+                     " optionally ,BAUD); an empty HOST listens on 127.0.0.1 (udpin, tcpin; write 0.0.0.0 for every "
+                     "interface) and is an error for udpout and tcp; IPv4 only")
     baud: int = param(921600, lo=1200, hi=12_000_000, unit="bit/s", doc="serial only")
     system_id: int = param(1, lo=1, hi=255, doc="our MAVLink system id (usually the vehicle's own)")
     component_id: int = param(191, lo=1, hi=255, doc="our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER)")
@@ -30,6 +32,16 @@ class LinkConfig:
     reconnect_max_s: float = param(8.0, lo=0.1, hi=600.0, unit="s", doc="largest reopen back-off")
     stream_window_s: float = param(2.0, lo=0.5, hi=30.0, unit="s", doc="window over which stream rates are measured")
     min_rate_fraction: float = param(0.7, lo=0.1, hi=1.0, doc="re-request a stream below this share of its rate")
+    fc_system_id: int = param(0, lo=0, hi=255, doc="the flight controller's system id; 0 = the first autopilot "
+                              "heard, locked after fc_lock_heartbeats consistent heartbeats")
+    fc_component_id: int = param(0, lo=0, hi=255, doc="the flight controller's component id; 0 = any (the first "
+                                 "autopilot component heard)")
+    fc_lock_heartbeats: int = param(3, lo=1, hi=20, doc="consistent heartbeats (same ids, autopilot and type, "
+                                    "sequence moving on) before an unconfigured flight controller is locked; "
+                                    "released only when the link is lost")
+    gcs_system_ids: tuple[int, ...] = param([], lo=1, hi=255, doc="ground stations whose commands we accept "
+                                            "(today: TIMESYNC only); everyone else but the flight controller is "
+                                            "counted by sender and ignored")
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +124,23 @@ class LogConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class SigningSection:
+    """MAVLink 2 signing (docs/signing.md). Off while key_file is empty."""
+
+    key_file: str = param("", doc="the 32-byte key (mode 0600; `companion keygen --out FILE`); relative to "
+                          "paths.state_dir; empty = signing off")
+    link_id: int = param(0, lo=0, hi=255, doc="our link id in the signature")
+    require: bool = param(True, doc="drop unsigned frames (except allow_unsigned) and count them")
+    allow_unsigned: tuple[str, ...] = param(["RADIO_STATUS"], doc="message names accepted unsigned when require "
+                                            "is on (a radio's own RADIO_STATUS is never signed)")
+
+
+@dataclass(frozen=True, slots=True)
+class PathsConfig:
+    state_dir: str = param("/var/lib/companion", doc="the daemon's state (signing timestamp; the key by default)")
+
+
+@dataclass(frozen=True, slots=True)
 class CompanionConfig:
     link: LinkConfig = field(default_factory=LinkConfig)
     streams: StreamConfig = field(default_factory=StreamConfig)
@@ -120,6 +149,8 @@ class CompanionConfig:
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     gps: GpsConfig = field(default_factory=GpsConfig)
     log: LogConfig = field(default_factory=LogConfig)
+    signing: SigningSection = field(default_factory=SigningSection)
+    paths: PathsConfig = field(default_factory=PathsConfig)
 
 
 SECTIONS: dict[str, type[Any]] = {
@@ -130,6 +161,8 @@ SECTIONS: dict[str, type[Any]] = {
     "tracker": TrackerConfig,
     "gps": GpsConfig,
     "log": LogConfig,
+    "signing": SigningSection,
+    "paths": PathsConfig,
 }
 
 
@@ -148,4 +181,26 @@ def parse_config(data: Mapping[str, Any], source: str = "<config>") -> Companion
             raise ConfigError(f"{source}: {section}.{key} was renamed {new} (each input now has its own freshness "
                               f"limit: max_attitude_age_s, max_gps_age_s, max_airspeed_age_s)")
     sections = {name: load_section(cls, data.get(name, {}), source, name) for name, cls in SECTIONS.items()}
-    return CompanionConfig(**sections)
+    config = CompanionConfig(**sections)
+    check_related(config, source)
+    return config
+
+
+def check_related(config: CompanionConfig, source: str = "<config>") -> None:
+    """Keys that are valid alone but not together; one line naming both."""
+    link, hold = config.link, config.hold
+    if link.reconnect_min_s > link.reconnect_max_s:
+        raise ConfigError(f"{source}: link.reconnect_min_s = {link.reconnect_min_s:g} is above link.reconnect_max_s "
+                          f"= {link.reconnect_max_s:g}; the first back-off cannot exceed the largest")
+    if not hold.pitch_min_rad < hold.pitch_max_rad:
+        raise ConfigError(f"{source}: hold.pitch_min_deg must be below hold.pitch_max_deg (both "
+                          f"{hold.pitch_max_rad / DEG_TO_RAD:g})")
+    if link.fc_component_id and not link.fc_system_id:
+        raise ConfigError(f"{source}: link.fc_component_id = {link.fc_component_id} needs link.fc_system_id too "
+                          "(0 = the first autopilot heard)")
+    if link.fc_system_id and link.fc_system_id in link.gcs_system_ids:
+        raise ConfigError(f"{source}: link.gcs_system_ids contains the flight controller's system id "
+                          f"{link.fc_system_id}")
+    if len(set(link.gcs_system_ids)) != len(link.gcs_system_ids):
+        raise ConfigError(f"{source}: link.gcs_system_ids = {list(link.gcs_system_ids)} repeats an id")
+

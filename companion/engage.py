@@ -6,7 +6,9 @@ nothing is sent and the flight controller keeps (or takes back) control: ArduPla
 3 s after our last setpoint, PX4 to its offboard-loss action.
 
 Optionally the daemon asks once for the external-control mode when it is ready. It never asks again after the
-pilot has left that mode: a pilot's mode change is final until the flight controller reboots.
+pilot has left that mode: a pilot's mode change is final for the life of the daemon. :meth:`Engagement.reset` (on a
+flight-controller reboot, believed or forged) forgets everything else but not that; only a restart of the daemon
+does.
 """
 
 from __future__ import annotations
@@ -19,15 +21,21 @@ STATUS_MAX_AGE_US = 3_000_000
 class Engagement:
     def __init__(self, request_external_mode: bool = False) -> None:
         self._request_external_mode = request_external_mode
+        self._pilot_left = False  # survives reset(): a reboot (or a forged one) never gives control back to us
         self.reset()
 
     def reset(self) -> None:
+        """Start over after a flight-controller reboot; keeps the pilot's having left our mode."""
         self.state = EngageState.STANDBY
         self._announced = False  # the first evaluation always says why we are (not) controlling
         self.status: FcStatus | None = None
         self._asked = False
         self._was_external = False
-        self._pilot_left = False
+
+    @property
+    def pilot_left(self) -> bool:
+        """The pilot has taken the flight controller out of its external-control mode (final)."""
+        return self._pilot_left
 
     def on_status(self, status: FcStatus) -> None:
         if self._was_external and not status.external_control:

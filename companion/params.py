@@ -78,6 +78,9 @@ def _type_name(tp: Any) -> str:
     if origin in (types.UnionType, typing.Union):
         return " or ".join(_type_name(a) for a in typing.get_args(tp) if a is not type(None)) + " (or omitted)"
     if origin is tuple:
+        args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis and args[0] in (int, float, str):
+            return f"a list of {_type_name(args[0]).removeprefix('an ').removeprefix('a ')}s"
         return "a list"
     return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}.get(tp, str(tp))
 
@@ -93,7 +96,7 @@ def _check_value(value: Any, field: dataclasses.Field[Any], tp: Any, where: str)
         origin = typing.get_origin(tp)
 
     def bad(why: str) -> ConfigError:
-        return ConfigError(f"{where} = {value!r}: {why}; allowed: {describe(field, declared)}")
+        return ConfigError(f"{where} = {_short_repr(value)}: {why}; allowed: {describe(field, declared)}")
 
     if isinstance(tp, type) and issubclass(tp, enum.Enum):
         try:
@@ -103,6 +106,9 @@ def _check_value(value: Any, field: dataclasses.Field[Any], tp: Any, where: str)
     if origin is tuple:
         if not isinstance(value, list):
             raise bad("not a list")
+        args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis and args[0] in (int, float, str):
+            return tuple(_check_value(v, field, args[0], f"{where}[{i}]") for i, v in enumerate(value))
         return tuple(tuple(v) if isinstance(v, list) else v for v in value)
     if tp is bool:
         if not isinstance(value, bool):
@@ -111,7 +117,10 @@ def _check_value(value: Any, field: dataclasses.Field[Any], tp: Any, where: str)
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad("not a number")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            raise bad("too large") from None
         if not math.isfinite(value):
             raise bad("not finite")
     elif tp is int:
@@ -128,6 +137,14 @@ def _check_value(value: Any, field: dataclasses.Field[Any], tp: Any, where: str)
     if m.get("hi") is not None and value > m["hi"]:
         raise bad("above the maximum")
     return value
+
+
+def _short_repr(value: Any, limit: int = 60) -> str:
+    """repr for one error line: huge integers and long strings are cut (and int repr has a digit limit)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**limit:
+        return f"<an integer of about {value.bit_length() * 0.30103:.0f} digits>"
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def load_section(cls: type[T], table: Mapping[str, Any], file: Path | str, section: str) -> T:

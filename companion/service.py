@@ -23,15 +23,17 @@ import threading
 import time
 from collections import Counter, deque
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from companion.config import CompanionConfig
 from companion.factory import build_core
 from companion.mavlink import encode
 from companion.mavlink.decode import Decoder
-from companion.mavlink.link import Link, LinkState
+from companion.mavlink.link import Link, LinkState, Speaker
 from companion.mavlink.modes import external_control_mode
 from companion.mavlink.services import TimeSyncResponder
+from companion.mavlink.signing import Signing, SigningConfig
 from companion.mavlink.transport import Transport, transport_from_url
 from companion.nmea import NmeaGps
 from companion.sink import NullSink, StepSink
@@ -101,6 +103,17 @@ class NmeaReader(threading.Thread):
         return lines
 
 
+def signing_config(config: CompanionConfig) -> SigningConfig | None:
+    """The ``[signing]`` section as the signing module takes it (key relative to the state directory); None if off."""
+    section = config.signing
+    if not section.key_file:
+        return None
+    state_dir = Path(config.paths.state_dir)
+    return SigningConfig(key_path=state_dir / section.key_file, link_id=section.link_id, require=section.require,
+                         allow_unsigned=frozenset(section.allow_unsigned),
+                         timestamp_path=state_dir / "signing.timestamp")
+
+
 @dataclasses.dataclass
 class ServiceStats:
     setpoints_sent: int = 0
@@ -118,9 +131,12 @@ class CompanionService:
         transport: Transport | None = None,
         clock: Callable[[], float] = time.monotonic,
         sink: StepSink | None = None,
+        unix_clock: Callable[[], float] = time.time,
     ) -> None:
         self.config = config
         link_cfg = config.link
+        signing_cfg = signing_config(config)
+        signing = None if signing_cfg is None else Signing.open(signing_cfg, unix_s=unix_clock(), mono_s=clock())
         self.link = Link(
             transport or transport_from_url(link_cfg.url, link_cfg.baud),
             clock,
@@ -133,6 +149,12 @@ class CompanionService:
             reconnect_max_s=link_cfg.reconnect_max_s,
             stream_window_s=link_cfg.stream_window_s,
             min_rate_fraction=link_cfg.min_rate_fraction,
+            fc_system_id=link_cfg.fc_system_id,
+            fc_component_id=link_cfg.fc_component_id,
+            fc_lock_heartbeats=link_cfg.fc_lock_heartbeats,
+            gcs_system_ids=link_cfg.gcs_system_ids,
+            signing=signing,
+            unix_clock=unix_clock,
         )
         self.timesync = TimeSyncResponder(self.link.send, clock)
         self.link.services.append(self.timesync)
@@ -169,9 +191,14 @@ class CompanionService:
         self._report()
 
     def handle(self, msg: Any) -> None:
-        """One message, in arrival order: the link and its services (TIMESYNC answered here), then its samples."""
+        """One message, in arrival order: the link and its services (TIMESYNC answered here), then, if the flight
+        controller sent it, its samples."""
         try:
-            self.link.observe(msg)
+            if self.link.observe(msg) is not Speaker.FC:
+                return  # counted by the link; only the flight controller drives the decoder and the core
+            target = self.link.target
+            if target is not None and target != (self.decoder.fc_system_id, self.decoder.fc_component_id):
+                self.decoder.lock_fc(*target)
             samples = self.decoder.decode(msg)
         except Exception as exc:  # the loop never dies of input
             self._fault(exc)
@@ -268,6 +295,9 @@ class CompanionService:
             "track_estimates": self.stats.track_estimates,
             "last_track": None if self.stats.last_track is None else dataclasses.asdict(self.stats.last_track),
             "fc_reboots": self.decoder.reboots,
+            "reboot_claims_rejected": self.decoder.reboot_claims_rejected,
+            "fc_target": None if self.link.target is None else list(self.link.target),
+            "foreign_senders": {f"{s}/{c}": n for (s, c), n in list(self.link.foreign_senders.items())[:16]},
             "decoded": dict(self.decoder.decoded),
             "rejected": dict(self.decoder.rejected),
             "link_counters": dict(Counter(self.link.counters)),

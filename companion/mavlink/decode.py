@@ -5,7 +5,12 @@ without a timestamp), its identity, and its sensor health (to tell a real airspe
 Bad messages (NaN, infinities, out-of-range values) are counted by reason and dropped; the reasons kept apart are
 bounded (``MAX_REJECT_REASONS``; the rest are counted under ``OTHER_REASONS``), since the peer controls them.
 A reboot of the flight controller (its clock going back) is itself a sample, :class:`FcReboot`, emitted before the
-first sample on the new clock.
+first sample on the new clock; it is believed only when the new clock and the packet sequence agree over several
+messages (:meth:`Decoder._clock_went_back`): ``REBOOT_CONFIRM_MESSAGES`` timestamped messages in a row behind the
+old clock by more than ``REBOOT_JUMP_US``, each no earlier than the last and at most ``REBOOT_MAX_STEP_US`` after it,
+their sequence numbers moving on by 1..``SEQ_MAX_STEP``, and a heartbeat among them. Until then the messages on the
+new clock are rejected ("clock went back, reboot not confirmed"); a message on the old clock ends the claim, counted
+in ``reboot_claims_rejected``. A lone forged message claiming an earlier boot time costs that one message.
 """
 
 from __future__ import annotations
@@ -48,6 +53,9 @@ UINT16_UNKNOWN = 0xFFFF
 UINT8_UNKNOWN = 0xFF
 UNIX_TIME_THRESHOLD_US = 10**15  # ~31 years after boot: larger time_usec values are UNIX time
 REBOOT_JUMP_US = 2_000_000  # the clock moving back by more than this is a reboot
+REBOOT_CONFIRM_MESSAGES = 3  # timestamped messages in a row on the new clock before a reboot is believed
+REBOOT_MAX_STEP_US = 5_000_000  # successive readings of a claimed new clock are at most this far apart
+SEQ_MAX_STEP = 64  # a packet sequence number moving on by 1..this (mod 256) continues the same sender's stream
 MAX_REJECT_REASONS = 32  # distinct "TYPE: reason" keys in Decoder.rejected; more go under OTHER_REASONS
 OTHER_REASONS = "other reasons"
 
@@ -77,6 +85,17 @@ def _optional(raw: int, unknown: int, scale: float) -> float | None:
     return None if raw == unknown else raw * scale
 
 
+class _RebootClaim:
+    """Messages that say the flight controller's clock restarted, not yet believed."""
+
+    __slots__ = ("count", "first_us", "heartbeat_seen", "last_us")
+
+    def __init__(self, time_us: int) -> None:
+        self.first_us = self.last_us = time_us
+        self.count = 1
+        self.heartbeat_seen = False
+
+
 class Decoder:
     """Turns the flight controller's MAVLink messages into samples."""
 
@@ -86,7 +105,12 @@ class Decoder:
         self.autopilot = Autopilot.OTHER
         self.fc_time_us = 0
         self.reboots = 0
+        self.reboot_claims_rejected = 0
+        self.unread = 0  # messages from the flight controller that gave no sample and no rejection
         self._reboot: FcReboot | None = None
+        self._claim: _RebootClaim | None = None
+        self._last_seq: int | None = None
+        self._seq_moves = False  # the FC's sequence numbers move on (some emulators send 0 always: not a check then)
         self.rejected: collections.Counter[str] = collections.Counter()
         self.decoded: collections.Counter[str] = collections.Counter()
         self._airspeed_present = False
@@ -115,16 +139,21 @@ class Decoder:
     def decode(self, msg: Any) -> list[Sample]:
         """Samples from one message; ``[]`` for messages we do not read, from others, or that are bad."""
         msg_id = msg.get_msgId()
+        if not self._from_autopilot(msg):
+            return []
+        self._follow_sequence(msg)
         handler = self._handlers.get(msg_id)
         if handler is None:
-            return []
-        if not self._from_autopilot(msg):
+            self.unread += 1
             return []
         try:
             samples = handler(msg)
         except (BadMessageError, ValueError, OverflowError) as exc:
             self._reject(f"{msg.get_type()}: {exc}")
             samples = []
+        else:
+            if not samples:
+                self.unread += 1
         if samples:
             self.decoded[msg.get_type()] += 1
         reboot, self._reboot = self._reboot, None
@@ -146,6 +175,55 @@ class Decoder:
             return True  # before the first autopilot heartbeat, take what comes
         return bool(msg.get_srcSystem() == self.fc_system_id and msg.get_srcComponent() == self.fc_component_id)
 
+    def lock_fc(self, system_id: int, component_id: int) -> None:
+        """Decode only this flight controller's messages (the link has locked it)."""
+        self.fc_system_id, self.fc_component_id = system_id, component_id
+
+    # -- believable reboots ---------------------------------------------------------------------------------------
+    def _follow_sequence(self, msg: Any) -> None:
+        """Packet sequence numbers of the flight controller: a reboot claim whose messages do not continue one
+        sequence (a forger's interleaved with the real stream) is dropped; a heartbeat that does continues it."""
+        seq = int(msg.get_seq())
+        last, self._last_seq = self._last_seq, seq
+        claim = self._claim
+        if last is None:
+            return
+        if claim is None:
+            self._seq_moves = self._seq_moves or seq != last
+            return
+        if self._seq_moves and not 1 <= (seq - last) % 256 <= SEQ_MAX_STEP:
+            self._drop_claim()
+        elif msg.get_msgId() == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+            claim.heartbeat_seen = True
+
+    def _drop_claim(self) -> None:
+        if self._claim is not None:
+            self._claim = None
+            self.reboot_claims_rejected += 1
+
+    def _clock_went_back(self, time_us: int) -> int:
+        """A time behind the boot clock by more than REBOOT_JUMP_US: a reboot once confirmed, else rejected.
+
+        0 is no time at all (GPS_RAW_INT before the receiver has one): stamped with the current clock, no claim."""
+        if time_us == 0:
+            return self.fc_time_us
+        claim = self._claim
+        if claim is None or time_us < claim.last_us or time_us - claim.last_us > REBOOT_MAX_STEP_US:
+            self._drop_claim()
+            self._claim = claim = _RebootClaim(time_us)
+        else:
+            claim.count += 1
+            claim.last_us = time_us
+        if claim.count < REBOOT_CONFIRM_MESSAGES or not claim.heartbeat_seen:
+            raise BadMessageError("clock went back, reboot not confirmed")
+        self._claim = None
+        self.reboots += 1
+        self._reboot = FcReboot(time_us, self.fc_time_us)
+        log.warning("flight controller clock went back %.1f s over %d messages: reboot",
+                    (self.fc_time_us - time_us) / 1e6, claim.count)
+        self.fc_time_us = time_us
+        return time_us
+
     def _stamp_ms(self, time_boot_ms: int) -> int:
         return self._advance(int(time_boot_ms) * 1000)
 
@@ -156,12 +234,9 @@ class Decoder:
 
     def _advance(self, time_us: int) -> int:
         if time_us + REBOOT_JUMP_US < self.fc_time_us:
-            self.reboots += 1
-            self._reboot = FcReboot(time_us, self.fc_time_us)
-            log.warning("flight controller clock went back %.1f s: reboot", (self.fc_time_us - time_us) / 1e6)
-            self.fc_time_us = time_us
-        elif time_us > self.fc_time_us:
-            self.fc_time_us = time_us
+            return self._clock_went_back(time_us)
+        self._drop_claim()
+        self.fc_time_us = max(self.fc_time_us, time_us)
         return time_us
 
     # -- status -------------------------------------------------------------------------------------------------

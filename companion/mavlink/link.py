@@ -7,8 +7,28 @@ flight-controller reboot restarts the link services (re-requesting the streams).
 
 The link hosts a list of :class:`~companion.mavlink.services.LinkService` (stream management first; TIMESYNC, and
 the mission and parameter clients, beside it): it restarts them on (re)connection and reboot, hands them every
-message in order, and ticks them; it has no branch per protocol. ``state_changes`` keeps the last
-``STATE_HISTORY`` changes.
+message from an allowed speaker in order, and ticks them; it has no branch per protocol. ``state_changes`` keeps the
+last ``STATE_HISTORY`` changes.
+
+Who may speak (:meth:`Link.observe` says, as a :class:`Speaker`): the flight controller is the configured system and
+component id (``fc_system_id``/``fc_component_id``; 0 = any) whose autopilot heartbeats arrive ``fc_lock_heartbeats``
+times consistently (same autopilot and type, the packet sequence moving on; 1 heartbeat is enough when the system
+id is configured). Once locked it stays the target until the link is lost (silence for ``loss_timeout_s``, or the
+transport failing): a heartbeat from anyone else never re-targets the link or restarts the services. Only the
+flight controller's messages drive the decoder and the core; ground stations in ``gcs_system_ids`` reach the
+services (the commands we accept: TIMESYNC today); before a lock, candidate autopilots reach them too (TIMESYNC, so
+a lockstep simulator can start; the stream service ignores all but its target). Everything else is counted by
+sender (``foreign_senders``, at most ``FOREIGN_SENDERS_MAX``) and ignored. On a transport with ``lock_peer``
+(udpin, tcpin) the peer is locked to the flight controller's address when it is locked, and unlocked on link loss.
+
+Bounded input: one :meth:`Link.poll` feeds the framer at most ``input_bytes_per_poll`` bytes and hands out at most
+``input_frames_per_poll`` messages; the rest waits (in the link's queue, the framer's buffer or the transport) for
+the next iteration, so a burst never keeps the loop from its deadlines. While input is waiting, the transport is
+read without blocking.
+
+Signing (:class:`~companion.mavlink.signing.Signing`, optional): attached to the codec that packs what we send and
+to the framer's codec; ticked with the UNIX clock in :meth:`housekeeping`, closed with the link. The framer's
+counters (unsigned and badly signed frames among them) are copied into ``counters``.
 """
 
 from __future__ import annotations
@@ -17,7 +37,8 @@ import collections
 import contextlib
 import enum
 import logging
-from collections.abc import Callable, Mapping
+import time
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 from companion.errors import LinkError
@@ -25,12 +46,27 @@ from companion.mavlink import encode
 from companion.mavlink.dialect import mavlink, new_codec
 from companion.mavlink.framing import Framer
 from companion.mavlink.services import LinkService
+from companion.mavlink.signing import Signing
 from companion.mavlink.streams import StreamManager
-from companion.mavlink.transport import Transport
+from companion.mavlink.transport import Address, Transport
 
 log = logging.getLogger(__name__)
 
 STATE_HISTORY = 64  # link state changes kept in Link.state_changes
+FOREIGN_SENDERS_MAX = 64  # (system, component) pairs counted apart in Link.foreign_senders; more in "foreign_other"
+CANDIDATES_MAX = 16  # autopilots counted towards a lock at once (the least recently heard is forgotten first)
+INPUT_BYTES_PER_POLL = 8192  # bytes fed to the framer per poll (a worst-case 8 KiB costs a few ms)
+INPUT_FRAMES_PER_POLL = 128  # messages handed out per poll; ~1.3 s of all default streams
+LOCK_SEQ_MAX_STEP = 64  # a candidate's heartbeats count as consistent when the sequence moves on by 1..this
+
+
+class Speaker(enum.Enum):
+    """Who sent a message, as far as the link trusts it."""
+
+    FC = "fc"  # the locked flight controller: drives the decoder, the core and the services
+    GCS = "gcs"  # an allowed ground station: reaches the services (the commands we accept)
+    CANDIDATE = "candidate"  # before a lock, an autopilot being counted: reaches the services
+    OTHER = "other"  # counted by sender and ignored
 
 
 class LinkState(enum.Enum):
@@ -54,11 +90,40 @@ class Link:
         reconnect_max_s: float = 8.0,
         stream_window_s: float = 2.0,
         min_rate_fraction: float = 0.7,
+        fc_system_id: int = 0,
+        fc_component_id: int = 0,
+        fc_lock_heartbeats: int = 3,
+        gcs_system_ids: Iterable[int] = (),
+        signing: Signing | None = None,
+        unix_clock: Callable[[], float] = time.time,
+        input_bytes_per_poll: int = INPUT_BYTES_PER_POLL,
+        input_frames_per_poll: int = INPUT_FRAMES_PER_POLL,
     ) -> None:
         self.transport = transport
         self._clock = clock
+        self._unix_clock = unix_clock
         self._codec = new_codec(system_id, component_id)
-        self._framer = Framer(new_codec(system_id, component_id))
+        self.framer_codec = new_codec(system_id, component_id)
+        self._framer = Framer(self.framer_codec)
+        self.signing = signing
+        if signing is not None:
+            signing.attach(self._codec)
+            signing.attach(self.framer_codec)
+        self._fc_system_id = fc_system_id
+        self._fc_component_id = fc_component_id
+        self._lock_heartbeats = 1 if fc_system_id else fc_lock_heartbeats
+        self.gcs_system_ids = frozenset(gcs_system_ids)
+        # candidate -> (consistent heartbeats, autopilot, type, last sequence number)
+        self._candidates: collections.OrderedDict[tuple[int, int], tuple[int, int, int, int]] = (
+            collections.OrderedDict())
+        self.foreign_senders: dict[tuple[int, int], int] = {}
+        self._bytes_budget = input_bytes_per_poll
+        self._frames_budget = input_frames_per_poll
+        self._queued_bytes: collections.deque[tuple[bytes, Address | None]] = collections.deque()
+        self._queued_msgs: collections.deque[tuple[Any, Address | None]] = collections.deque()
+        self._msg_addr: Address | None = None
+        read_datagrams = getattr(transport, "read_datagrams", None)
+        self._read_datagrams: Callable[[float], list[tuple[bytes, Address]]] | None = read_datagrams
         self._heartbeat_period_s = 1.0 / heartbeat_hz
         self._loss_timeout_s = loss_timeout_s
         self._backoff_min_s = reconnect_min_s
@@ -104,20 +169,23 @@ class Link:
             self.transport.close()
         self._next_open_s = now + self._backoff_s
         self._backoff_s = min(self._backoff_s * 2.0, self._backoff_max_s)
-        self._set_state(LinkState.DISCONNECTED, now)
+        self._lose_fc(now)
 
     def send(self, msg: Any) -> None:
         if not self.is_open:
             return
         try:
-            self.transport.write(msg.pack(self._codec))
+            data = msg.pack(self._codec)
+            self._codec.seq = (self._codec.seq + 1) % 256  # what pymavlink's MAVLink.send does after pack
+            self.transport.write(data)
         except LinkError as exc:
             self._transport_failed(exc, self._clock())
             return
         self.counters["sent_" + msg.get_type()] += 1
 
     def poll(self, timeout_s: float, handle: Callable[[Any], None] | None = None) -> list[Any]:
-        """Messages that arrived within the timeout, in order. Bad bytes are counted and dropped.
+        """Messages that arrived within the timeout, in order, at most ``input_frames_per_poll`` of them (the rest
+        next time). Bad bytes are counted and dropped.
 
         Without ``handle`` each message is observed (liveness, the services) here; with it, ``handle(msg)`` is called
         for each in order instead and must call :meth:`observe` itself (the service does, so that its own work on a
@@ -126,43 +194,150 @@ class Link:
         now = self._poll_wall_s = self._clock()
         if not self._ensure_open(now):
             return []
-        try:
-            data = self.transport.read(timeout_s)
-        except LinkError as exc:
-            self._transport_failed(exc, now)
-            return []
-        if not data:
-            return []
-        messages = self._framer.feed(data)
-        self.counters["bad_frames"] = self._framer.bad_frames
-        self.counters["skipped_bytes"] = self._framer.skipped_bytes
-        self.counters["unknown_messages"] = self._framer.unknown_ids
-        for msg in messages:
+        if not self._queued_msgs:
+            if not self._read(0.0 if self._queued_bytes else timeout_s, now):
+                return []
+            self._frame()
+        messages: list[Any] = []
+        queue = self._queued_msgs
+        for _ in range(min(self._frames_budget, len(queue))):
+            msg, self._msg_addr = queue.popleft()
+            messages.append(msg)
             if handle is None:
                 self.observe(msg)
             else:
                 handle(msg)
+        self._msg_addr = None
         return messages
 
+    def _read(self, timeout_s: float, now: float) -> bool:
+        """Read from the transport unless a poll's worth of bytes is already waiting; False if it failed."""
+        if sum(len(data) for data, _ in self._queued_bytes) >= self._bytes_budget:
+            return True
+        try:
+            if self._read_datagrams is not None:
+                self._queued_bytes.extend((data, addr) for data, addr in self._read_datagrams(timeout_s) if data)
+            else:
+                data = self.transport.read(timeout_s)
+                if data:
+                    self._queued_bytes.append((data, getattr(self.transport, "last_peer", None)))
+        except LinkError as exc:
+            self._transport_failed(exc, now)
+            return False
+        return True
+
+    def _frame(self) -> None:
+        """Feed the framer up to a poll's worth of the waiting bytes; queue the messages with their sender."""
+        budget = self._bytes_budget
+        while budget > 0 and self._queued_bytes:
+            data, addr = self._queued_bytes.popleft()
+            if len(data) > budget:
+                data, rest = data[:budget], data[budget:]
+                self._queued_bytes.appendleft((rest, addr))
+            budget -= len(data)
+            self._queued_msgs.extend((msg, addr) for msg in self._framer.feed(data))
+        framer = self._framer
+        self.counters["bad_frames"] = framer.bad_frames
+        self.counters["skipped_bytes"] = framer.skipped_bytes
+        self.counters["unknown_messages"] = framer.unknown_ids
+        self.counters["unsigned_frames"] = framer.unsigned
+        self.counters["bad_signatures"] = framer.bad_signatures
+        for name, value in framer.counters().items():
+            self.counters["framer_" + name] = value
+
+    @property
+    def input_waiting(self) -> bool:
+        """Input read but not yet handed out (the next poll does not block)."""
+        return bool(self._queued_msgs or self._queued_bytes)
+
     # -- what we learn from the stream --------------------------------------------------------------------------
-    def observe(self, msg: Any) -> None:
-        """Learn from one message polled just now (liveness, the flight controller's identity) and pass it to the
-        services."""
+    def observe(self, msg: Any) -> Speaker:
+        """Learn from one message polled just now (liveness, who the flight controller is), pass it to the services
+        if its sender may speak, and say who sent it."""
         now = self._poll_wall_s
-        msg_id = msg.get_msgId()
-        if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID:
-            target = (msg.get_srcSystem(), msg.get_srcComponent())
+        src = (int(msg.get_srcSystem()), int(msg.get_srcComponent()))
+        if self.target is None:
+            speaker = self._before_lock(msg, src, now)
+        elif src == self.target:
+            speaker = Speaker.FC
             self.last_fc_heard_s = now
-            self._backoff_s = self._backoff_min_s
-            if self.state is LinkState.DISCONNECTED or target != self.target:
-                self.target = target
-                log.info("flight controller %d/%d heard (autopilot %d)", *target, msg.autopilot)
-                self._set_state(LinkState.CONNECTED, now)
-                self._restart_services(target, now)
-        elif self.target is not None and (msg.get_srcSystem(), msg.get_srcComponent()) == self.target:
-            self.last_fc_heard_s = now
+            if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+                self._backoff_s = self._backoff_min_s
+        elif src[0] in self.gcs_system_ids:
+            speaker = Speaker.GCS
+        else:
+            speaker = Speaker.OTHER
+        self.counters["from_" + speaker.value] += 1
+        if speaker is Speaker.OTHER:
+            self._foreign(src)
+            return speaker
         for service in self.services:
             service.on_message(msg, now)
+        return speaker
+
+    def _foreign(self, src: tuple[int, int]) -> None:
+        if src in self.foreign_senders:
+            self.foreign_senders[src] += 1
+        elif len(self.foreign_senders) < FOREIGN_SENDERS_MAX:
+            self.foreign_senders[src] = 1
+        else:
+            self.counters["foreign_other"] += 1
+
+    def _fc_allowed(self, src: tuple[int, int]) -> bool:
+        return (not self._fc_system_id or src[0] == self._fc_system_id) and (
+            not self._fc_component_id or src[1] == self._fc_component_id)
+
+    def _before_lock(self, msg: Any, src: tuple[int, int], now: float) -> Speaker:
+        """No flight controller yet: count candidate autopilots' heartbeats; lock the first consistent one."""
+        if src[0] in self.gcs_system_ids:
+            return Speaker.GCS
+        if not self._fc_allowed(src):
+            return Speaker.OTHER
+        is_autopilot_hb = (msg.get_msgId() == mavlink.MAVLINK_MSG_ID_HEARTBEAT
+                           and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID)
+        known = self._candidates.get(src)
+        if not is_autopilot_hb:
+            return Speaker.CANDIDATE if known is not None else Speaker.OTHER
+        seq = int(msg.get_seq())
+        if known is not None and known[1:3] == (msg.autopilot, msg.type) and (
+                known[3] == seq == 0 or 1 <= (seq - known[3]) % 256 <= LOCK_SEQ_MAX_STEP):
+            count = known[0] + 1  # (a sender whose sequence stays 0 is an emulator: counted too)
+        else:
+            count = 1
+        self._candidates[src] = (count, int(msg.autopilot), int(msg.type), seq)
+        self._candidates.move_to_end(src)
+        while len(self._candidates) > CANDIDATES_MAX:
+            self._candidates.popitem(last=False)
+        if count < self._lock_heartbeats:
+            return Speaker.CANDIDATE
+        self._lock_fc(src, int(msg.autopilot), now)
+        return Speaker.FC
+
+    def _lock_fc(self, target: tuple[int, int], autopilot: int, now: float) -> None:
+        self.target = target
+        self._candidates.clear()
+        self.last_fc_heard_s = now
+        self._backoff_s = self._backoff_min_s
+        self.counters["fc_locks"] += 1
+        log.info("flight controller %d/%d locked (autopilot %d)", *target, autopilot)
+        lock_peer = getattr(self.transport, "lock_peer", None)
+        addr = self._msg_addr
+        if lock_peer is not None and addr is not None:
+            lock_peer(addr)
+            log.info("%s: talking only to %s:%d now", self.transport.description, *addr)
+        self._set_state(LinkState.CONNECTED, now)
+        self._restart_services(target, now)
+
+    def _lose_fc(self, now: float) -> None:
+        """Link lost: the flight controller is released (the next one is locked afresh), the peer unlocked."""
+        self._set_state(LinkState.DISCONNECTED, now)
+        if self.target is not None:
+            log.info("flight controller %d/%d released", *self.target)
+        self.target = None
+        self._candidates.clear()
+        unlock_peer = getattr(self.transport, "unlock_peer", None)
+        if unlock_peer is not None:
+            unlock_peer()
 
     def _restart_services(self, target: tuple[int, int], wall_s: float) -> None:
         for service in self.services:
@@ -179,6 +354,8 @@ class Link:
     def housekeeping(self, fc_time_us: int) -> None:
         """Heartbeat, liveness and stream upkeep; call every loop iteration."""
         now = self._clock()
+        if self.signing is not None:
+            self.signing.tick(self._unix_clock(), now)
         hb_due_fc = fc_time_us - self._last_hb_fc_us >= self._heartbeat_period_s * 1e6
         hb_due_wall = now - self._last_hb_wall_s >= self._heartbeat_period_s
         if self.is_open and (hb_due_fc or hb_due_wall):
@@ -189,7 +366,7 @@ class Link:
             return
         if self.last_fc_heard_s is not None and now - self.last_fc_heard_s > self._loss_timeout_s:
             log.warning("no message from the flight controller for %.1f s: link lost", now - self.last_fc_heard_s)
-            self._set_state(LinkState.DISCONNECTED, now)
+            self._lose_fc(now)
             return
         for service in self.services:
             service.tick(fc_time_us, now)
@@ -208,3 +385,5 @@ class Link:
         if self.is_open:
             self.transport.close()
             self.is_open = False
+        if self.signing is not None:
+            self.signing.close(self._clock())

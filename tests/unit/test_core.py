@@ -133,9 +133,11 @@ def test_mode_request_once_and_never_after_the_pilot_leaves() -> None:
     run(c, [s for s in flight(6.0) if s.time_us >= 3_000_000])  # GUIDED, controlling
     back = run(c, [s for s in flight(12.0, mode="CRUISE") if s.time_us >= 6_000_000])
     assert not any(isinstance(o, ModeRequest) for o in back)
-    assert c.step(FcReboot(0, 12_000_000)) == StepResult(0)  # the flight controller rebooted: all is forgotten
+    assert c.step(FcReboot(0, 12_000_000)) == StepResult(0)  # the flight controller rebooted: state is forgotten
     assert c.state is EngageState.STANDBY and c.nav_state is None
-    assert sum(isinstance(o, ModeRequest) for o in run(c, flight(3.0, mode="CRUISE"))) == 1
+    # ... but not that the pilot left GUIDED: no mode request after the reboot (before the fix: one)
+    assert sum(isinstance(o, ModeRequest) for o in run(c, flight(3.0, mode="CRUISE"))) == 0
+    assert c.engage.pilot_left
 
 
 def test_same_samples_same_setpoints_bit_for_bit() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -185,18 +186,68 @@ def test_bad_values_are_counted_and_dropped(msg: object) -> None:
     assert sum(d.rejected.values()) == 1
 
 
-def test_reboot_detected_when_the_clock_goes_back() -> None:
-    d = _decoder()
-    d.decode(_wire(mavlink.MAVLink_attitude_message(60_000, 0, 0, 0, 0, 0, 0)))
-    d.decode(_wire(mavlink.MAVLink_attitude_message(59_500, 0, 0, 0, 0, 0, 0)))  # jitter, not a reboot
+class _Fc:
+    """One flight controller's codec, so packet sequence numbers move on as a real one's do."""
+
+    def __init__(self, system: int = 1, component: int = 1) -> None:
+        self.codec = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
+        self.parser = mavlink.MAVLink(None)
+
+    def wire(self, msg: Any) -> object:
+        data = msg.pack(self.codec)
+        self.codec.seq = (self.codec.seq + 1) % 256  # what MAVLink.send does after pack
+        return self.parser.parse_buffer(data)[0]
+
+    def att(self, ms: int) -> object:
+        return self.wire(mavlink.MAVLink_attitude_message(ms, 0, 0, 0, 0, 0, 0))
+
+    def hb(self) -> object:
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        return self.wire(mavlink.MAVLink_heartbeat_message(1, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base, 15, 4, 3))
+
+
+def test_reboot_believed_when_the_new_clock_holds_over_messages_and_a_heartbeat() -> None:
+    fc, d = _Fc(), Decoder()
+    d.decode(fc.hb())
+    d.decode(fc.att(60_000))
+    d.decode(fc.att(59_500))  # jitter, not a reboot
     assert d.reboots == 0
-    samples = d.decode(_wire(mavlink.MAVLink_attitude_message(1_000, 0, 0, 0, 0, 0, 0)))
+    assert d.decode(fc.att(1_000)) == []  # the first message on a new clock: not believed yet
+    assert d.decode(fc.att(1_040)) == []
+    assert d.decode(fc.hb())[0].time_us == 60_000_000  # the heartbeat continues the sequence; old clock kept
+    samples = d.decode(fc.att(1_080))
     assert d.reboots == 1
-    assert d.fc_time_us == 1_000_000
+    assert d.fc_time_us == 1_080_000
     # the reboot is a sample, before the first one on the new clock, so a replay of samples reproduces it
-    assert samples[0] == FcReboot(time_us=1_000_000, previous_time_us=60_000_000)
-    assert isinstance(samples[1], FcAttitude) and samples[1].time_us == 1_000_000
-    assert d.decode(_wire(mavlink.MAVLink_attitude_message(1_040, 0, 0, 0, 0, 0, 0)))[0].time_us == 1_040_000
+    assert samples[0] == FcReboot(time_us=1_080_000, previous_time_us=60_000_000)
+    assert isinstance(samples[1], FcAttitude) and samples[1].time_us == 1_080_000
+    assert d.decode(fc.att(1_120))[0].time_us == 1_120_000
+    assert d.rejected["ATTITUDE: clock went back, reboot not confirmed"] == 2
+    assert d.reboot_claims_rejected == 0
+
+
+def test_a_lone_message_claiming_an_earlier_boot_time_is_rejected_and_counted() -> None:
+    fc, d = _Fc(), Decoder()
+    d.decode(fc.hb())
+    d.decode(fc.att(60_000))
+    assert d.decode(fc.att(1_000)) == []  # forged, or a stray old frame
+    assert d.decode(fc.att(60_040))[0].time_us == 60_040_000  # the real clock goes on: the claim is dropped
+    assert (d.reboots, d.reboot_claims_rejected, d.fc_time_us) == (0, 1, 60_040_000)
+    assert d.rejected["ATTITUDE: clock went back, reboot not confirmed"] == 1
+
+
+def test_a_reboot_claim_without_a_heartbeat_or_out_of_sequence_is_not_believed() -> None:
+    fc, d = _Fc(), Decoder()
+    d.decode(fc.hb())
+    d.decode(fc.att(60_000))
+    for ms in range(1_000, 2_000, 40):  # 25 messages on a new clock but no heartbeat among them
+        assert d.decode(fc.att(ms)) == []
+    assert d.reboots == 0
+    forger = _Fc()  # same ids, its own sequence numbers
+    forger.codec.seq = (fc.codec.seq + 128) % 256
+    d.decode(forger.hb())  # a heartbeat out of the real sequence: ends the claim instead of confirming it
+    assert d.reboot_claims_rejected == 1
+    assert d.decode(fc.att(2_000)) == [] and d.reboots == 0
 
 
 def test_reject_reasons_are_bounded() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import socket
 import threading
 import time
+from typing import Any
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -41,9 +42,12 @@ def sent_messages(tr: MemoryTransport) -> list[object]:
     return [m for data in tr.sent for m in parser.parse_buffer(data)]
 
 
-def make(rates: dict[str, float] | None = None) -> tuple[Link, MemoryTransport, FakeClock]:
+def make(rates: dict[str, float] | None = None, fc_system_id: int = 1, **kwargs: Any) -> tuple[
+        Link, MemoryTransport, FakeClock]:
+    """A link whose flight controller is configured as 1 (locked on its first heartbeat) unless told otherwise."""
     tr, clock = MemoryTransport(), FakeClock()
-    return Link(tr, clock, stream_rates_hz=rates or {"attitude": 25.0}), tr, clock
+    link = Link(tr, clock, stream_rates_hz=rates or {"attitude": 25.0}, fc_system_id=fc_system_id, **kwargs)
+    return link, tr, clock
 
 
 def test_disconnected_connected_streaming_then_lost_after_3_s() -> None:
@@ -251,6 +255,8 @@ def test_timesync_is_answered_with_the_injected_clock_in_nanoseconds() -> None:
 
     link, tr, clock = make()
     link.services.append(TimeSyncResponder(link.send, clock))
+    link.poll(0)
+    tr.feed(hb())
     link.poll(0)
     clock.t = 1234.5
     tr.feed(bytes(mavlink.MAVLink_timesync_message(0, 42).pack(FC))

@@ -15,7 +15,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from companion.config import CompanionConfig, HoldConfig
+from companion.config import CompanionConfig, HoldConfig, LinkConfig
 from companion.mavlink.link import STATE_HISTORY
 from companion.mavlink.transport import MemoryTransport
 from companion.service import ENGAGE_HISTORY, FAULT_LOG_PERIOD_S, MAX_FAULT_TYPES, CompanionService
@@ -72,7 +72,9 @@ def pack(msg: object) -> bytes:
 def test_forty_simulated_minutes_in_process(caplog: pytest.LogCaptureFixture) -> None:
     caplog.set_level(logging.INFO)
     clock, tr, sink = SimClock(), MemoryTransport(), FlakySink()
-    cfg = CompanionConfig(hold=HoldConfig(heading_rad=math.radians(90.0), alt_msl_m=110.0))
+    # the flight controller's id configured: locked on its first heartbeat after each silence
+    cfg = CompanionConfig(hold=HoldConfig(heading_rad=math.radians(90.0), alt_msl_m=110.0),
+                          link=LinkConfig(fc_system_id=1))
     service = CompanionService(cfg, tr, clock, sink=sink)
     timesync_asked, timesync_answers, snapshots = 0, [], {}
     boot_s = 0.0  # simulated time of the flight controller's (re)boot
@@ -120,8 +122,12 @@ def test_forty_simulated_minutes_in_process(caplog: pytest.LogCaptureFixture) ->
     # it went on: half the time in GUIDED, less the silences and the 1 s after each, at 25 Hz
     assert s["setpoints_sent"] > 0.4 * SIM_S * 25
     assert s["fc_reboots"] == 1 and s["link_counters"]["fc_reboots"] == 1
-    assert s["rejected"] == {"ATTITUDE: attitude angle out of range": sum(
-        1 for k in range(0, round(SIM_S / BATCH_S), 150) if k * BATCH_S % 45 < 40)}
+    unconfirmed = {k: v for k, v in s["rejected"].items() if k.endswith("clock went back, reboot not confirmed")}
+    assert {k: v for k, v in s["rejected"].items() if k not in unconfirmed} == {
+        "ATTITUDE: attitude angle out of range": sum(
+            1 for k in range(0, round(SIM_S / BATCH_S), 150) if k * BATCH_S % 45 < 40)}
+    # the reboot is believed at the first heartbeat on the new clock: up to 1 s of messages before it are refused
+    assert 0 < sum(unconfirmed.values()) <= 5 * (5 + 1)
     assert s["faults"] == {"OSError": sink.records // 100}
     # the TIMESYNC answers carry the injected clock, in nanoseconds, and answer every request
     assert s["timesync_replies"] == timesync_asked == len(timesync_answers)
