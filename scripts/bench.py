@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Benchmarks, side by side in one run on this machine (medians over repeats):
 
-1. the SITL lockstep with the real daemon: speed factor (simulated s per wall s) of the heading-hold scenario;
+1. the SITL lockstep: speed factor (simulated s per wall s) of the heading-hold scenario, with the real daemon over
+   UDP and with the companion in process (``sitl run --in-process``);
 2. one predict + update of each seed-2 tracker (LKF, EKF, UKF) in both configurations, on the turn model.
 
     python scripts/bench.py [--runs 5]
@@ -20,19 +21,21 @@ from pathlib import Path
 
 import numpy as np
 
-from companion.nav.trackers import KINDS, make_tracker
-from sitl import seed2
-
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # studies/ is not installed: it lives in the checkout
+
+from companion.nav.trackers import KINDS, make_tracker  # noqa: E402
+from studies import seed2  # noqa: E402
 
 
-def sitl_speed(runs: int) -> list[float]:
+def sitl_speed(runs: int, in_process: bool = False) -> list[float]:
     factors = []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(runs):
             out = Path(tmp) / f"r{i}"
             subprocess.run([sys.executable, "-m", "sitl", "run", str(ROOT / "sitl/scenarios/heading-hold.toml"),
-                            "--out", str(out)], check=True, capture_output=True)
+                            "--out", str(out), *(["--in-process"] if in_process else [])], check=True,
+                           capture_output=True)
             factors.append(json.loads((out / "metrics.json").read_text())["speed_factor"])
     return factors
 
@@ -58,9 +61,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", type=int, default=5)
     args = parser.parse_args()
-    factors = sitl_speed(args.runs)
-    print(f"SITL heading-hold (120 s simulated, 50 Hz loop, real daemon over UDP), {args.runs} runs: speed factor "
-          f"median {statistics.median(factors):.1f}x (min {min(factors):.1f}, max {max(factors):.1f})")
+    for in_process, how in ((False, "real daemon over UDP"), (True, "companion in process")):
+        factors = sitl_speed(args.runs, in_process)
+        print(f"SITL heading-hold (120 s simulated, 50 Hz loop, {how}), {args.runs} runs: speed factor "
+              f"median {statistics.median(factors):.1f}x (min {min(factors):.1f}, max {max(factors):.1f})")
     print("\n| tracker, turn model (4 states, 4 measurements) | seed config (us/step) | ours (us/step) | ours/seed |")
     print("| --- | ---: | ---: | ---: |")
     for kind in KINDS:

@@ -3,12 +3,16 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
-from sitl.arduplane_check import compare, table
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # studies/ is not installed: it lives in the checkout
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+from studies.arduplane_check import compare, table  # noqa: E402
+
+DATA = Path(os.environ.get("COMPANION_SHARED_DATA", ROOT.parent / "shared" / "data"))
 
 if __name__ == "__main__":
     data = Path(sys.argv[1]) if len(sys.argv) > 1 else DATA

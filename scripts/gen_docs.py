@@ -8,7 +8,7 @@ from pathlib import Path
 
 from companion.config import SECTIONS as DAEMON_SECTIONS
 from companion.params import document
-from sitl.dynamics import Airframe
+from sitl.plant.point_mass import Airframe
 from sitl.scenario import SECTIONS as SCENARIO_SECTIONS
 from sitl.scenario import SensorsSection
 

@@ -19,8 +19,10 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # studies/ is not installed: it lives in the checkout
+
 from companion.nav.trackers import KINDS
-from sitl.seed2 import SCENARIOS, RunResult, run_one, simulate_truth
+from studies.seed2 import SCENARIOS, RunResult, run_one, simulate_truth
 
 NAMES = {"lkf": "LKF", "ekf": "EKF", "ukf": "UKF"}
 THESIS_OVERALL = (12.25, 2.34, 1.11)  # seed 2, table 8-2

@@ -1,4 +1,4 @@
-"""``sitl run SCENARIO.toml --out DIR [--realtime] [--companion HOST:PORT]``."""
+"""``sitl run SCENARIO.toml --out DIR [--realtime] [--companion HOST:PORT | --in-process]``."""
 
 from __future__ import annotations
 
@@ -11,14 +11,15 @@ from companion.cli import run_command
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sitl.runner import Runner, summary_text
+    from sitl.run import Runner, summary_text
     from sitl.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     out = Path(args.out)
     print(f"sitl: flying {scenario.scenario.name} ({scenario.scenario.duration_s:.0f} s simulated) -> {out}/",
           flush=True)
-    runner = Runner(scenario, out, realtime=args.realtime, companion=args.companion, progress=sys.stdout)
+    runner = Runner(scenario, out, realtime=args.realtime, companion=args.companion, in_process=args.in_process,
+                    progress=sys.stdout)
     metrics = runner.run()
     print(summary_text(metrics), flush=True)
     print(f"sitl: wrote {out / 'metrics.json'}, {out / 'truth.csv'}", flush=True)
@@ -34,6 +35,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lockstep")
     run.add_argument("--companion", metavar="HOST:PORT",
                      help="fly against a daemon already listening there (udpin) instead of starting one")
+    run.add_argument("--in-process", action="store_true",
+                     help="run the companion's service in this process on a memory link (no sockets; fast)")
     run.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     run.set_defaults(func=_run)
     return parser

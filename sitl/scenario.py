@@ -116,7 +116,7 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
     if "scenario" not in data:
         raise ConfigError(f"{path}: the [scenario] section is required (name, duration_s, seed)")
     sections = {name: load_section(cls, data.get(name, {}), path, name) for name, cls in SECTIONS.items()}
-    from sitl.dynamics import AIRCRAFT_DIR
+    from sitl.plant.point_mass import AIRCRAFT_DIR
 
     model = sections["aircraft"].model
     airframes = sorted(p.stem for p in AIRCRAFT_DIR.glob("*.toml"))
@@ -135,7 +135,7 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
 
 
 def load_scenario(path: Path | str) -> Scenario:
-    from sitl.metrics import METRIC_KEYS
+    from sitl.run.metrics import METRIC_KEYS
 
     path = Path(path)
     try:

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.geo import LocalFrame, body_rates_from_euler_rates, euler_to_dcm
+from companion.geo import LocalFrame
 from companion.params import param
-from sitl.atmosphere import G0_MPS2, calibrated_airspeed, isa
-from sitl.dynamics import PlaneState
+from sitl.atmosphere import isa
+from sitl.plant import Truth
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,6 +60,12 @@ class GpsReading:
     alt_m: float
     vel_ned_mps: tuple[float, float, float]
     err_h_m: float  # horizontal distance from the truth at the fix's time of validity
+    # what the receiver reports about itself
+    satellites: int = 12
+    hdop: float = 0.8
+    h_acc_m: float = 0.5
+    v_acc_m: float = 0.8
+    vel_acc_mps: float = 0.1
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,6 +73,17 @@ class ImuReading:
     time_s: float
     accel_frd_mps2: tuple[float, float, float]
     gyro_frd_radps: tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class SensorReadings:
+    """The latest reading of every sensor (``None`` before its first), as the flight controller sees them."""
+
+    gps: GpsReading | None = None
+    imu: ImuReading | None = None
+    airspeed_cas_mps: float | None = None
+    baro_pa: float | None = None
+    baro_temp_k: float | None = None
 
 
 class SensorSuite:
@@ -92,8 +109,11 @@ class SensorSuite:
         self._next[name] = max(self._next[name] + 1.0 / rate_hz, t)
         return True
 
-    def update(self, s: PlaneState) -> set[str]:
-        """Sample the sensors that are due at the state's time; returns the names of those that produced."""
+    def readings(self) -> SensorReadings:
+        return SensorReadings(self.gps, self.imu, self.airspeed_cas_mps, self.baro_pa, self.baro_temp_k)
+
+    def update(self, s: Truth) -> set[str]:
+        """Sample the sensors that are due at the truth's time; returns the names of those that produced."""
         t = s.time_s
         self._history.append((t, s.north_m, s.east_m, s.down_m, s.vel_ned_mps))
         fresh = set()
@@ -104,21 +124,18 @@ class SensorSuite:
             self.gps = self._gps(t)
             fresh.add("gps")
         if self._due("airspeed", t, self.as_p.rate_hz):
-            cas = calibrated_airspeed(s.airspeed_mps, s.alt_m)
-            self.airspeed_cas_mps = max(0.0, cas + self.rng.normal(0.0, self.as_p.sigma_mps))
+            self.airspeed_cas_mps = max(0.0, s.airspeed_cas_mps + self.rng.normal(0.0, self.as_p.sigma_mps))
             fresh.add("airspeed")
         if self._due("baro", t, self.baro_p.rate_hz):
-            temp, p, _rho = isa(s.alt_m + self.rng.normal(0.0, self.baro_p.sigma_m))
+            temp, p, _rho = isa(s.alt_msl_m + self.rng.normal(0.0, self.baro_p.sigma_m))
             self.baro_pa, self.baro_temp_k = p, temp
             fresh.add("baro")
         return fresh
 
-    def _imu(self, s: PlaneState) -> ImuReading:
+    def _imu(self, s: Truth) -> ImuReading:
         p = self.imu_p
-        r = euler_to_dcm(s.roll_rad, s.pitch_rad, s.yaw_rad)
-        accel_ned = np.array(s.accel_ned_mps2) - np.array([0.0, 0.0, G0_MPS2])
-        specific = r.T @ accel_ned
-        rates = body_rates_from_euler_rates(s.roll_rad, s.pitch_rad, *s.euler_rates)
+        specific = np.array(s.specific_force_frd_mps2)
+        rates = s.body_rates_frd_radps
         accel = specific + p.accel_bias_mps2 + self.rng.normal(0.0, p.accel_sigma_mps2, 3)
         gyro = np.array(rates) + p.gyro_bias_radps + self.rng.normal(0.0, p.gyro_sigma_radps, 3)
         return ImuReading(s.time_s, (float(accel[0]), float(accel[1]), float(accel[2])),
@@ -140,4 +157,5 @@ class SensorSuite:
         # the error against the truth *now*, as a user of the fix sees it (latency included)
         now_n, now_e = self._history[-1][1], self._history[-1][2]
         err_h = math.hypot(n + err[0] - now_n, e + err[1] - now_e)
-        return GpsReading(t, lat, lon, alt, (float(v[0]), float(v[1]), float(v[2])), err_h)
+        return GpsReading(t, lat, lon, alt, (float(v[0]), float(v[1]), float(v[2])), err_h, p.satellites, p.hdop,
+                          p.h_sigma_m, p.v_sigma_m, p.vel_sigma_mps)

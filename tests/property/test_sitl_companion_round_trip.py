@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,21 +13,20 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from companion.geo import LocalFrame
 from companion.mavlink.decode import Decoder
 from companion.types import FcAttitude, GpsFix, ImuSample
-from sitl.autopilot import ArduPlaneEmulator
-from sitl.dynamics import AttitudeResponse, initial_state, load_airframe
-from sitl.sensors import GpsReading, ImuReading, SensorSuite
+from sitl.fc import ARDUPLANE, FcTrim, FlightController, MavlinkServer
+from sitl.fc.attitude import SurfaceAuthority
+from sitl.plant.point_mass import PointMassPlant, load_airframe
+from sitl.sensors import GpsReading, ImuReading, SensorReadings
 
 
-def _emulator() -> ArduPlaneEmulator:
+def _emulator() -> MavlinkServer:
     frame = LocalFrame(-35.0, 149.0, 600.0)
-    plane = initial_state(load_airframe("xb-mia"), AttitudeResponse(), 600.0, 12.0, 0.0, (0.0, 0.0, 0.0))
-    from sitl.sensors import AirspeedParams, BaroParams, GpsParams, ImuParams
-
-    sensors = SensorSuite(GpsParams(), ImuParams(), AirspeedParams(), BaroParams(), frame, np.random.default_rng(0))
-    return ArduPlaneEmulator(plane, sensors, frame)
+    plant = PointMassPlant.airborne(load_airframe("xb-mia"), 600.0, 12.0, 0.0, (0.0, 0.0, 0.0))
+    fc = FlightController(ARDUPLANE, plant.truth, FcTrim(*plant.trim(12.0)), SurfaceAuthority())
+    return MavlinkServer(fc, frame)
 
 
-def _through_the_wire(emu: ArduPlaneEmulator, msg: object, decoder: Decoder) -> list[object]:
+def _through_the_wire(emu: MavlinkServer, msg: object, decoder: Decoder) -> list[object]:
     parsed = mavlink.MAVLink(None).parse_buffer(emu.pack(msg))
     return [s for m in parsed for s in decoder.decode(m)]
 
@@ -38,7 +38,8 @@ EMU = _emulator()
 @given(st.lists(st.floats(-150.0, 150.0), min_size=3, max_size=3), st.lists(st.floats(-30.0, 30.0), min_size=3,
        max_size=3), st.integers(0, 10**9))
 def test_imu_round_trip(accel: list[float], gyro: list[float], t_us: int) -> None:
-    EMU.sensors.imu = ImuReading(t_us / 1e6, (accel[0], accel[1], accel[2]), (gyro[0], gyro[1], gyro[2]))
+    imu = ImuReading(t_us / 1e6, (accel[0], accel[1], accel[2]), (gyro[0], gyro[1], gyro[2]))
+    EMU.fc.observe(EMU.fc.truth, SensorReadings(imu=imu))
     d = Decoder()
     (s,) = _through_the_wire(EMU, EMU.message("RAW_IMU", t_us / 1e6), d)
     assert isinstance(s, ImuSample)
@@ -52,7 +53,7 @@ def test_imu_round_trip(accel: list[float], gyro: list[float], t_us: int) -> Non
        st.floats(-math.pi, math.pi))
 def test_gps_round_trip(lat: float, lon: float, alt: float, speed: float, course: float) -> None:
     vel = (speed * math.cos(course), speed * math.sin(course), 0.0)
-    EMU.sensors.gps = GpsReading(12.5, lat, lon, alt, vel, 0.0)
+    EMU.fc.observe(EMU.fc.truth, SensorReadings(gps=GpsReading(12.5, lat, lon, alt, vel, 0.0)))
     (s,) = _through_the_wire(EMU, EMU.message("GPS_RAW_INT", 12.5), Decoder())
     assert isinstance(s, GpsFix)
     assert abs(s.lat_deg - lat) <= 0.6e-7 and abs(s.lon_deg - lon) <= 0.6e-7  # degE7
@@ -67,7 +68,7 @@ def test_gps_round_trip(lat: float, lon: float, alt: float, speed: float, course
 @given(st.floats(-3.1, 3.1), st.floats(-1.5, 1.5), st.floats(-3.1, 3.1), st.integers(0, 10**6))
 def test_attitude_round_trip(roll: float, pitch: float, yaw: float, t_ms: int) -> None:
     emu = _emulator()
-    emu.plane.s.roll_rad, emu.plane.s.pitch_rad, emu.plane.s.chi_rad = roll, pitch, yaw
+    emu.fc.observe(dataclasses.replace(emu.fc.truth, roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw))
     (s,) = _through_the_wire(emu, emu.message("ATTITUDE", t_ms / 1000), Decoder())
     assert isinstance(s, FcAttitude)
     assert s.time_us == t_ms * 1000

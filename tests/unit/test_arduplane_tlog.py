@@ -1,4 +1,5 @@
-"""Real ArduPlane 4.7 (ArduPilot SITL) on the wire: our decoder on its stream; our emulator against its answers."""
+"""Real ArduPlane 4.7 (ArduPilot SITL) on the wire: our decoder on its stream (the emulator against its answers is
+tests/studies/test_arduplane_check.py)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,6 @@ from companion.mavlink.dialect import new_codec
 from companion.mavlink.framing import Framer
 from companion.mavlink.tlog import read_tlog
 from companion.types import AirData, Autopilot, FcAttitude, FcStatus, GpsFix, ImuSample
-from sitl.arduplane_check import compare, table
 
 TLOG = "arduplane-sitl-guided-attitude.tlog"
 
@@ -60,18 +60,3 @@ def test_the_guided_commands_in_the_recording_decode_as_sent(stream: list[tuple[
     assert len(sent) == 2040
     rolls = {round(math.degrees(quat_to_euler(tuple(m.q))[0])) for m in sent}  # type: ignore[attr-defined]
     assert {30, -30, 0, 20, -20} <= rolls
-
-
-def test_emulator_answers_like_arduplane(shared_data: Path) -> None:
-    real, emu = compare(shared_data)
-    print("\n" + table(real, emu))  # shown with pytest -s; scripts/compare_arduplane.py prints the same
-    # what must agree exactly: throttle mapping and slew, yaw-to-rudder, FBWA ignoring setpoints
-    assert emu.throttle_pct_at_thrust == pytest.approx(real.throttle_pct_at_thrust, abs=1.0)
-    assert emu.throttle_slew_pct_per_s == pytest.approx(real.throttle_slew_pct_per_s, rel=0.05)
-    assert emu.rudder_with_yaw45 == pytest.approx(real.rudder_with_yaw45, abs=0.05)
-    assert emu.rudder_with_yaw0 == pytest.approx(real.rudder_with_yaw0, abs=0.05)
-    assert abs(emu.fbwa_roll_deg or 99) < 5 and abs(real.fbwa_roll_deg or 99) < 5
-    # what must come close: the 3 s lapse, the attitude response times
-    assert emu.lapse_s == pytest.approx(real.lapse_s, abs=0.3)
-    for name in ("roll_rise63_30_s", "roll_rise63_60_s", "pitch_rise63_s"):
-        assert getattr(emu, name) == pytest.approx(getattr(real, name), rel=0.2), name

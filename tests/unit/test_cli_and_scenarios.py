@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from companion.errors import ConfigError
-from sitl.metrics import METRIC_KEYS
+from sitl.run.metrics import METRIC_KEYS
 from sitl.scenario import load_scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[2]

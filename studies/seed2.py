@@ -35,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from companion.nav.pointmass import (
+from companion.nav.trackers import KINDS, Kind, Linearisation, Tracker, TrackerModel, make_tracker, rts_smooth
+from studies.pointmass import (
     Air,
     Airframe,
     PointMass,
@@ -44,7 +45,6 @@ from companion.nav.pointmass import (
     numerical_jacobian,
     rk4_step,
 )
-from companion.nav.trackers import KINDS, Kind, Linearisation, Tracker, TrackerModel, make_tracker, rts_smooth
 
 Array = npt.NDArray[np.float64]
 G = 9.81

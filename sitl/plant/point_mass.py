@@ -1,26 +1,29 @@
-"""A point-mass fixed-wing plant with coordinated-turn lateral dynamics and first-order attitude response.
+"""A point-mass fixed-wing plant with coordinated-turn lateral dynamics, driven by surfaces.
 
 Wind-axis point-mass equations (Beard & McLain 2012, ch. 9; seed 2, eqs. 3-10 and 3-11):
     m V'  = T cos(alpha) - D - m g sin(gamma)
     m V gamma' = (L + T sin(alpha)) cos(phi) - m g cos(gamma)
     m V cos(gamma) chi' = (L + T sin(alpha)) sin(phi)
-with alpha = theta - gamma, L = q S (CL0 + CLa alpha), D = q S (CD0 + k CL^2), k = 1 / (pi e AR). Roll and pitch
-follow their commands as first-order lags with rate limits: the flight controller's inner loops and the airframe
-lumped together (the 6-DOF plant replaces this in its own issue). The rudder adds a flat, skidding yaw rate and a
-sideslip, so that a rudder demand shows in the track and the heading.
+with alpha = theta - gamma, L = q S (CL0 + CLa alpha), D = q S (CD0 + k CL^2), k = 1 / (pi e AR). A point mass has no
+moments, so the surfaces act on the attitude directly: the aileron sets the roll rate (full aileron =
+``roll_rate_full_dps``), the elevator the pitch rate, as if the airframe's rate response were instantaneous. The
+flight controller's attitude loop (sitl/fc/attitude.py) closes round this; the 6-DOF plant of a later issue takes
+the same surfaces as moments. The rudder adds a flat, skidding yaw rate and a sideslip, so that a rudder demand shows
+in the track and the heading.
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 from companion.params import load_section, param
 from sitl.atmosphere import G0_MPS2, density
+from sitl.plant.base import Surfaces, Truth, Vec3
 
-AIRCRAFT_DIR = Path(__file__).parent / "aircraft"
+AIRCRAFT_DIR = Path(__file__).resolve().parents[1] / "aircraft"
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,24 +40,13 @@ class Airframe:
     prop_speed_max_mps: float = param(25.0, lo=1.0, hi=400.0, unit="m/s", doc="speed at which thrust vanishes")
     rudder_turn_rate_radps: float = param(0.35, lo=0.0, hi=2.0, unit="rad/s")
     rudder_sideslip_deg: float = param(10.0, lo=0.0, hi=30.0, unit="deg")
+    roll_rate_full_dps: float = param(62.0, lo=1.0, hi=720.0, unit="deg/s",
+                                      doc="roll rate at full aileron (point mass: surfaces set rates)")
+    pitch_rate_full_dps: float = param(60.0, lo=1.0, hi=720.0, unit="deg/s", doc="pitch rate at full elevator")
 
     @property
     def aspect_ratio(self) -> float:
         return self.span_m**2 / self.wing_area_m2
-
-
-@dataclass(frozen=True, slots=True)
-class AttitudeResponse:
-    """How fast the inner loops plus airframe follow roll and pitch demands (emulator profile data).
-
-    Matched to ArduPlane 4.7 SITL's answers to SET_ATTITUDE_TARGET (scripts/compare_arduplane.py): 63 % rise
-    0.43 s for a 30 deg roll step, 0.63 s for 60 deg (rate-limited), 0.39 s for a 7 deg pitch step.
-    """
-
-    roll_tau_s: float = 0.40
-    roll_rate_max_radps: float = math.radians(62.0)
-    pitch_tau_s: float = 0.37
-    pitch_rate_max_radps: float = math.radians(60.0)
 
 
 def load_airframe(model: str) -> Airframe:
@@ -70,8 +62,8 @@ def load_airframe(model: str) -> Airframe:
 
 
 @dataclass(slots=True)
-class PlaneState:
-    """Truth. Position NED about the start point; V, gamma, chi are air-relative."""
+class _State:
+    """The integrator's own state. Position NED about the start point; V, gamma, chi are air-relative."""
 
     time_s: float = 0.0
     north_m: float = 0.0
@@ -83,68 +75,71 @@ class PlaneState:
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
     sideslip_rad: float = 0.0
-    vel_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # ground velocity
-    accel_ned_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    euler_rates: tuple[float, float, float] = (0.0, 0.0, 0.0)  # roll, pitch, yaw rates
+    vel_ned_mps: Vec3 = (0.0, 0.0, 0.0)  # ground velocity
+    accel_ned_mps2: Vec3 = (0.0, 0.0, 0.0)
+    euler_rates: Vec3 = (0.0, 0.0, 0.0)  # roll, pitch, yaw rates
     start_alt_m: float = 0.0
-
-    @property
-    def yaw_rad(self) -> float:
-        return math.atan2(math.sin(self.chi_rad - self.sideslip_rad), math.cos(self.chi_rad - self.sideslip_rad))
-
-    @property
-    def alt_m(self) -> float:
-        return self.start_alt_m - self.down_m
+    wind_ned_mps: Vec3 = (0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True, slots=True)
-class Controls:
-    roll_rad: float = 0.0
-    pitch_rad: float = 0.0
-    throttle: float = 0.5  # 0..1
-    rudder: float = 0.0  # -1..1
+def _clip1(x: float) -> float:
+    return max(-1.0, min(1.0, x))
 
 
-def _follow(value: float, target: float, tau_s: float, rate_max: float, dt: float) -> tuple[float, float]:
-    rate = (target - value) / tau_s
-    rate = max(-rate_max, min(rate_max, rate))
-    return value + rate * dt, rate
+class PointMassPlant:
+    """The first :class:`sitl.plant.Plant`."""
 
-
-class PointMassPlane:
-    def __init__(self, airframe: Airframe, response: AttitudeResponse, state: PlaneState) -> None:
+    def __init__(self, airframe: Airframe, state: _State) -> None:
         self.af = airframe
-        self.resp = response
-        self.s = state
+        self._s = state
         self._k = 1.0 / (math.pi * airframe.oswald * airframe.aspect_ratio)
+        self._roll_rate_full = math.radians(airframe.roll_rate_full_dps)
+        self._pitch_rate_full = math.radians(airframe.pitch_rate_full_dps)
+        self._truth = self._make_truth()
+
+    @classmethod
+    def airborne(cls, airframe: Airframe, alt_m: float, airspeed_mps: float, heading_rad: float,
+                 wind_ned_mps: Vec3) -> PointMassPlant:
+        """Level and trimmed at this altitude (AMSL), true airspeed and heading, a millisecond into the flight."""
+        plant = cls(airframe, _State(airspeed_mps=airspeed_mps, chi_rad=heading_rad, start_alt_m=alt_m))
+        pitch, throttle = plant.trim(airspeed_mps)
+        plant._s.pitch_rad = pitch
+        plant.step(1e-3, Surfaces(0.0, 0.0, 0.0, throttle), wind_ned_mps)
+        plant._s.accel_ned_mps2 = (0.0, 0.0, 0.0)
+        plant._truth = plant._make_truth()
+        return plant
+
+    @property
+    def truth(self) -> Truth:
+        return self._truth
 
     def trim(self, airspeed_mps: float) -> tuple[float, float]:
         """(pitch, throttle) for level flight at this airspeed and the current altitude."""
         af = self.af
-        qs = 0.5 * density(self.s.alt_m) * airspeed_mps**2 * af.wing_area_m2
+        qs = 0.5 * density(self._s.start_alt_m - self._s.down_m) * airspeed_mps**2 * af.wing_area_m2
         cl = af.mass_kg * G0_MPS2 / qs
         alpha = (cl - af.cl0) / af.cl_alpha_per_rad
         drag = qs * (af.cd0 + self._k * cl * cl)
         thrust_full = af.thrust_static_n * max(0.0, 1.0 - airspeed_mps / af.prop_speed_max_mps)
         return alpha, min(1.0, drag / max(thrust_full, 1e-6))
 
-    def step(self, dt: float, u: Controls, wind_ned_mps: tuple[float, float, float]) -> None:
-        s, af = self.s, self.af
+    def step(self, dt_s: float, surfaces: Surfaces, wind_ned_mps: Vec3) -> Truth:
+        s, af, dt = self._s, self.af, dt_s
         prev_vel = s.vel_ned_mps
-        s.roll_rad, roll_rate = _follow(s.roll_rad, u.roll_rad, self.resp.roll_tau_s,
-                                        self.resp.roll_rate_max_radps, dt)
-        s.pitch_rad, pitch_rate = _follow(s.pitch_rad, u.pitch_rad, self.resp.pitch_tau_s,
-                                          self.resp.pitch_rate_max_radps, dt)
-        rudder = max(-1.0, min(1.0, u.rudder))
+        roll_rate = _clip1(surfaces.aileron) * self._roll_rate_full
+        pitch_rate = _clip1(surfaces.elevator) * self._pitch_rate_full
+        s.roll_rad += roll_rate * dt
+        s.pitch_rad += pitch_rate * dt
+        rudder = _clip1(surfaces.rudder)
         s.sideslip_rad = -rudder * math.radians(af.rudder_sideslip_deg)
 
         v = max(s.airspeed_mps, 1.0)
-        qs = 0.5 * density(s.alt_m) * v * v * af.wing_area_m2
+        qs = 0.5 * density(s.start_alt_m - s.down_m) * v * v * af.wing_area_m2
         alpha = s.pitch_rad - s.gamma_rad
         cl = min(af.cl0 + af.cl_alpha_per_rad * alpha, af.cl_max)
         lift = qs * cl
         drag = qs * (af.cd0 + self._k * cl * cl + 0.5 * s.sideslip_rad**2)
-        thrust = max(0.0, min(1.0, u.throttle)) * af.thrust_static_n * max(0.0, 1.0 - v / af.prop_speed_max_mps)
+        thrust = max(0.0, min(1.0, surfaces.throttle)) * af.thrust_static_n * max(0.0, 1.0 - v / af.prop_speed_max_mps)
         m, g = af.mass_kg, G0_MPS2
         normal = lift + thrust * math.sin(alpha)
         v_dot = (thrust * math.cos(alpha) - drag) / m - g * math.sin(s.gamma_rad)
@@ -166,15 +161,18 @@ class PointMassPlane:
         s.vel_ned_mps = vel
         s.accel_ned_mps2 = ((vel[0] - prev_vel[0]) / dt, (vel[1] - prev_vel[1]) / dt, (vel[2] - prev_vel[2]) / dt)
         s.euler_rates = (roll_rate, pitch_rate, chi_dot)
+        s.wind_ned_mps = wind_ned_mps
         s.time_s += dt
+        self._truth = self._make_truth()
+        return self._truth
 
-
-def initial_state(airframe: Airframe, response: AttitudeResponse, alt_m: float, airspeed_mps: float,
-                  heading_rad: float, wind: tuple[float, float, float]) -> PointMassPlane:
-    state = PlaneState(airspeed_mps=airspeed_mps, chi_rad=heading_rad, start_alt_m=alt_m)
-    plane = PointMassPlane(airframe, response, state)
-    pitch, _ = plane.trim(airspeed_mps)
-    plane.s = replace(state, pitch_rad=pitch)
-    plane.step(1e-3, Controls(0.0, pitch, plane.trim(airspeed_mps)[1], 0.0), wind)
-    plane.s.accel_ned_mps2 = (0.0, 0.0, 0.0)
-    return plane
+    def _make_truth(self) -> Truth:
+        s = self._s
+        yaw = math.atan2(math.sin(s.chi_rad - s.sideslip_rad), math.cos(s.chi_rad - s.sideslip_rad))
+        return Truth(
+            time_s=s.time_s, pos_ned_m=(s.north_m, s.east_m, s.down_m), alt_msl_m=s.start_alt_m - s.down_m,
+            vel_ned_mps=s.vel_ned_mps, accel_ned_mps2=s.accel_ned_mps2, roll_rad=s.roll_rad, pitch_rad=s.pitch_rad,
+            yaw_rad=yaw, euler_rates_radps=s.euler_rates, airspeed_tas_mps=s.airspeed_mps,
+            alpha_rad=s.pitch_rad - s.gamma_rad, beta_rad=s.sideslip_rad, gamma_rad=s.gamma_rad,
+            course_air_rad=s.chi_rad, wind_ned_mps=s.wind_ned_mps,
+        )

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.mavlink.tlog import read_tlog
-from sitl.runner import LOOP_HZ, Simulation
+from sitl.run import LOOP_HZ, Simulation
 from sitl.scenario import parse_scenario
 
 Series = list[tuple[float, float]]  # (seconds after GUIDED entry, value)
@@ -139,7 +139,7 @@ def emulated_measures(commands: list[tuple[int, Any]], phases: dict[str, Any]) -
     sc = parse_scenario({"scenario": {"name": "arduplane-check", "duration_s": 200}, "start": {"mode": "GUIDED",
                          "airspeed_mps": 12.0}}, Path("<arduplane-check>"), frozenset())
     sim = Simulation(sc)
-    emu = sim.emulator
+    server, fc = sim.server, sim.fc
     roll: Series = []
     pitch: Series = []
     throttle: Series = []
@@ -149,13 +149,13 @@ def emulated_measures(commands: list[tuple[int, Any]], phases: dict[str, Any]) -
     for _ in range(n_loops):
         t = sim.time_s
         while queue and (queue[0][0] - guided_us) / 1e6 <= t:
-            emu.handle(queue.pop(0)[1], t)
+            server.handle(queue.pop(0)[1], t)
         sim.step()
-        s = sim.plane.s
+        s = sim.truth
         roll.append((sim.time_s, math.degrees(s.roll_rad)))
         pitch.append((sim.time_s, math.degrees(s.pitch_rad)))
-        throttle.append((sim.time_s, emu.throttle * 100.0))
-        rudder.append((sim.time_s, emu.controls.rudder))
+        throttle.append((sim.time_s, fc.throttle * 100.0))
+        rudder.append((sim.time_s, fc.demands.rudder))
     return measure(roll, pitch, throttle, rudder, phases, lambda us: (us - guided_us) / 1e6)
 
 

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from companion.nav.pointmass import Air, Airframe, PointMass, numerical_jacobian
 from companion.nav.trackers import KINDS
-from sitl import seed2
+from studies import seed2
+from studies.pointmass import Air, Airframe, PointMass, numerical_jacobian
 
 ROOT = Path(__file__).resolve().parents[2]
 

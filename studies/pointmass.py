@@ -37,7 +37,7 @@ class Airframe:
     wing_area_m2: float = 27.32
     cd0: float = 0.00635
     oswald: float = 0.85
-    cl0: float = 0.1379  # the appendix code's value; the text says 0 (see sitl/seed2.py)
+    cl0: float = 0.1379  # the appendix code's value; the text says 0 (see studies/seed2.py)
     cl_alpha_per_rad: float = 6.7781
 
     @property

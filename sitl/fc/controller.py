@@ -1,0 +1,142 @@
+"""The flight controller proper: mode, arming, the companion's GUIDED setpoints and their lapse, the demands.
+
+:meth:`FlightController.control` runs once per loop (the demands: commanded axes while fresh, its own navigation
+otherwise; throttle slewed); :meth:`FlightController.surfaces` runs the attitude loop once per plant step. It sees
+the aircraft only through the :class:`Truth` it is handed (:meth:`observe`) and the trim it was set up with.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass
+
+from sitl.fc.attitude import AttitudeController, SurfaceAuthority, slew
+from sitl.fc.navigation import NavTarget, own_demands
+from sitl.fc.profile import FcProfile
+from sitl.plant import Surfaces, Truth
+from sitl.sensors import SensorReadings
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class FcTrim:
+    """Level-flight trim at the cruise airspeed, found at set-up (ArduPlane: TRIM_THROTTLE and the trim pitch)."""
+
+    pitch_rad: float
+    throttle: float
+
+
+@dataclass(frozen=True, slots=True)
+class Demands:
+    """What the flight controller asks of its inner loop this loop."""
+
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    throttle: float = 0.5  # 0..1, slewed
+    rudder: float = 0.0  # -1..1
+
+
+@dataclass(slots=True)
+class AxisCommand:
+    value: float
+    time_s: float
+
+
+@dataclass(slots=True)
+class FcStats:
+    set_attitude_targets: int = 0
+    set_attitude_targets_ignored: int = 0  # outside GUIDED
+    interval_requests: int = 0
+    intervals_denied: int = 0
+    mode_changes: list[tuple[float, str]] = dataclasses.field(default_factory=list)
+    guided_lapses: int = 0  # times the timeout handed an axis back to the autopilot
+
+
+class FlightController:
+    def __init__(self, profile: FcProfile, truth: Truth, trim: FcTrim, authority: SurfaceAuthority, *,
+                 mode: str = "CRUISE", armed: bool = True) -> None:
+        self.p = profile
+        self.trim = trim
+        self.truth = truth
+        self.readings = SensorReadings()
+        self.attitude = AttitudeController(profile.attitude, authority)
+        self.mode = mode
+        self.armed = armed
+        self.stats = FcStats()
+        self.axes: dict[str, AxisCommand] = {}
+        self._was_commanded = False
+        self.throttle = trim.throttle
+        self.demands = Demands(0.0, truth.pitch_rad, self.throttle, 0.0)
+        self.own_target = self._here_target()
+        self.orbit_center: tuple[float, float] | None = None
+        if mode in profile.orbit_entry_modes:
+            self.orbit_center = (truth.north_m, truth.east_m)
+
+    @property
+    def mode_number(self) -> int:
+        return self.p.modes[self.mode]
+
+    @property
+    def in_guided(self) -> bool:
+        return self.mode == self.p.guided_mode
+
+    def observe(self, truth: Truth, readings: SensorReadings | None = None) -> None:
+        self.truth = truth
+        if readings is not None:
+            self.readings = readings
+
+    # -- what the companion (through the server) asks -----------------------------------------------------------
+    def set_mode(self, mode: str, t: float) -> None:
+        if mode != self.mode:
+            self.stats.mode_changes.append((t, mode))
+            log.info("t=%.2f mode %s -> %s", t, self.mode, mode)
+        self.mode = mode
+        self.axes.clear()
+        self.own_target = self._here_target()
+        if mode in self.p.orbit_entry_modes:
+            self.orbit_center = (self.truth.north_m, self.truth.east_m)
+
+    def set_armed(self, armed: bool) -> None:
+        self.armed = armed
+
+    def attitude_target(self, axes: dict[str, float], t: float) -> bool:
+        """Take these commanded axes; False (and counted) outside GUIDED, where the firmware drops setpoints."""
+        if not self.in_guided:
+            self.stats.set_attitude_targets_ignored += 1
+            return False
+        self.stats.set_attitude_targets += 1
+        for name, value in axes.items():
+            self.axes[name] = AxisCommand(value, t)
+        return True
+
+    def _here_target(self) -> NavTarget:
+        return NavTarget(self.truth.yaw_rad, self.truth.alt_msl_m, self.p.cruise_airspeed_mps)
+
+    # -- the loops ----------------------------------------------------------------------------------------------
+    def control(self, t: float, dt: float) -> Demands:
+        """The demands this loop: commanded axes while fresh, the autopilot's own otherwise."""
+        live = {k: a for k, a in self.axes.items() if t - a.time_s <= self.p.guided_timeout_s}
+        if self._was_commanded and not live and self.axes:
+            self.stats.guided_lapses += 1
+            log.info("t=%.2f no setpoint for %.1f s: GUIDED falls back to its own loiter", t, self.p.guided_timeout_s)
+            self.own_target = self._here_target()
+            self.axes.clear()
+        self._was_commanded = bool(live)
+        roll, pitch, thr_own = own_demands(self.p, self.mode, self.truth, self.own_target, self.orbit_center,
+                                           self.trim.pitch_rad, self.trim.throttle)
+        roll = live["roll"].value if "roll" in live else roll
+        pitch = live["pitch"].value if "pitch" in live else pitch
+        thr_target = live["throttle"].value if "throttle" in live else thr_own
+        rudder = live["rudder"].value if "rudder" in live else 0.0
+        self.throttle = slew(self.throttle, thr_target, self.p.throttle_slew_per_s, dt)
+        if not self.armed:
+            self.throttle = 0.0
+        self.demands = Demands(roll, pitch, self.throttle, rudder)
+        return self.demands
+
+    def surfaces(self) -> Surfaces:
+        """The attitude loop on the latest truth: this plant step's surfaces."""
+        d = self.demands
+        return self.attitude.surfaces(d.roll_rad, d.pitch_rad, d.rudder, d.throttle, self.truth)

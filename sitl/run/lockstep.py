@@ -1,0 +1,224 @@
+"""Fly one scenario: the simulation against the companion, in lockstep, through a :class:`DaemonPort`.
+
+Each 50 Hz loop the simulator sends that loop's due messages in one chunk ending with a TIMESYNC request, and waits
+for the daemon's TIMESYNC answer. The daemon answers requests in message order, so by then every setpoint computed
+from that loop's samples has arrived; the setpoints are applied before the next loop. No special mode in the daemon:
+it is driven by message timestamps as in flight. If the daemon does not answer within ``DEADLINE_S`` the loop counts
+a missed deadline and runs on at real-time pace until answers return. ``realtime`` paces to the wall clock and never
+waits. All bytes pass the fault seam (``sitl/faults.py``) both ways.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import signal
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+from companion.geo import wrap_pi
+from sitl.run.metrics import MetricsRecorder
+from sitl.run.outputs import TruthWriter, write_metrics
+from sitl.run.port import DaemonPort, InProcessDaemonPort, SitlError, UdpDaemonPort
+from sitl.run.simulation import LOOP_HZ, Simulation
+from sitl.scenario import Scenario
+
+log = logging.getLogger(__name__)
+
+DEADLINE_S = 1.0
+STARTUP_TIMEOUT_S = 60.0
+TRUTH_EVERY = 5  # loops: 10 Hz
+PROGRESS_EVERY_S = 10.0
+
+__all__ = ["DEADLINE_S", "Runner", "SitlError"]
+
+
+class Runner:
+    def __init__(self, sc: Scenario, out_dir: Path, *, realtime: bool = False, companion: str | None = None,
+                 in_process: bool = False, progress: TextIO | None = None) -> None:
+        if in_process and (companion or realtime):
+            raise SitlError("--in-process runs the companion in this process, in lockstep: "
+                            "it takes neither --companion nor --realtime")
+        self.sc = sc
+        self.out = out_dir
+        self.realtime = realtime
+        self.progress = progress
+        self.sim = Simulation(sc)
+        self.metrics = MetricsRecorder(settle_s=sc.scenario.settle_s)
+        self.port: DaemonPort = (InProcessDaemonPort(sc, out_dir, lambda: self.sim.time_s) if in_process
+                                 else UdpDaemonPort(sc, out_dir, companion))
+        self._att_sent_wall: dict[int, float] = {}
+        self._timesync_answered = 0
+        self.missed_deadlines = 0
+        self.daemon_heard = False
+        self._stop = False
+
+    # -- bytes ----------------------------------------------------------------------------------------------------
+    def _send(self, msgs: list[Any]) -> None:
+        if msgs:
+            server = self.sim.server
+            self.port.send(self.sim.faults.on_downlink(b"".join(server.pack(m) for m in msgs)))
+
+    def _receive(self, timeout_s: float, until_ts1: int | None = None) -> bool:
+        """Handle what arrives within the timeout; True as soon as the TIMESYNC answer ``until_ts1`` is in."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            remaining = deadline - time.monotonic()
+            data = self.port.receive(max(remaining, 0.0))
+            if data is None:
+                return False
+            done = False
+            for msg in self.sim.server.parse(self.sim.faults.on_uplink(data)):
+                done = self._on_message(msg, until_ts1) or done
+            if done:
+                return True
+            if remaining <= 0:
+                return False
+
+    def _on_message(self, msg: Any, until_ts1: int | None) -> bool:
+        kind = msg.get_type()
+        t = self.sim.time_s
+        if kind == "HEARTBEAT":
+            self.daemon_heard = True
+        elif kind == "TIMESYNC":
+            if msg.tc1 != 0:
+                self._timesync_answered += 1
+                return until_ts1 is not None and msg.ts1 == until_ts1
+        elif kind == "SET_ATTITUDE_TARGET":
+            stats = self.sim.fc.stats
+            accepted_before = stats.set_attitude_targets
+            self.sim.server.handle(msg, t)
+            if stats.set_attitude_targets > accepted_before:
+                self.metrics.engaged(t)
+                sent = self._att_sent_wall.get(int(msg.time_boot_ms))
+                latency = (time.monotonic() - sent) * 1000.0 if sent is not None else None
+                self.metrics.setpoint(t, latency)
+        else:
+            self.sim.server.handle(msg, t)
+        return False
+
+    def _wait_for_daemon(self) -> None:
+        """Heartbeats only, until the daemon answers; then a TIMESYNC barrier, so that everything the daemon says
+        in reaction to our first heartbeat (its stream requests) is handled at t = 0 in every run. Sensor data
+        starts with the first loop: this is what makes a seed reproduce the same flight."""
+        start = time.monotonic()
+        server = self.sim.server
+        barrier = -1
+        while True:
+            if not self.port.alive():
+                raise SitlError(f"the companion daemon exited with {self.port.exit_code()}:\n{self.port.log_tail()}")
+            if time.monotonic() - start > STARTUP_TIMEOUT_S:
+                raise SitlError(f"no answer from the {self.port.description} within {STARTUP_TIMEOUT_S:.0f} s")
+            if not self.daemon_heard:
+                self._send([server.message("HEARTBEAT", 0.0)])
+                self._receive(0.2)
+                continue
+            barrier -= 1  # negative ids never clash with the loop's
+            self._send([server.timesync_request(barrier)])
+            if self._receive(1.0, until_ts1=barrier):
+                return
+
+    # -- the loop -----------------------------------------------------------------------------------------------
+    def run(self) -> dict[str, Any]:
+        self.out.mkdir(parents=True, exist_ok=True)
+        old_handlers = {sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGTERM, signal.SIGINT)}
+        wall0 = time.monotonic()
+        self.port.start()
+        try:
+            self._wait_for_daemon()
+            startup_s = time.monotonic() - wall0
+            flight_wall0 = time.monotonic()
+            self._fly(flight_wall0)
+            flight_wall_s = time.monotonic() - flight_wall0
+        finally:
+            code = self.port.stop()
+            for sig, handler in old_handlers.items():
+                signal.signal(sig, handler)
+        return self._write_results(flight_wall_s, startup_s, code)
+
+    def _on_signal(self, signum: int, _frame: object) -> None:
+        self._stop = True
+
+    def _fly(self, wall0: float) -> None:
+        sim = self.sim
+        lockstep = not self.realtime
+        next_progress = 0.0
+        n_loops = round(self.sc.scenario.duration_s * LOOP_HZ)
+        with open(self.out / "truth.csv", "w", newline="", encoding="utf-8") as tf:
+            truth = TruthWriter(tf)
+            while sim.loop < n_loops and not self._stop:
+                msgs = sim.step()
+                t = sim.time_s
+                for m in msgs:
+                    if m.get_type() == "ATTITUDE":
+                        self._att_sent_wall[m.time_boot_ms] = time.monotonic()
+                if len(self._att_sent_wall) > 500:
+                    for key in sorted(self._att_sent_wall)[:250]:
+                        del self._att_sent_wall[key]
+                ts1 = sim.loop
+                self._send([*msgs, sim.server.timesync_request(ts1)])
+                if lockstep:
+                    if not self._receive(DEADLINE_S, until_ts1=ts1):
+                        self.missed_deadlines += 1
+                        lockstep = False
+                        log.warning("t=%.2f s: no answer from the companion within %.1f s; running on at real-time "
+                                    "pace until it answers", t, DEADLINE_S)
+                        wall0 = time.monotonic() - t
+                else:
+                    answered = self._receive(max(0.0, wall0 + t - time.monotonic()), until_ts1=ts1)
+                    if answered and not self.realtime:
+                        lockstep = True
+                self._record(t)
+                if sim.loop % TRUTH_EVERY == 0:
+                    truth.write(t, sim.truth, sim.fc.demands, sim.fc.mode)
+                if self.progress is not None and t >= next_progress:
+                    next_progress += PROGRESS_EVERY_S
+                    self._print_progress(t, time.monotonic() - wall0)
+
+    def _record(self, t: float) -> None:
+        s = self.sim.truth
+        heading_err = wrap_pi(math.radians(self.sc.hold.heading_deg) - s.yaw_rad)
+        self.metrics.sample(t, s.alt_msl_m - self.sc.hold_alt_m, s.airspeed_cas_mps - self.sc.hold_airspeed_mps,
+                            heading_err, self.sim.fc.demands.rudder)
+        gps = self.sim.sensors.gps
+        if "gps" in self.sim.fresh and gps is not None:
+            self.metrics.gps(t, gps.err_h_m)
+
+    def _print_progress(self, t: float, wall: float) -> None:
+        s, fc = self.sim.truth, self.sim.fc
+        controlled = "companion" if fc.in_guided and fc.axes else "autopilot"
+        speed = t / wall if wall > 0 else 0.0
+        assert self.progress is not None
+        print(f"  t={t:6.1f} s  {fc.mode:<7} flown by {controlled:<9}  alt {s.alt_msl_m:7.1f} m  "
+              f"heading {math.degrees(s.yaw_rad) % 360:5.1f} deg  airspeed {s.airspeed_tas_mps:4.1f} m/s  "
+              f"x{speed:.1f}", file=self.progress, flush=True)
+
+    def _write_results(self, flight_wall_s: float, startup_s: float, daemon_code: int | None) -> dict[str, Any]:
+        stats = self.sim.fc.stats
+        failures = []
+        if daemon_code not in (None, 0, -signal.SIGTERM):
+            failures.append(f"the companion daemon exited with {daemon_code}")
+        if self._stop:
+            failures.append("interrupted")
+        extra = {
+            "startup_wall_s": startup_s,
+            "companion": self.port.description,
+            "link": {
+                "missed_deadlines": self.missed_deadlines,
+                "timesync_answers": self._timesync_answered,
+                "interval_requests": stats.interval_requests,
+                "intervals_denied": stats.intervals_denied,
+                "set_attitude_targets": stats.set_attitude_targets,
+                "set_attitude_targets_ignored": stats.set_attitude_targets_ignored,
+                "guided_lapses": stats.guided_lapses,
+                "mode_changes": [[round(t, 2), m] for t, m in stats.mode_changes],
+            },
+            "daemon_exit_code": daemon_code,
+        }
+        result = self.metrics.result(
+            scenario=self.sc.scenario.name, seed=self.sc.scenario.seed, sim_time_s=self.sim.time_s,
+            wall_time_s=flight_wall_s, thresholds=self.sc.thresholds, extra_failures=failures, extra=extra,
+        )
+        write_metrics(self.out, result)
+        return result

@@ -1,0 +1,189 @@
+"""How the simulator reaches the companion: a :class:`DaemonPort` carries MAVLink bytes both ways.
+
+- :class:`UdpDaemonPort`: the real ``companion run`` as a child process over loopback UDP (or a daemon already
+  listening at HOST:PORT), exactly as in flight;
+- :class:`InProcessDaemonPort`: a :class:`companion.service.CompanionService` in this process on a
+  :class:`MemoryTransport` and the simulation's clock. After each loop's bytes it steps the service once
+  (``step(0.0)``) and collects what it wrote: no sockets, no second process, for fast campaigns.
+
+The daemon's configuration for a scenario is built as data (:func:`daemon_config`) and written with a TOML writer.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import ctypes
+import json
+import signal
+import socket
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Protocol
+
+import tomli_w
+
+from companion.errors import CompanionError
+from sitl.scenario import Scenario
+
+
+class SitlError(CompanionError):
+    """The simulation could not run (the daemon did not start, a port was taken)."""
+
+
+class DaemonPort(Protocol):
+    description: str
+
+    def start(self) -> None: ...
+
+    def send(self, data: bytes) -> None: ...
+
+    def receive(self, timeout_s: float) -> bytes | None:
+        """The next chunk of bytes from the daemon within the timeout, or None."""
+        ...
+
+    def alive(self) -> bool: ...
+
+    def exit_code(self) -> int | None:
+        """The daemon's exit code once it has exited (None while it runs, or if it is not ours)."""
+        ...
+
+    def stop(self) -> int | None:
+        """Stop the daemon (if this port started it); its exit code, None if it was not ours."""
+        ...
+
+    def log_tail(self) -> str: ...
+
+
+def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
+    """The companion configuration for flying this scenario, as data."""
+    return {
+        "link": {"url": url},
+        "control": {"profile": sc.autopilot.profile, "request_guided": True},
+        "hold": {"heading_deg": sc.hold.heading_deg, "alt_msl_m": sc.hold_alt_m, "airspeed_mps": sc.hold_airspeed_mps},
+    }
+
+
+def daemon_config_text(sc: Scenario, url: str) -> str:
+    return "# written by `sitl run` for this scenario\n" + tomli_w.dumps(daemon_config(sc, url))
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM when the simulator dies, so no daemon is left behind."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+class UdpDaemonPort:
+    def __init__(self, sc: Scenario, out_dir: Path, external: str | None = None) -> None:
+        self.sc = sc
+        self.out = out_dir
+        self.external = external
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        self.daemon: subprocess.Popen[bytes] | None = None
+        self.addr: tuple[str, int] = ("127.0.0.1", 0)
+        self.description = "companion over UDP"
+
+    def start(self) -> None:
+        if self.external:
+            host, _, port = self.external.rpartition(":")
+            if not port.isdigit():
+                raise SitlError(f"--companion {self.external!r}: expected HOST:PORT of a daemon listening on udpin")
+            self.addr = (host or "127.0.0.1", int(port))
+            self.description = f"companion at {self.addr[0]}:{self.addr[1]}"
+            return
+        free_port = _free_udp_port()
+        self.addr = ("127.0.0.1", free_port)
+        self.description = f"companion child process at 127.0.0.1:{free_port}"
+        cfg = self.out / "companion.toml"
+        cfg.write_text(daemon_config_text(self.sc, f"udpin:127.0.0.1:{free_port}"), encoding="utf-8")
+        logf = open(self.out / "companion.log", "wb")  # noqa: SIM115 - lives as long as the child
+        cmd = [sys.executable, "-m", "companion", "run", "--config", str(cfg),
+               "--summary", str(self.out / "companion-summary.json")]
+        self.daemon = subprocess.Popen(cmd, stdout=logf, stderr=subprocess.STDOUT,
+                                       preexec_fn=_die_with_parent)  # noqa: PLW1509 - no threads yet
+
+    def send(self, data: bytes) -> None:
+        with contextlib.suppress(OSError):  # nobody listening yet: UDP drops it
+            self.sock.sendto(data, self.addr)
+
+    def receive(self, timeout_s: float) -> bytes | None:
+        self.sock.settimeout(max(timeout_s, 0.0))
+        try:
+            data, _ = self.sock.recvfrom(65535)
+        except OSError:  # timeouts included
+            return None
+        return data
+
+    def alive(self) -> bool:
+        return self.daemon is None or self.daemon.poll() is None
+
+    def exit_code(self) -> int | None:
+        return None if self.daemon is None else self.daemon.returncode
+
+    def stop(self) -> int | None:
+        try:
+            if self.daemon is None:
+                return None
+            self.daemon.send_signal(signal.SIGTERM)
+            try:
+                return self.daemon.wait(10.0)
+            except subprocess.TimeoutExpired:
+                self.daemon.kill()
+                return self.daemon.wait(5.0)
+        finally:
+            self.sock.close()
+
+    def log_tail(self) -> str:
+        path = self.out / "companion.log"
+        return path.read_text(errors="replace")[-2000:] if path.exists() else ""
+
+
+class InProcessDaemonPort:
+    def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float]) -> None:
+        from companion.config import parse_config
+        from companion.mavlink.transport import MemoryTransport
+        from companion.service import CompanionService
+
+        self.out = out_dir
+        self.config = parse_config(daemon_config(sc, "udpin:127.0.0.1:0"), "<sitl --in-process>")
+        self.transport = MemoryTransport()
+        self.service = CompanionService(self.config, transport=self.transport, clock=clock)
+        self._inbox: collections.deque[bytes] = collections.deque()
+        self.description = "companion in process"
+
+    def start(self) -> None:
+        self.service.step(0.0)  # opens the transport
+
+    def send(self, data: bytes) -> None:
+        self.transport.feed(data)
+        self.service.step(0.0)
+        self._inbox.extend(self.transport.sent)
+        self.transport.sent.clear()
+
+    def receive(self, timeout_s: float) -> bytes | None:
+        return self._inbox.popleft() if self._inbox else None
+
+    def alive(self) -> bool:
+        return True
+
+    def exit_code(self) -> int | None:
+        return None
+
+    def stop(self) -> int | None:
+        summary = self.out / "companion-summary.json"
+        summary.write_text(json.dumps(self.service.summary(), indent=2), encoding="utf-8")
+        return None
+
+    def log_tail(self) -> str:
+        return ""

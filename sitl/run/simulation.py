@@ -1,0 +1,76 @@
+"""Plant + sensors + faults + flight controller, stepped in fixed loops; no sockets, no clock (see lockstep.py).
+
+Each loop: the flight controller computes its demands from the last truth; the plant is integrated in ``SUBSTEPS``
+steps, the flight controller's attitude loop setting the surfaces before each; the truth (stamped with the loop's
+time, which the simulation owns) goes through the fault seam to the sensors, their readings through the seam to the
+flight controller; the flight controller's MAVLink server returns the messages due.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from companion.geo import LocalFrame
+from sitl.atmosphere import SteadyWind
+from sitl.faults import FaultSeam
+from sitl.fc import PROFILES, FcTrim, FlightController, MavlinkServer
+from sitl.fc.attitude import SurfaceAuthority
+from sitl.plant import Plant, Truth
+from sitl.plant.point_mass import PointMassPlant, load_airframe
+from sitl.scenario import Scenario
+from sitl.sensors import SensorSuite
+
+LOOP_HZ = 50.0
+SUBSTEPS = 2
+
+
+class Simulation:
+    def __init__(self, sc: Scenario, faults: FaultSeam | None = None) -> None:
+        self.sc = sc
+        st = sc.start
+        self.frame = LocalFrame(st.lat_deg, st.lon_deg, st.alt_m)
+        self.wind = SteadyWind(sc.wind.north_mps, sc.wind.east_mps, sc.wind.down_mps)
+        airframe = load_airframe(sc.aircraft.model)
+        self.plant: Plant = PointMassPlant.airborne(airframe, st.alt_m, st.airspeed_mps, math.radians(st.heading_deg),
+                                                    self.wind.at(0.0, st.alt_m))
+        rng = np.random.default_rng(sc.scenario.seed)
+        s = sc.sensors
+        self.sensors = SensorSuite(s.gps, s.imu, s.airspeed, s.baro, self.frame, rng)
+        self.faults = faults or FaultSeam()
+        profile = dataclasses.replace(PROFILES[sc.autopilot.profile], cruise_airspeed_mps=st.airspeed_mps)
+        trim = FcTrim(*self.plant.trim(st.airspeed_mps))  # set-up only: the tuned autopilot's trim
+        authority = SurfaceAuthority(math.radians(airframe.roll_rate_full_dps),
+                                     math.radians(airframe.pitch_rate_full_dps))
+        self.truth: Truth = self.plant.truth
+        self.fc = FlightController(profile, self.truth, trim, authority, mode=st.mode, armed=st.armed)
+        self.server = MavlinkServer(self.fc, self.frame, system_id=sc.autopilot.system_id)
+        self.loop = 0
+        self.fresh = self._sense()  # the sensors that produced at the current loop
+
+    @property
+    def time_s(self) -> float:
+        return self.loop / LOOP_HZ
+
+    def _sense(self) -> set[str]:
+        fresh = self.sensors.update(self.faults.on_truth(self.truth))
+        self.fc.observe(self.truth, self.faults.on_readings(self.sensors.readings()))
+        return fresh
+
+    def step(self) -> list[Any]:
+        """Advance one loop; return the messages due at the new time."""
+        dt = 1.0 / LOOP_HZ
+        fc = self.fc
+        fc.control(self.time_s, dt)
+        wind = self.wind.at(self.time_s, self.truth.alt_msl_m)
+        truth = self.truth
+        for _ in range(SUBSTEPS):
+            truth = self.plant.step(dt / SUBSTEPS, fc.surfaces(), wind)
+            fc.observe(truth)
+        self.loop += 1
+        self.truth = dataclasses.replace(truth, time_s=self.time_s)  # no drift from summing floats
+        self.fresh = self._sense()
+        return self.server.due_messages(self.time_s)
