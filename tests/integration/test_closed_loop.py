@@ -58,6 +58,31 @@ def test_same_seed_same_flight(tmp_path: Path) -> None:
     assert truths[0] == truths[1]
 
 
+def test_in_process_flies_the_same_flight_as_over_udp(tmp_path: Path) -> None:
+    """The same seed gives the same truth, bit for bit, whether the companion is a process over UDP or a service in
+    the simulator's process: the daemon is driven by message timestamps, never by its clock, and lockstep hands it
+    the same bytes in the same order either way."""
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(HEADING_HOLD.read_text().replace("duration_s = 120", "duration_s = 40"))
+    truths, metrics = [], []
+    for name, extra in (("udp", []), ("in-process", ["--in-process"])):
+        out = tmp_path / name
+        subprocess.run([sys.executable, "-m", "sitl", "run", str(scenario), "--out", str(out), *extra],
+                       capture_output=True, timeout=300, env=_env(), check=True)
+        truths.append((out / "truth.csv").read_text())
+        metrics.append(json.loads((out / "metrics.json").read_text()))
+    assert truths[0].count("\n") == 401
+    assert truths[0] == truths[1]
+    assert metrics[0]["guidance"] == metrics[1]["guidance"]
+    udp, inproc = (dict(m["link"]) for m in metrics)
+    # The one difference: the daemon retries unanswered interval requests after 1 s of *its* clock. Over UDP that is
+    # the wall clock, which runs on while the simulator starts up (the emulator's acks go out with the first loop),
+    # so each of the 8 streams is asked twice; in process the clock is the simulated one, standing at 0 until the
+    # first loop. A request for the same rate keeps the stream's phase, so the flight is the same.
+    assert inproc.pop("interval_requests") == 8 and udp.pop("interval_requests") in (8, 16)
+    assert udp == inproc
+
+
 def _free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
