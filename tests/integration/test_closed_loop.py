@@ -75,10 +75,10 @@ def test_in_process_flies_the_same_flight_as_over_udp(tmp_path: Path) -> None:
     assert truths[0] == truths[1]
     assert metrics[0]["guidance"] == metrics[1]["guidance"]
     udp, inproc = (dict(m["link"]) for m in metrics)
-    # The one difference: the daemon retries unanswered interval requests after 1 s of *its* clock. Over UDP that is
-    # the wall clock, which runs on while the simulator starts up (the emulator's acks go out with the first loop),
-    # so each of the 8 streams is asked twice; in process the clock is the simulated one, standing at 0 until the
-    # first loop. A request for the same rate keeps the stream's phase, so the flight is the same.
+    # The one difference: the emulator's acks go out with the first loop, and over UDP the start-up takes over a
+    # second after the daemon's stream requests (the first TIMESYNC barrier usually waits out its 1 s), so the
+    # daemon's 1 s ack timeout asks each of the 8 streams again; in process the barrier answers at once. A request
+    # for the same rate keeps the stream's phase, so the flight is the same.
     assert inproc.pop("interval_requests") == 8 and udp.pop("interval_requests") in (8, 16)
     assert udp == inproc
 
