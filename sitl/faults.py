@@ -8,7 +8,8 @@ Every loop of :class:`sitl.run.Simulation` and every byte of :class:`sitl.run.Ru
 :class:`FaultSeam`. There are no fault kinds yet: the scenario's ``[[faults]]`` section is still refused by name
 (sitl/scenario.py), so the seam passes everything through unchanged and only counts what it saw. The fault-injection
 issue adds kinds (GPS loss and jumps, sensor bias and freeze, link drops, delay and corruption) as objects the seam
-holds, each acting at one of these four places from its start time.
+holds, each acting at one of these four places from its start time. The flight controller's attitude loop reads the
+truth directly (its AHRS is perfect for now); faults on its own estimate come with the FC estimator in sitl/fc/.
 """
 
 from __future__ import annotations
