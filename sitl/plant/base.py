@@ -68,6 +68,12 @@ class Truth:
     def down_m(self) -> float:
         return self.pos_ned_m[2]
 
+    def stamped(self, time_s: float) -> Truth:
+        """The same state at this time (the simulation owns the clock); faster than ``dataclasses.replace``."""
+        return Truth(time_s, self.pos_ned_m, self.alt_msl_m, self.vel_ned_mps, self.accel_ned_mps2, self.roll_rad,
+                     self.pitch_rad, self.yaw_rad, self.euler_rates_radps, self.airspeed_tas_mps, self.alpha_rad,
+                     self.beta_rad, self.gamma_rad, self.course_air_rad, self.wind_ned_mps)
+
     @cached_property
     def body_rates_frd_radps(self) -> Vec3:
         """p, q, r."""

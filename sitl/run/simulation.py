@@ -71,6 +71,6 @@ class Simulation:
             truth = self.plant.step(dt / SUBSTEPS, fc.surfaces(), wind)
             fc.observe(truth)
         self.loop += 1
-        self.truth = dataclasses.replace(truth, time_s=self.time_s)  # no drift from summing floats
+        self.truth = truth.stamped(self.time_s)  # no drift from summing floats
         self.fresh = self._sense()
         return self.server.due_messages(self.time_s)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -64,3 +65,10 @@ def test_truth_derived_fields_in_level_flight_and_in_wind() -> None:
     assert t.vel_ned_mps[1] == pytest.approx(3.0, abs=1e-9)
     assert t.alpha_rad == pytest.approx(pitch - t.gamma_rad, abs=1e-15)
     assert t.quat[0] == pytest.approx(math.cos(pitch / 2), abs=1e-12)
+
+
+def test_stamped_changes_the_time_and_nothing_else() -> None:
+    t = plant().truth
+    s = t.stamped(12.5)
+    assert s.time_s == 12.5
+    assert dataclasses.replace(s, time_s=t.time_s) == t
