@@ -1,0 +1,1 @@
+"""Plants: the simulated aircraft's flight dynamics."""
