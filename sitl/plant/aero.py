@@ -169,7 +169,10 @@ def airframe_from_toml(data: dict[str, Any], file: Path | str) -> SixDofAirframe
     unknown = sorted(set(data) - {f.name for f in fields(SixDofAirframe)})
     if unknown:
         raise ConfigError(f"{file}: unknown table [{unknown[0]}]")
-    return load_section(SixDofAirframe, data, file, "airframe")
+    sections = {
+        name: load_section(cls, data[name], file, name) for name, cls in typing.get_type_hints(SixDofAirframe).items()
+    }
+    return SixDofAirframe(**sections)
 
 
 def load_six_dof_airframe(name: str) -> SixDofAirframe:
