@@ -143,9 +143,9 @@ def main() -> None:
     print("  derivatives seed 1's matrix implies (sea-level density) next to the XB-MIA airframe file's:")
     for key, (seed_value, ours_value) in implied.items():
         mine = (
-            "CDp 0.0437 + induced 0.0076, and the propeller's thrust falls with speed"
-            if ours_value is None
-            else (f"{ours_value:+.3f}")
+            f"{ours_value:+.3f}"
+            if ours_value is not None
+            else (f"{cd_ours:+.3f} (CDp {lo.cd_p} + induced), and the propeller's thrust falls with speed")
         )
         print(f"    {key:<14} seed {seed_value:+.3f}   6-DOF {mine}")
 
