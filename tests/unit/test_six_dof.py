@@ -355,3 +355,40 @@ def test_derivative12_matches_the_quaternion_model(xb_mia: SixDofAirframe) -> No
     d13 = plant.model.derivative(x13, surf, 0.6, (0.0, 0.0, 0.0), RHO0)
     assert d12[:6] == pytest.approx(d13[:6], rel=1e-12)
     assert d12[9:] == pytest.approx(d13[10:], rel=1e-12)
+
+
+# --- the polar and the integrator's substeps ------------------------------------------------------------------
+def test_lift_and_drag_blend_to_a_flat_plate_past_the_stall(xb_mia: SixDofAirframe) -> None:
+    aero = SixDofPlant(xb_mia).model.aero_model
+    ar = 1.32**2 / 0.29
+    cl, cd = aero.lift_drag(math.radians(5.0))  # below the stall: the linear lift and the parabolic polar
+    assert cl == pytest.approx(0.3064 + 2.875 * math.radians(5.0), rel=1e-6)
+    assert cd == pytest.approx(0.0437 + cl**2 / (math.pi * 0.9 * ar), rel=1e-6)
+    at_stall = aero.lift_drag(0.4712)[0]
+    past = aero.lift_drag(0.4712 + math.radians(8.0))[0]
+    assert at_stall == pytest.approx(
+        0.5 * (0.3064 + 2.875 * 0.4712) + 0.5 * 2 * math.sin(0.4712) ** 2 * math.cos(0.4712), rel=1e-6
+    )
+    assert past < 0.75 * (0.3064 + 2.875 * (0.4712 + math.radians(8.0)))  # lift lost past the stall
+    cl90, cd90 = aero.lift_drag(math.pi / 2)
+    assert cl90 == pytest.approx(0.0, abs=1e-9)  # a flat plate broadside: no lift, drag 2 (+ the parasitic)
+    assert cd90 == pytest.approx(0.0437 + 2.0, rel=1e-9)
+    assert aero.lift_drag(-math.radians(40.0))[0] < 0.0
+
+
+def test_a_long_step_is_cut_into_5_ms_rk4_substeps(xb_mia: SixDofAirframe) -> None:
+    one, four = SixDofPlant(xb_mia), SixDofPlant(xb_mia)
+    trim = one.start_at_trim(10.36)
+    four.start_at_trim(10.36)
+    c = dataclasses.replace(trim.controls, aileron=0.3, elevator=0.1)
+    a = one.step(0.02, c, (1.0, -2.0, 0.5))
+    for _ in range(4):
+        b = four.step(0.005, c, (1.0, -2.0, 0.5))
+    assert (one.substeps, four.substeps) == (4, 4)
+    # The same four RK4 steps, but the air density is taken once per step(): at the height of its start.
+    assert a.pos_ned_m == pytest.approx(b.pos_ned_m, abs=1e-10)
+    assert a.rates_frd_radps == pytest.approx(b.rates_frd_radps, abs=1e-10)
+    assert a.pos_ned_m != b.pos_ned_m
+    assert SixDofPlant(xb_mia).step(0.0121, c).time_s == pytest.approx(0.0121)
+    with pytest.raises(ConfigError, match="max_step_s"):
+        SixDofPlant(xb_mia, max_step_s=0.01)
