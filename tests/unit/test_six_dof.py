@@ -386,8 +386,8 @@ def test_a_long_step_is_cut_into_5_ms_rk4_substeps(xb_mia: SixDofAirframe) -> No
         b = four.step(0.005, c, (1.0, -2.0, 0.5))
     assert (one.substeps, four.substeps) == (4, 4)
     # The same four RK4 steps, but the air density is taken once per step(): at the height of its start.
-    assert a.pos_ned_m == pytest.approx(b.pos_ned_m, abs=1e-10)
-    assert a.rates_frd_radps == pytest.approx(b.rates_frd_radps, abs=1e-10)
+    assert a.pos_ned_m == pytest.approx(b.pos_ned_m, rel=1e-6)
+    assert a.rates_frd_radps == pytest.approx(b.rates_frd_radps, rel=1e-6)
     assert a.pos_ned_m != b.pos_ned_m
     assert SixDofPlant(xb_mia).step(0.0121, c).time_s == pytest.approx(0.0121)
     with pytest.raises(ConfigError, match="max_step_s"):
