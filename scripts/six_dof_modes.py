@@ -50,11 +50,14 @@ def fmt_matrix(a: np.ndarray, labels: tuple[str, ...]) -> list[str]:
     return [f"  {lab:>5} [" + " ".join(f"{v:+9.4f}" for v in row) + " ]" for lab, row in zip(labels, a, strict=True)]
 
 
-def step_cost_us(plant: SixDofPlant, repeats: int, steps: int = 2000) -> tuple[float, float]:
+def step_cost_us(plant: SixDofPlant, repeats: int, steps: int = 2000) -> tuple[float, float, float, float]:
+    """Medians: us per step(0.005) (one RK4 step and a truth record), per bare RK4 step, per state derivative,
+    and wall ms per simulated second when stepped at 50 Hz (step(0.02): four RK4 substeps, one truth record)."""
     assert plant.trim_result is not None
     c = plant.trim_result.controls
-    per_step, per_deriv = [], []
+    per_step, per_rk4, per_deriv, per_sim_s = [], [], [], []
     x, s, thr = list(plant.x), plant.surf_rad, plant.throttle
+    calm = (0.0, 0.0, 0.0)
     for _ in range(repeats):
         t0 = time.perf_counter()
         for _ in range(steps):
@@ -62,9 +65,22 @@ def step_cost_us(plant: SixDofPlant, repeats: int, steps: int = 2000) -> tuple[f
         per_step.append((time.perf_counter() - t0) / steps * 1e6)
         t0 = time.perf_counter()
         for _ in range(steps):
-            plant.model.derivative(x, s, thr, (0.0, 0.0, 0.0), 1.225)
+            plant.model.rk4(x, 0.005, s, thr, calm, 1.225)
+        per_rk4.append((time.perf_counter() - t0) / steps * 1e6)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            plant.model.derivative(x, s, thr, calm, 1.225)
         per_deriv.append((time.perf_counter() - t0) / steps * 1e6)
-    return statistics.median(per_step), statistics.median(per_deriv)
+        t0 = time.perf_counter()
+        for _ in range(steps // 4):
+            plant.step(0.02, c)
+        per_sim_s.append((time.perf_counter() - t0) / (steps // 4 * 0.02) * 1e3)
+    return (
+        statistics.median(per_step),
+        statistics.median(per_rk4),
+        statistics.median(per_deriv),
+        statistics.median(per_sim_s),
+    )
 
 
 def main() -> None:
@@ -99,10 +115,12 @@ def main() -> None:
         print("  modes:")
         for m in longitudinal_modes(lin.a_lon) + lateral_modes(lin.a_lat):
             print(fmt_mode(m))
-        us_step, us_deriv = step_cost_us(plant, args.repeats)
+        us_step, us_rk4, us_deriv, ms_per_s = step_cost_us(plant, args.repeats)
         print(
-            f"  physics cost: {us_step:.1f} us per 5 ms RK4 step ({0.005e6 / us_step:.0f}x real time), "
-            f"{us_deriv:.1f} us per state derivative (median of {args.repeats})"
+            f"  physics cost (medians of {args.repeats}): step(5 ms) {us_step:.1f} us "
+            f"({0.005e6 / us_step:.0f}x real time), of which the RK4 step {us_rk4:.1f} us "
+            f"(4 state derivatives of {us_deriv:.1f} us); stepped at 50 Hz (4 substeps) {ms_per_s:.2f} ms "
+            f"per simulated s ({1e3 / ms_per_s:.0f}x real time)"
         )
         print()
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from sitl.atmosphere import G0_MPS2
 from sitl.plant.six_dof import SixDofModel, TrimError, TrimResult, quat_from_euler
 
 Array = npt.NDArray[np.float64]
@@ -83,7 +84,7 @@ def solve_trim(model: SixDofModel, airspeed_mps: float, rho: float, *, tol: floa
     """Level flight at this true airspeed; raises TrimError outside the surfaces' travel or the throttle range."""
     lo = model.aero_model
     qs = 0.5 * rho * airspeed_mps**2 * lo.s
-    cl_needed = model.mass_kg * 9.80665 / qs
+    cl_needed = model.mass_kg * G0_MPS2 / qs
     alpha0 = (cl_needed - lo.cl0) / lo.cl_alpha if lo.cl_alpha > 0 else 0.05
     z = np.array([max(-0.3, min(0.3, alpha0)), 0.0, 0.0, 0.0, 0.0, 0.5])
     mu = 1e-6
