@@ -73,6 +73,8 @@ class Truth6:
     surfaces_rad: Vec3  # actual aileron, elevator, rudder deflections
     throttle: float
 
+    alt_msl_m: float
+
     @property
     def alt_rel_m(self) -> float:
         return -self.pos_ned_m[2]
@@ -293,10 +295,13 @@ class SixDofPlant:
         self.time_s = time_s
 
     def trim(self, airspeed_mps: float) -> tuple[float, float]:
-        """(pitch, throttle) of level flight at this true airspeed at the start altitude; surfaces in trim_result."""
+        """(pitch, throttle) of level flight at this true airspeed at the current altitude; set-up only.
+
+        The surface trims and alpha are kept in ``trim_result``.
+        """
         from sitl.plant.trim import solve_trim
 
-        result = solve_trim(self.model, airspeed_mps, density(self.alt_amsl_m))
+        result = solve_trim(self.model, airspeed_mps, self.rho())
         self.trim_result = result
         return result.pitch_rad, result.throttle
 
@@ -308,9 +313,10 @@ class SixDofPlant:
         The trim is relative to the air: in a steady horizontal wind the ground velocity is the air velocity plus
         the wind, so the aircraft stays trimmed when stepped with the same wind.
         """
-        self.trim(airspeed_mps)
-        t = self.trim_result
-        assert t is not None
+        from sitl.plant.trim import solve_trim
+
+        t = solve_trim(self.model, airspeed_mps, density(self.alt_amsl_m))  # at the start point
+        self.trim_result = t
         ca, cb = math.cos(t.alpha_rad), math.cos(t.beta_rad)
         quat = quat_from_euler(0.0, t.pitch_rad, heading_rad)
         rot = dcm_from_quat(quat)
@@ -336,7 +342,7 @@ class SixDofPlant:
     def step(self, dt_s: float, controls: SurfaceControls, wind_ned_mps: Vec3 = (0.0, 0.0, 0.0)) -> Truth6:
         """Advance dt_s seconds with these controls and this wind (NED, m/s, the air's velocity over the ground)."""
         if dt_s <= 0.0:
-            return self.truth()
+            return self.truth
         n = max(1, math.ceil(dt_s / self.max_step_s - 1e-9))
         h = dt_s / n
         self.wind_ned = wind_ned_mps
@@ -361,9 +367,11 @@ class SixDofPlant:
         self.x = x
         self.substeps += n
         self.time_s += dt_s
-        return self.truth()
+        return self.truth
 
+    @property
     def truth(self) -> Truth6:
+        """The state after the last step (or at set-up)."""
         x = self.x
         rho = self.rho()
         fx, fy, fz, _, _, _, va, alpha, beta = self.model.loads(x, self.surf_rad, self.throttle, self.wind_ned, rho)
@@ -376,6 +384,7 @@ class SixDofPlant:
         return Truth6(
             time_s=self.time_s,
             pos_ned_m=(x[N], x[E], x[D]),
+            alt_msl_m=self.alt_amsl_m - x[D],
             vel_ned_mps=(vel_ned[0], vel_ned[1], vel_ned[2]),
             quat_body_to_ned=quat,
             roll_rad=roll,

@@ -155,7 +155,7 @@ def test_energy_and_angular_momentum_are_conserved_without_aerodynamics_and_thru
         return rot @ model.inertia @ np.array(plant.x[10:13])
 
     e0, h0 = model.energy_j(plant.x), momentum()
-    vd0 = plant.truth().vel_ned_mps[2]
+    vd0 = plant.truth.vel_ned_mps[2]
     worst_e = worst_h = 0.0
     for _ in range(20 * 200):
         plant.step(0.005, SurfaceControls(0.5, -0.5, 1.0, 1.0))  # surfaces and throttle act on nothing
@@ -267,6 +267,12 @@ def test_truth_record_in_level_flight(xb_mia: SixDofAirframe) -> None:
     assert truth.cas_mps == pytest.approx(10.36 * math.sqrt(1.1474 / 1.225), abs=0.005)  # ISA 684 m: 1.1474 kg/m^3
     assert truth.alpha_rad == pytest.approx(trim.alpha_rad, abs=1e-9)
     assert truth.vel_ned_mps == pytest.approx((10.36, 0.0, 0.0), abs=1e-9)
+    assert truth.alt_msl_m == pytest.approx(684.0, abs=1e-6)
+    # trim() works at the current altitude: 3 km up, the thinner air needs more alpha for the same TAS.
+    plant.set_state(pos_ned_m=(0.0, 0.0, -2316.0))
+    plant.trim(10.36)
+    assert plant.trim_result is not None
+    assert plant.trim_result.alpha_rad > trim.alpha_rad + math.radians(2.0)
 
 
 # --- linearisation and modes ---------------------------------------------------------------------------------
