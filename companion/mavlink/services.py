@@ -52,7 +52,8 @@ class TimeSyncResponder:
 
     def on_message(self, msg: Any, wall_s: float) -> None:
         if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_TIMESYNC and msg.tc1 == 0:
-            self._send(encode.timesync_reply(round(self._clock() * 1e9), msg.ts1))
+            # tc1 = 0 marks a request: a clock that reads 0 (a simulation at its start) must still answer
+            self._send(encode.timesync_reply(max(1, round(self._clock() * 1e9)), msg.ts1))
             self.replies += 1
 
     def tick(self, fc_time_us: int, wall_s: float) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import tomllib
 from pathlib import Path
 
@@ -57,7 +58,7 @@ def test_daemon_config_is_written_as_toml_and_reads_back_as_the_companion_config
     assert data["hold"] == {"heading_deg": 90.0, "alt_msl_m": 690.0, "airspeed_mps": 12.0}
     cfg = parse_config(data, "<test>")
     assert cfg.link.url == "udpin:127.0.0.1:14550"
-    assert cfg.hold.heading_deg == 90.0 and cfg.hold.alt_msl_m == 690.0 and cfg.control.request_guided
+    assert cfg.hold.heading_rad == math.radians(90.0) and cfg.hold.alt_msl_m == 690.0 and cfg.control.request_guided
 
 
 def test_in_process_flies_heading_hold_through_the_seam(tmp_path: Path) -> None:
