@@ -1,4 +1,8 @@
-"""The command line: ``companion run --config FILE``. Thin: it parses, configures logging and calls the library."""
+"""The command line: ``companion run --config FILE``, ``companion config check FILE``, ``companion keygen --out FILE``.
+
+Thin: it parses, configures logging and calls the library. Every bad input (a file, a key, a path given on the
+command line) ends in one line on stderr and exit 2; paths the daemon will write are checked before it starts.
+"""
 
 from __future__ import annotations
 
@@ -6,9 +10,15 @@ import argparse
 import json
 import logging
 import sys
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING
 
-from companion.errors import CompanionError
+from companion.errors import CompanionError, ConfigError
 from companion.types import LogLevel
+
+if TYPE_CHECKING:
+    from companion.config import CompanionConfig
 
 
 def setup_logging(level: str) -> None:
@@ -19,18 +29,83 @@ def setup_logging(level: str) -> None:
     logging.basicConfig(level=level.upper(), format=fmt, stream=sys.stderr, force=True)
 
 
+def check_writable_file(path: str | Path, what: str) -> Path:
+    """A file we will write later: tried now (opened for appending; removed again if it was not there), one line."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{what} {path}: is a directory")
+    existed = path.exists()
+    try:
+        with open(path, "a", encoding="utf-8"):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"{what} {path}: cannot write: {exc.strerror}") from None
+    if not existed:
+        path.unlink()
+    return path
+
+
+def check_writable_dir(path: str | Path, what: str) -> Path:
+    """A directory we will write into: created if missing, and a file tried in it now (one line)."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"{what} {path}: cannot write there: {exc.strerror}") from None
+    return path
+
+
+def _write_summary(path: Path, summary: dict[str, object]) -> None:
+    try:
+        with open(path, "w", encoding="utf-8") as f:
+            json.dump(summary, f, indent=2)
+    except OSError as exc:
+        raise ConfigError(f"--summary {path}: cannot write: {exc.strerror}") from None
+
+
 def _run(args: argparse.Namespace) -> int:
     from companion.config_file import load_config
     from companion.service import CompanionService
 
+    summary = check_writable_file(args.summary, "--summary") if args.summary else None
     config = load_config(args.config)
     setup_logging(args.log_level or config.log.level.value)
     service = CompanionService(config)
     code = service.run()
-    if args.summary:
-        with open(args.summary, "w", encoding="utf-8") as f:
-            json.dump(service.summary(), f, indent=2)
+    if summary is not None:
+        _write_summary(summary, service.summary())
     return code
+
+
+def describe_config(config: CompanionConfig) -> str:
+    """One line: what a configuration will do."""
+    link = config.link
+    fc = (f"fc {link.fc_system_id}/{link.fc_component_id or 'any'}" if link.fc_system_id
+          else f"fc the first autopilot (locked after {link.fc_lock_heartbeats} heartbeats)")
+    gcs = ",".join(str(i) for i in link.gcs_system_ids) or "none"
+    signing = config.signing
+    sig = (f"signing on (key {signing.key_file}, link id {signing.link_id}, "
+           f"{'required' if signing.require else 'not required'})" if signing.key_file else "signing off")
+    return (f"link {link.url}, {fc}, gcs {gcs}, {sig}, profile {config.control.profile.value}, "
+            f"tracker {config.tracker.kind.value}")
+
+
+def _config_check(args: argparse.Namespace) -> int:
+    """Validate a configuration as the daemon would at start, without opening anything."""
+    from companion.config_file import load_config
+    from companion.mavlink.signing import load_key
+    from companion.mavlink.transport import transport_from_url
+    from companion.service import signing_config
+
+    config = load_config(args.file)
+    transport_from_url(config.link.url, config.link.baud)  # the URL, its host, port and baud; no socket opened
+    signing = signing_config(config)
+    if signing is not None:
+        load_key(signing.key_path)
+    print(f"ok: {args.file}\n{describe_config(config)}")
+    return 0
 
 
 def _keygen(args: argparse.Namespace) -> int:
@@ -57,6 +132,11 @@ def build_parser() -> argparse.ArgumentParser:
     keygen.add_argument("--out", required=True, help="the key file to write (e.g. in the state directory)")
     keygen.add_argument("--force", action="store_true", help="replace an existing key file")
     keygen.set_defaults(func=_keygen)
+    config = sub.add_parser("config", help="work with configuration files")
+    config_sub = config.add_subparsers(dest="config_command", required=True)
+    check = config_sub.add_parser("check", help="validate a configuration file without starting (exit 0 or 2)")
+    check.add_argument("file", help="the daemon's TOML configuration")
+    check.set_defaults(func=_config_check)
     return parser
 
 

@@ -5,17 +5,27 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from pathlib import Path
 
-from companion.cli import run_command
+from companion.cli import check_writable_dir, run_command
+
+
+def _check_companion(addr: str) -> None:
+    """``--companion HOST:PORT``: the port in range, checked before flying (one line)."""
+    from companion.mavlink.transport import check_port
+
+    _, _, port = addr.rpartition(":")
+    if port.isdigit():
+        check_port(int(port), f"--companion {addr}")
 
 
 def _run(args: argparse.Namespace) -> int:
+    out = check_writable_dir(args.out, "--out")
+    if args.companion:
+        _check_companion(args.companion)
     from sitl.run import Runner, summary_text
     from sitl.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    out = Path(args.out)
     print(f"sitl: flying {scenario.scenario.name} ({scenario.scenario.duration_s:.0f} s simulated) -> {out}/",
           flush=True)
     runner = Runner(scenario, out, realtime=args.realtime, companion=args.companion, in_process=args.in_process,

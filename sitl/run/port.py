@@ -60,7 +60,7 @@ class DaemonPort(Protocol):
 def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
     """The companion configuration for flying this scenario, as data."""
     return {
-        "link": {"url": url},
+        "link": {"url": url, "fc_system_id": sc.autopilot.system_id},  # the daemon's FC: locked on its first heartbeat
         "control": {"profile": sc.autopilot.profile, "request_guided": True},
         "hold": {"heading_deg": sc.hold.heading_deg, "alt_msl_m": sc.hold_alt_m, "airspeed_mps": sc.hold_airspeed_mps},
     }
