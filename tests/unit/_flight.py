@@ -63,8 +63,9 @@ STREAMS = StreamConfig(sys_status=0.0, attitude=25.0, raw_imu=0.0, gps_raw_int=5
                        scaled_pressure=0.0, global_position_int=0.0)
 
 
-def config(**link: Any) -> CompanionConfig:
-    return CompanionConfig(link=LinkConfig(**link), control=ControlConfig(request_guided=True), streams=STREAMS,
+def config(request_guided: bool = True, **link: Any) -> CompanionConfig:
+    return CompanionConfig(link=LinkConfig(**link), control=ControlConfig(request_guided=request_guided),
+                           streams=STREAMS,
                            hold=HoldConfig(heading_rad=math.radians(90.0), alt_msl_m=110.0))
 
 
