@@ -74,6 +74,8 @@ class StreamManager:
         for s in self.streams.values():
             s.asked_hz = s.wanted_hz
             s.tries = 0
+            s.measured_hz = None  # rates measured before are not this connection's: STREAMING waits for a window
+            s.count = 0
             self._request(s, wall_s)
 
     def _request(self, s: StreamStatus, wall_s: float) -> None:
