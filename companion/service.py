@@ -173,6 +173,7 @@ class CompanionService:
         self._last_status_s = clock()
         self._last_link_state = self.link.state
         self._was_controlling = False
+        self._fc_locks_seen = 0
         self.stop_event = threading.Event()
 
     # -- one iteration ------------------------------------------------------------------------------------------
@@ -197,8 +198,9 @@ class CompanionService:
             if self.link.observe(msg) is not Speaker.FC:
                 return  # counted by the link; only the flight controller drives the decoder and the core
             target = self.link.target
-            if target is not None and target != (self.decoder.fc_system_id, self.decoder.fc_component_id):
-                self.decoder.lock_fc(*target)
+            if target is not None and self.link.counters["fc_locks"] != self._fc_locks_seen:
+                self._fc_locks_seen = self.link.counters["fc_locks"]
+                self.decoder.lock_fc(*target)  # locked (again): the decoder follows
             samples = self.decoder.decode(msg)
         except Exception as exc:  # the loop never dies of input
             self._fault(exc)

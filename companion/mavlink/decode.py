@@ -10,7 +10,10 @@ messages (:meth:`Decoder._clock_went_back`): ``REBOOT_CONFIRM_MESSAGES`` timesta
 old clock by more than ``REBOOT_JUMP_US``, each no earlier than the last and at most ``REBOOT_MAX_STEP_US`` after it,
 their sequence numbers moving on by 1..``SEQ_MAX_STEP``, and a heartbeat among them. Until then the messages on the
 new clock are rejected ("clock went back, reboot not confirmed"); a message on the old clock ends the claim, counted
-in ``reboot_claims_rejected``. A lone forged message claiming an earlier boot time costs that one message.
+in ``reboot_claims_rejected``. A lone forged message claiming an earlier boot time costs that one message. A
+reading more than ``AHEAD_JUMP_US`` ahead of the clock is held the same way (:meth:`Decoder._clock_jumped_ahead`,
+believed after ``REBOOT_CONFIRM_MESSAGES`` agreeing readings, no heartbeat needed: a link back after a silence),
+so one forged far-future timestamp cannot drag the clock forward and make the real stream look like a reboot.
 """
 
 from __future__ import annotations
@@ -53,6 +56,7 @@ UINT16_UNKNOWN = 0xFFFF
 UINT8_UNKNOWN = 0xFF
 UNIX_TIME_THRESHOLD_US = 10**15  # ~31 years after boot: larger time_usec values are UNIX time
 REBOOT_JUMP_US = 2_000_000  # the clock moving back by more than this is a reboot
+AHEAD_JUMP_US = 10_000_000  # a clock reading this far ahead is believed only when the next readings agree
 REBOOT_CONFIRM_MESSAGES = 3  # timestamped messages in a row on the new clock before a reboot is believed
 REBOOT_MAX_STEP_US = 5_000_000  # successive readings of a claimed new clock are at most this far apart
 SEQ_MAX_STEP = 64  # a packet sequence number moving on by 1..this (mod 256) continues the same sender's stream
@@ -88,12 +92,13 @@ def _optional(raw: int, unknown: int, scale: float) -> float | None:
 class _RebootClaim:
     """Messages that say the flight controller's clock restarted, not yet believed."""
 
-    __slots__ = ("count", "first_us", "heartbeat_seen", "last_us")
+    __slots__ = ("ahead", "count", "first_us", "heartbeat_seen", "last_us")
 
-    def __init__(self, time_us: int) -> None:
+    def __init__(self, time_us: int, *, ahead: bool = False) -> None:
         self.first_us = self.last_us = time_us
         self.count = 1
         self.heartbeat_seen = False
+        self.ahead = ahead
 
 
 class Decoder:
@@ -110,6 +115,8 @@ class Decoder:
         self._reboot: FcReboot | None = None
         self._claim: _RebootClaim | None = None
         self._last_seq: int | None = None
+        self._unsettled = False  # re-locked after a silence: the FC's status waits until its clock is believed
+        self.statuses_withheld = 0
         self._seq_moves = False  # the FC's sequence numbers move on (some emulators send 0 always: not a check then)
         self.rejected: collections.Counter[str] = collections.Counter()
         self.decoded: collections.Counter[str] = collections.Counter()
@@ -152,6 +159,7 @@ class Decoder:
             self._reject(f"{msg.get_type()}: {exc}")
             samples = []
         else:
+            samples = self._withhold_status_in_doubt(samples)
             if not samples:
                 self.unread += 1
         if samples:
@@ -176,8 +184,20 @@ class Decoder:
         return bool(msg.get_srcSystem() == self.fc_system_id and msg.get_srcComponent() == self.fc_component_id)
 
     def lock_fc(self, system_id: int, component_id: int) -> None:
-        """Decode only this flight controller's messages (the link has locked it)."""
+        """Decode only this flight controller's messages (the link has locked it, first or again after a loss).
+
+        Locked again after a silence, its status (mode, armed) is held back until its clock is believed (the old
+        clock going on, or a reboot confirmed): a flight controller that rebooted while we did not hear it comes
+        back in its boot mode, and that is not the pilot leaving our mode."""
         self.fc_system_id, self.fc_component_id = system_id, component_id
+        self._unsettled = self.fc_time_us > 0
+
+    def _withhold_status_in_doubt(self, samples: list[Sample]) -> list[Sample]:
+        if (self._unsettled or (self._claim is not None and not self._claim.ahead)) and any(
+                isinstance(s, FcStatus) for s in samples):
+            self.statuses_withheld += 1
+            return [s for s in samples if not isinstance(s, FcStatus)]
+        return samples
 
     # -- believable reboots ---------------------------------------------------------------------------------------
     def _follow_sequence(self, msg: Any) -> None:
@@ -208,7 +228,8 @@ class Decoder:
         if time_us == 0:
             return self.fc_time_us
         claim = self._claim
-        if claim is None or time_us < claim.last_us or time_us - claim.last_us > REBOOT_MAX_STEP_US:
+        if (claim is None or claim.ahead or time_us < claim.last_us
+                or time_us - claim.last_us > REBOOT_MAX_STEP_US):
             self._drop_claim()
             self._claim = claim = _RebootClaim(time_us)
         else:
@@ -217,10 +238,29 @@ class Decoder:
         if claim.count < REBOOT_CONFIRM_MESSAGES or not claim.heartbeat_seen:
             raise BadMessageError("clock went back, reboot not confirmed")
         self._claim = None
+        self._unsettled = False
         self.reboots += 1
         self._reboot = FcReboot(time_us, self.fc_time_us)
         log.warning("flight controller clock went back %.1f s over %d messages: reboot",
                     (self.fc_time_us - time_us) / 1e6, claim.count)
+        self.fc_time_us = time_us
+        return time_us
+
+    def _clock_jumped_ahead(self, time_us: int) -> int:
+        """A time more than AHEAD_JUMP_US ahead of the boot clock: taken once the next readings agree."""
+        claim = self._claim
+        if (claim is None or not claim.ahead or time_us < claim.last_us
+                or time_us - claim.last_us > REBOOT_MAX_STEP_US):
+            self._drop_claim()
+            self._claim = claim = _RebootClaim(time_us, ahead=True)
+        else:
+            claim.count += 1
+            claim.last_us = time_us
+        if claim.count < REBOOT_CONFIRM_MESSAGES:
+            raise BadMessageError("clock jumped ahead, not confirmed")
+        self._claim = None
+        self._unsettled = False
+        log.info("flight controller clock moved on %.1f s (a silence)", (time_us - self.fc_time_us) / 1e6)
         self.fc_time_us = time_us
         return time_us
 
@@ -235,7 +275,10 @@ class Decoder:
     def _advance(self, time_us: int) -> int:
         if time_us + REBOOT_JUMP_US < self.fc_time_us:
             return self._clock_went_back(time_us)
+        if self.fc_time_us and time_us > self.fc_time_us + AHEAD_JUMP_US:
+            return self._clock_jumped_ahead(time_us)
         self._drop_claim()
+        self._unsettled = False
         self.fc_time_us = max(self.fc_time_us, time_us)
         return time_us
 

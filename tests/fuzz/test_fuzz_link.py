@@ -4,9 +4,9 @@ The flight controller (1/1) is locked and armed, in CRUISE (not GUIDED; ``reques
 (ATTITUDE 25 Hz, GPS and VFR_HUD 5 Hz, HEARTBEAT 1 Hz) arrives intact between the batches of mutated frames. The
 mutations: bit flips, truncations, wrong length bytes, unknown message ids, false starts (a magic byte and junk),
 and valid frames that are hostile: foreign system ids (heartbeats claiming GUIDED among them), non-finite and
-extreme values from the flight controller's ids, and forged reboots (its ids, earlier boot times, foreign sequence
-numbers). They are generated with numpy from precomputed packed frames (a padded pool, gathered and mutated a batch
-at a time, flattened by a length mask).
+extreme values from the flight controller's ids, forged reboots (its ids, earlier boot times, foreign sequence
+numbers) and forged far-future clocks. They are generated with numpy from precomputed packed frames (a padded pool,
+gathered and mutated a batch at a time, flattened by a length mask).
 
 What must hold: no exception escapes and none is caught either (no faults); no setpoint, no mode request, no reboot,
 the link's target never changes and the flight controller is locked once; every frame is accounted for: the bytes
@@ -72,6 +72,7 @@ def _pool() -> tuple[list[bytes], list[bytes]]:
             forger.pack(mavlink.MAVLink_attitude_message(ms, 1e30, -1e30, 7.5, 0, 0, 0)),
             forger.attitude(ms),  # a forged reboot
             forger.gps(ms),  # a forged reboot
+            forger.attitude(int(rng.integers(60_000_000, 2**32))),  # a forged far-future clock
             forger.pack(mavlink.MAVLink_gps_raw_int_message(ms * 1000, 3, 2**31 - 1, -(2**31), 2**31 - 1, 0xFFFF,
                                                             0xFFFF, 0xFFFF, 0xFFFF, 255)),
             forger.pack(mavlink.MAVLink_vfr_hud_message(inf, nan, 0, 0, -1e38, 1e38)),

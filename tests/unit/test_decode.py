@@ -214,7 +214,8 @@ def test_reboot_believed_when_the_new_clock_holds_over_messages_and_a_heartbeat(
     assert d.reboots == 0
     assert d.decode(fc.att(1_000)) == []  # the first message on a new clock: not believed yet
     assert d.decode(fc.att(1_040)) == []
-    assert d.decode(fc.hb())[0].time_us == 60_000_000  # the heartbeat continues the sequence; old clock kept
+    assert d.decode(fc.hb()) == []  # it continues the sequence; its status waits while the clock is in doubt
+    assert d.statuses_withheld == 1
     samples = d.decode(fc.att(1_080))
     assert d.reboots == 1
     assert d.fc_time_us == 1_080_000
@@ -234,6 +235,21 @@ def test_a_lone_message_claiming_an_earlier_boot_time_is_rejected_and_counted() 
     assert d.decode(fc.att(60_040))[0].time_us == 60_040_000  # the real clock goes on: the claim is dropped
     assert (d.reboots, d.reboot_claims_rejected, d.fc_time_us) == (0, 1, 60_040_000)
     assert d.rejected["ATTITUDE: clock went back, reboot not confirmed"] == 1
+
+
+def test_a_lone_far_future_time_does_not_drag_the_clock_forward() -> None:
+    fc, d = _Fc(), Decoder()
+    d.decode(fc.hb())
+    d.decode(fc.att(60_000))
+    assert d.decode(fc.att(4_000_000_000)) == []  # forged: 46 days ahead
+    assert d.fc_time_us == 60_000_000
+    assert d.decode(fc.att(60_040))[0].time_us == 60_040_000  # the real stream is not taken for a reboot
+    assert d.reboots == 0 and d.reboot_claims_rejected == 1
+    # a real jump ahead (the link back after a 20 s silence) is taken at the third agreeing reading
+    assert d.decode(fc.att(80_000)) == [] and d.decode(fc.att(80_040)) == []
+    assert d.decode(fc.att(80_080))[0].time_us == 80_080_000
+    assert d.fc_time_us == 80_080_000 and d.reboots == 0
+    assert d.rejected["ATTITUDE: clock jumped ahead, not confirmed"] == 3
 
 
 def test_a_reboot_claim_without_a_heartbeat_or_out_of_sequence_is_not_believed() -> None:

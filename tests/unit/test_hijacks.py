@@ -272,3 +272,23 @@ def test_one_mb_burst_of_false_starts_does_not_stop_the_loop_or_its_heartbeats()
     assert len(hb_times) >= 2 and max(gaps) <= 1.0 + setpoint_period_s, gaps
     assert f.service.link.state is not LinkState.DISCONNECTED
     assert f.service.stats.setpoints_sent > setpoints_before + 25  # over a second's worth after the burst
+
+
+def test_a_reboot_during_a_silence_is_not_the_pilot_leaving() -> None:
+    """Not an attack, the rule's other side: a flight controller that rebooted while we did not hear it comes back
+    in its boot mode (CRUISE); that must not count as the pilot leaving GUIDED (the daemon asks once more), while the
+    pilot's leaving on a live link is final, across a silence too."""
+    f = controlling_flight()
+    asked = len(f.mode_requests())
+    f.fly(4.0, fc=False)  # killed and restarted: silent, link lost
+    f.mode, f.fc_ms, f.k = CRUISE, 300, 0  # back in its boot mode, on a new clock
+    f.fly(6.0)  # locked at its 3rd heartbeat, the reboot believed at the 4th, its status taken from the 5th
+    assert f.service.summary()["fc_reboots"] == 1 and not f.service.core.engage.pilot_left
+    assert len(f.mode_requests()) == asked + 1
+    g = controlling_flight()
+    g.mode = CRUISE  # the pilot leaves on a live link
+    g.fly(2.0)
+    g.fly(4.0, fc=False)
+    g.fly(4.0)  # back after the silence, same clock going on, still in CRUISE
+    assert g.service.core.engage.pilot_left and g.service.summary()["fc_reboots"] == 0
+    assert g.mode_requests() == []  # the same flight as f but for who left GUIDED: f asked once more
