@@ -1,7 +1,8 @@
 """Link services: small protocols side by side, hosted in a list by :class:`~companion.mavlink.link.Link`.
 
-Each service is told when a flight controller is (re)connected or has rebooted (``restart``), sees every message in
-order (``on_message``, from any sender: it filters for itself), and is ticked every loop iteration (``tick``).
+Each service is told when a flight controller is (re)connected or has rebooted (``restart``), sees in order every
+message from a sender that may speak (``on_message``: the locked flight controller, an allowed ground station, and
+before a lock a candidate autopilot; it filters further for itself), and is ticked every loop iteration (``tick``).
 Stream management (:class:`~companion.mavlink.streams.StreamManager`) and the TIMESYNC answer
 (:class:`TimeSyncResponder`) are the first two; the mission and parameter clients come next. A new protocol is a new
 service in the list, not a new branch in the link.
@@ -22,7 +23,7 @@ class LinkService(Protocol):
         ...
 
     def on_message(self, msg: Any, wall_s: float) -> None:
-        """One received message, in arrival order."""
+        """One received message from a sender that may speak (see :class:`~companion.mavlink.link.Speaker`)."""
         ...
 
     def tick(self, fc_time_us: int, wall_s: float) -> None:
