@@ -13,6 +13,7 @@ import socket
 import time
 from pathlib import Path
 
+import pytest
 from _flight import CRUISE, GUIDED, Flight, Sender, config
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -228,7 +229,8 @@ def test_link_alone_ignores_a_second_autopilot_after_the_lock() -> None:
     assert link.streams.streams[mavlink.MAVLINK_MSG_ID_ATTITUDE].requests == 1
 
 
-def test_one_mb_burst_of_false_starts_does_not_stop_the_loop_or_its_heartbeats() -> None:
+def test_one_mb_burst_of_false_starts_does_not_stop_the_loop_or_its_heartbeats(
+        capsys: pytest.CaptureFixture[str]) -> None:
     """Before: a 1 MB burst of repeated false starts stopped the loop for about 9 s (no heartbeats, no setpoints);
     then, with a linear framer but no bound per step, the whole burst was framed in one step (about 0.3 s).
 
@@ -264,6 +266,11 @@ def test_one_mb_burst_of_false_starts_does_not_stop_the_loop_or_its_heartbeats()
                 if m.get_type() == "HEARTBEAT":
                     hb_times.append(clock.t)
         f.tr.sent.clear()
+    with capsys.disabled():
+        drained = next(i for i, n in enumerate(fed_per_step) if i > 0 and n < INPUT_BYTES_PER_POLL // 2)
+        print(f"\nburst: 1 MiB of 0xFE in {drained} steps of at most {max(fed_per_step)} bytes; longest step "
+              f"{max(step_s) * 1000:.2f} ms (setpoint period 40 ms); heartbeat gaps max "
+              f"{max(b - a for a, b in itertools.pairwise(hb_times)):.3f} s")
     assert framer.bytes_fed > 1 << 20, "the burst went through"
     assert max(fed_per_step) <= INPUT_BYTES_PER_POLL
     setpoint_period_s = 1.0 / f.service.config.control.setpoint_rate_hz

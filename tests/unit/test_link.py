@@ -279,3 +279,70 @@ def test_stream_states_are_an_enum() -> None:
     link.poll(0)
     assert link.streams.streams[30].state is StreamState.ACCEPTED
     assert link.streams.summary()["ATTITUDE"]["state"] == "accepted"
+
+
+def _hb_from(system: int, seq: int, autopilot: int = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mav_type: int = 1) -> bytes:
+    codec = mavlink.MAVLink(None, srcSystem=system, srcComponent=1)
+    codec.seq = seq
+    return bytes(mavlink.MAVLink_heartbeat_message(mav_type, autopilot, 129, 15, 4, 3).pack(codec))
+
+
+def test_an_unconfigured_fc_is_locked_after_three_consistent_heartbeats_only() -> None:
+    link, tr, clock = make(fc_system_id=0)
+    link.poll(0)
+    tr.feed(_hb_from(4, 17) * 5)  # one captured heartbeat replayed: its sequence does not move on
+    link.poll(0)
+    assert link.target is None
+    tr.feed(_hb_from(4, 18) + _hb_from(4, 19, mav_type=2) + _hb_from(4, 20) + _hb_from(4, 21))  # type changed
+    link.poll(0)
+    assert link.target is None  # 20 and 21 count as two: the change started the count over
+    tr.feed(_hb_from(4, 22))
+    link.poll(0)
+    assert link.target == (4, 1) and link.state is LinkState.CONNECTED and link.counters["fc_locks"] == 1
+    clock.t += 3.5  # silence: the lock is released with the link
+    link.housekeeping(0)
+    assert link.state is LinkState.DISCONNECTED and link.target is None
+
+
+def test_allowed_ground_stations_reach_the_services_others_do_not() -> None:
+    from companion.mavlink.services import TimeSyncResponder
+
+    link, tr, clock = make(gcs_system_ids=(255,))
+    link.services.append(TimeSyncResponder(link.send, clock))
+    link.poll(0)
+    tr.feed(hb())
+    link.poll(0)
+    gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    stranger = mavlink.MAVLink(None, srcSystem=200, srcComponent=190)
+    tr.feed(bytes(mavlink.MAVLink_timesync_message(0, 1).pack(gcs))
+            + bytes(mavlink.MAVLink_timesync_message(0, 2).pack(stranger)))
+    link.poll(0)
+    replies = [m.ts1 for m in sent_messages(tr) if m.get_type() == "TIMESYNC"]
+    assert replies == [1]
+    assert link.counters["from_gcs"] == 1 and link.foreign_senders == {(200, 190): 1}
+
+
+def test_the_udp_peer_is_locked_with_the_fc_and_unlocked_with_the_link() -> None:
+    class PeerTransport(MemoryTransport):
+        def __init__(self) -> None:
+            super().__init__()
+            self.locks: list[object] = []
+
+        def read_datagrams(self, timeout_s: float) -> list[tuple[bytes, tuple[str, int]]]:
+            return [(data, ("10.0.0.9", 14550)) for data in [self.read(timeout_s)] if data]
+
+        def lock_peer(self, addr: tuple[str, int]) -> None:
+            self.locks.append(addr)
+
+        def unlock_peer(self) -> None:
+            self.locks.append(None)
+
+    tr, clock = PeerTransport(), FakeClock()
+    link = Link(tr, clock, fc_system_id=1)
+    link.poll(0)
+    tr.feed(att(5) + hb())
+    link.poll(0)
+    assert tr.locks == [("10.0.0.9", 14550)]
+    clock.t += 3.5
+    link.housekeeping(0)
+    assert tr.locks == [("10.0.0.9", 14550), None]
