@@ -165,6 +165,8 @@ class Link:
         log.warning("%s: reopening", exc)
         self.counters["transport_failures"] += 1
         self.is_open = False
+        self._queued_bytes.clear()  # what the failed connection delivered is not this one's
+        self._queued_msgs.clear()
         with contextlib.suppress(OSError):
             self.transport.close()
         self._next_open_s = now + self._backoff_s
