@@ -112,3 +112,9 @@ def test_sitl_out_and_companion_port_are_checked_before_flying(tmp_path: Path) -
         assert proc.returncode == 2, proc.stderr
         assert needle in proc.stderr and "Traceback" not in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_the_example_configuration_checks_ok(capsys: pytest.CaptureFixture[str]) -> None:
+    example = Path(__file__).resolve().parents[2] / "systemd" / "companion.toml"
+    assert main(["config", "check", str(example)]) == 0
+    assert "fc 1/any" in capsys.readouterr().out
