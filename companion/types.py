@@ -104,6 +104,7 @@ class AirData:
     synthetic: bool
     source: str  # the MAVLink message it came from
     tas_mps: float | None = None  # true airspeed; None when the source does not say it
+    throttle_frac: float | None = None  # the throttle the flight controller applies (VFR_HUD), 0..1; None unknown
 
 
 @dataclass(frozen=True, slots=True)

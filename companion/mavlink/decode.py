@@ -6,11 +6,19 @@ Bad messages (NaN, infinities, out-of-range values) are counted by reason and dr
 bounded (``MAX_REJECT_REASONS``; the rest are counted under ``OTHER_REASONS``), since the peer controls them.
 A reboot of the flight controller (its clock going back) is itself a sample, :class:`FcReboot`, emitted before the
 first sample on the new clock.
+
+Time: :data:`TIME_FIELDS` says, per message and per autopilot, which field of each decoded message is the flight
+controller's boot clock (``BOOT``), UNIX/UTC time (``UTC``), or the boot clock but 0 while unknown (``BOOT_OR_UNSET``);
+:meth:`Decoder.stamp` is the one function that applies it. Only boot-clock readings move ``fc_time_us`` (and so can
+show a reboot); a UTC reading is kept as data (``Decoder.utc_us``, the newest UTC time, and ``utc_offset_us``, UTC
+minus boot time, for log names and time sync); a 0 is "unset" and is never read as a clock going back. A message
+whose field is not a clock (or that has none) is stamped with the newest boot-clock time. See docs/mavlink.md.
 """
 
 from __future__ import annotations
 
 import collections
+import enum
 import logging
 import math
 from collections.abc import Callable
@@ -58,6 +66,55 @@ ISA_LAPSE_KPM = 0.0065
 ISA_EXPONENT = 0.190263  # R * L / (g0 * M)
 
 
+class TimeKind(enum.Enum):
+    """What a message's time field holds."""
+
+    BOOT = "boot"  # the flight controller's clock since boot: drives fc_time_us (and shows reboots)
+    BOOT_OR_UNSET = "boot, 0 = unset"  # boot clock once known, 0 before (ArduPlane's GPS before its first fix)
+    UTC = "utc"  # UNIX time (UTC), 0 while unknown: kept as data, never a clock source
+    NONE = "none"  # no time field: stamped with the newest boot-clock time
+
+
+# (message, autopilot) -> (field, kind); Autopilot.OTHER (no heartbeat yet) is the fallback for every message.
+# Measured on ../shared/data/px4-sih-offboard.tlog and arduplane-sitl-guided-attitude.tlog (docs/mavlink.md).
+_COMMON: dict[str, tuple[str | None, TimeKind]] = {
+    "HEARTBEAT": (None, TimeKind.NONE),
+    "SYS_STATUS": (None, TimeKind.NONE),
+    "HIGHRES_IMU": ("time_usec", TimeKind.BOOT),
+    "RAW_IMU": ("time_usec", TimeKind.BOOT),
+    "SCALED_IMU": ("time_boot_ms", TimeKind.BOOT),
+    "SCALED_IMU2": ("time_boot_ms", TimeKind.BOOT),
+    "SCALED_IMU3": ("time_boot_ms", TimeKind.BOOT),
+    "VFR_HUD": (None, TimeKind.NONE),
+    "AIRSPEED": (None, TimeKind.NONE),
+    "SCALED_PRESSURE": ("time_boot_ms", TimeKind.BOOT),
+    "SCALED_PRESSURE2": ("time_boot_ms", TimeKind.BOOT),
+    "SCALED_PRESSURE3": ("time_boot_ms", TimeKind.BOOT),
+    "ATTITUDE": ("time_boot_ms", TimeKind.BOOT),
+    "GLOBAL_POSITION_INT": ("time_boot_ms", TimeKind.BOOT),
+    "SYSTEM_TIME": ("time_boot_ms", TimeKind.BOOT),
+    # the GPS time field: unknown until the autopilot says who it is, so never a clock source then
+    "GPS_RAW_INT": ("time_usec", TimeKind.UTC),
+    "GPS2_RAW": ("time_usec", TimeKind.UTC),
+}
+TIME_FIELDS: dict[Autopilot, dict[str, tuple[str | None, TimeKind]]] = {
+    Autopilot.OTHER: _COMMON,
+    # ArduPilot: GPS time_usec is the fix time on the boot clock, 0 before the first fix
+    Autopilot.ARDUPILOT: {**_COMMON, "GPS_RAW_INT": ("time_usec", TimeKind.BOOT_OR_UNSET),
+                          "GPS2_RAW": ("time_usec", TimeKind.BOOT_OR_UNSET)},
+    # PX4: GPS time_usec is the receiver's UTC time, 0 until the receiver knows it (always 0 in SIH)
+    Autopilot.PX4: _COMMON,
+}
+# Fields that are data, not a clock, whatever the autopilot: SYSTEM_TIME.time_unix_usec (UTC; 0 in ArduPlane's
+# SITL); SERVO_OUTPUT_RAW.time_usec (a uint32 of boot microseconds that wraps after 71.6 min; not decoded).
+UTC_FIELDS: dict[str, str] = {"SYSTEM_TIME": "time_unix_usec"}
+
+
+def time_field(autopilot: Autopilot, msg_type: str) -> tuple[str | None, TimeKind]:
+    """Which field of this message is its time, and what kind of time it is, for this autopilot."""
+    return TIME_FIELDS[autopilot].get(msg_type, (None, TimeKind.NONE))
+
+
 def pressure_altitude_m(pressure_pa: float) -> float:
     """ISA pressure altitude for a static pressure (troposphere)."""
     return float(ISA_T0_K / ISA_LAPSE_KPM * (1.0 - (pressure_pa / ISA_P0_PA) ** ISA_EXPONENT))
@@ -86,6 +143,8 @@ class Decoder:
         self.autopilot = Autopilot.OTHER
         self.fc_time_us = 0
         self.reboots = 0
+        self.utc_us: int | None = None  # the newest UTC time the flight controller sent (data, not a clock)
+        self.utc_offset_us: int | None = None  # UTC minus boot time at that moment
         self._reboot: FcReboot | None = None
         self.rejected: collections.Counter[str] = collections.Counter()
         self.decoded: collections.Counter[str] = collections.Counter()
@@ -109,6 +168,7 @@ class Decoder:
             mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE3: self._scaled_pressure(2),
             mavlink.MAVLINK_MSG_ID_ATTITUDE: self._attitude,
             mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._global_position,
+            mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: self._system_time,
         }
 
     # -- dispatch -----------------------------------------------------------------------------------------------
@@ -146,13 +206,34 @@ class Decoder:
             return True  # before the first autopilot heartbeat, take what comes
         return bool(msg.get_srcSystem() == self.fc_system_id and msg.get_srcComponent() == self.fc_component_id)
 
-    def _stamp_ms(self, time_boot_ms: int) -> int:
-        return self._advance(int(time_boot_ms) * 1000)
+    def stamp(self, msg: Any) -> int:
+        """The boot-clock time of this message (``time_us`` of its samples), by :data:`TIME_FIELDS`.
 
-    def _stamp_us(self, time_usec: int) -> int:
-        if time_usec >= UNIX_TIME_THRESHOLD_US:
-            return self.fc_time_us  # UNIX time on this message: we keep to the boot clock
-        return self._advance(int(time_usec))
+        Only a boot-clock reading moves the clock (and can show a reboot); UTC is kept as data; 0 in a field that
+        may be unset, and a UNIX-sized value in a boot field, stamp the newest boot-clock time instead.
+        """
+        msg_type = msg.get_type()
+        name, kind = time_field(self.autopilot, msg_type)
+        utc_name = UTC_FIELDS.get(msg_type)
+        if kind is TimeKind.UTC and name is not None:
+            utc_name = name
+        if utc_name is not None:
+            self._keep_utc(int(getattr(msg, utc_name, 0)))
+        if name is None or kind in (TimeKind.NONE, TimeKind.UTC):
+            return self.fc_time_us
+        raw = int(getattr(msg, name))
+        time_us = raw * 1000 if name.endswith("_ms") else raw
+        if raw == 0 and kind is TimeKind.BOOT_OR_UNSET:
+            return self.fc_time_us  # unset: no clock reading at all
+        if time_us >= UNIX_TIME_THRESHOLD_US:
+            self._keep_utc(time_us)  # a UNIX time where the boot clock was expected: data, not a clock
+            return self.fc_time_us
+        return self._advance(time_us)
+
+    def _keep_utc(self, utc_us: int) -> None:
+        if utc_us >= UNIX_TIME_THRESHOLD_US:
+            self.utc_us = utc_us
+            self.utc_offset_us = utc_us - self.fc_time_us
 
     def _advance(self, time_us: int) -> int:
         if time_us + REBOOT_JUMP_US < self.fc_time_us:
@@ -207,7 +288,7 @@ class Decoder:
         accel = (float(msg.xacc), float(msg.yacc), float(msg.zacc))
         gyro = (float(msg.xgyro), float(msg.ygyro), float(msg.zgyro))
         _finite(*accel, *gyro)
-        return [ImuSample(self._stamp_us(msg.time_usec), accel, gyro, instance=int(getattr(msg, "id", 0)))]
+        return [ImuSample(self.stamp(msg), accel, gyro, instance=int(getattr(msg, "id", 0)))]
 
     def _milli_imu(self, time_us: int, msg: Any, instance: int) -> list[Sample]:
         accel = (msg.xacc * MG_TO_MPS2, msg.yacc * MG_TO_MPS2, msg.zacc * MG_TO_MPS2)
@@ -216,11 +297,11 @@ class Decoder:
 
     def _raw_imu(self, msg: Any) -> list[Sample]:
         # ArduPilot fills RAW_IMU with the same scaled units as SCALED_IMU (mG, mrad/s), not ADC counts.
-        return self._milli_imu(self._stamp_us(msg.time_usec), msg, int(getattr(msg, "id", 0)))
+        return self._milli_imu(self.stamp(msg), msg, int(getattr(msg, "id", 0)))
 
     def _scaled_imu(self, instance: int) -> Callable[[Any], list[Sample]]:
         def handle(msg: Any) -> list[Sample]:
-            return self._milli_imu(self._stamp_ms(msg.time_boot_ms), msg, instance)
+            return self._milli_imu(self.stamp(msg), msg, instance)
 
         return handle
 
@@ -236,7 +317,7 @@ class Decoder:
             alt_ell = getattr(msg, "alt_ellipsoid", 0)
             return [
                 GpsFix(
-                    time_us=self._stamp_us(msg.time_usec),
+                    time_us=self.stamp(msg),
                     fix_type=int(msg.fix_type),
                     lat_deg=lat,
                     lon_deg=lon,
@@ -268,7 +349,9 @@ class Decoder:
             synthetic = not healthy
         else:
             healthy, synthetic = self._airspeed_healthy or not self._airspeed_present, False
-        return [AirData(self.fc_time_us, cas_mps=airspeed, healthy=healthy, synthetic=synthetic, source="VFR_HUD")]
+        throttle = int(msg.throttle)
+        return [AirData(self.fc_time_us, cas_mps=airspeed, healthy=healthy, synthetic=synthetic, source="VFR_HUD",
+                        throttle_frac=throttle / 100.0 if 0 <= throttle <= 100 else None)]
 
     def _airspeed(self, msg: Any) -> list[Sample]:
         airspeed = float(msg.airspeed)
@@ -287,7 +370,7 @@ class Decoder:
                 raise BadMessageError("static pressure out of range")
             return [
                 BaroSample(
-                    time_us=self._stamp_ms(msg.time_boot_ms),
+                    time_us=self.stamp(msg),
                     pressure_pa=p_pa,
                     temperature_k=msg.temperature * CDEGC_TO_K + 273.15,
                     pressure_alt_m=pressure_altitude_m(p_pa),
@@ -306,7 +389,7 @@ class Decoder:
             raise BadMessageError("attitude angle out of range")
         return [
             FcAttitude(
-                time_us=self._stamp_ms(msg.time_boot_ms),
+                time_us=self.stamp(msg),
                 roll_rad=float(msg.roll),
                 pitch_rad=float(msg.pitch),
                 yaw_rad=float(msg.yaw),
@@ -314,13 +397,17 @@ class Decoder:
             )
         ]
 
+    def _system_time(self, msg: Any) -> list[Sample]:
+        self.stamp(msg)  # the boot clock moves; the UTC time is kept as data
+        return []
+
     def _global_position(self, msg: Any) -> list[Sample]:
         lat, lon = msg.lat * DEGE7_TO_DEG, msg.lon * DEGE7_TO_DEG
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
             raise BadMessageError("latitude or longitude out of range")
         return [
             FcPosition(
-                time_us=self._stamp_ms(msg.time_boot_ms),
+                time_us=self.stamp(msg),
                 lat_deg=lat,
                 lon_deg=lon,
                 alt_msl_m=msg.alt * MM_TO_M,
