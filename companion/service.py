@@ -32,6 +32,7 @@ from companion.mavlink.decode import Decoder
 from companion.mavlink.link import Link, LinkState
 from companion.mavlink.modes import external_control_mode
 from companion.mavlink.services import TimeSyncResponder
+from companion.mavlink.streams import PLANS, plan_rates
 from companion.mavlink.transport import Transport, transport_from_url
 from companion.nmea import NmeaGps
 from companion.sink import NullSink, StepSink
@@ -126,13 +127,15 @@ class CompanionService:
             clock,
             system_id=link_cfg.system_id,
             component_id=link_cfg.component_id,
-            stream_rates_hz={f.name: getattr(config.streams, f.name) for f in dataclasses.fields(config.streams)},
+            stream_rates_hz=plan_rates(config.control.profile, {f.name: getattr(config.streams, f.name)
+                                                                for f in dataclasses.fields(config.streams)}),
             heartbeat_hz=link_cfg.heartbeat_hz,
             loss_timeout_s=link_cfg.loss_timeout_s,
             reconnect_min_s=link_cfg.reconnect_min_s,
             reconnect_max_s=link_cfg.reconnect_max_s,
             stream_window_s=link_cfg.stream_window_s,
             min_rate_fraction=link_cfg.min_rate_fraction,
+            observe_streams_first=PLANS[config.control.profile].observe_first,
         )
         self.timesync = TimeSyncResponder(self.link.send, clock)
         self.link.services.append(self.timesync)
@@ -272,6 +275,7 @@ class CompanionService:
             "rejected": dict(self.decoder.rejected),
             "link_counters": dict(Counter(self.link.counters)),
             "streams": self.link.streams.summary(),
+            "stream_refusals": self.link.streams.refusals(),
             "engage_events": list(self.stats.engage_events)[-20:],
             "faults": dict(self.stats.faults),
         }

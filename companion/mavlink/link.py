@@ -54,6 +54,7 @@ class Link:
         reconnect_max_s: float = 8.0,
         stream_window_s: float = 2.0,
         min_rate_fraction: float = 0.7,
+        observe_streams_first: bool = False,
     ) -> None:
         self.transport = transport
         self._clock = clock
@@ -68,7 +69,8 @@ class Link:
         self.is_open = False
         self.state = LinkState.DISCONNECTED
         self.target: tuple[int, int] | None = None
-        self.streams = StreamManager(stream_rates_hz or {}, self.send, stream_window_s, min_rate_fraction)
+        self.streams = StreamManager(stream_rates_hz or {}, self.send, stream_window_s, min_rate_fraction,
+                                     observe_first=observe_streams_first)
         self.services: list[LinkService] = [self.streams]
         self.last_fc_heard_s: float | None = None
         self._last_hb_wall_s = -1e9
