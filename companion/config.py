@@ -60,6 +60,9 @@ class ControlConfig:
                                       doc="airspeed older than this is not used (ground speed stands in)")
     request_guided: bool = param(False, doc="ask once for GUIDED/OFFBOARD when the estimate is healthy and the "
                                  "vehicle is armed; never again after the pilot leaves it")
+    offboard_hold: bool = param(True, doc="PX4 only: while armed and healthy outside OFFBOARD, stream hold-what-you-"
+                                "have setpoints (current attitude and throttle) so OFFBOARD can be entered; "
+                                "request_guided asks after 1 s of it")
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,6 +19,7 @@ from companion.nav.gps_tracker import GpsTracker
 from companion.schedule import SetpointSchedule
 from companion.types import (
     EMPTY_DIAGNOSTICS,
+    AirData,
     AttitudeSetpoint,
     EngageEvent,
     EngageState,
@@ -63,6 +64,7 @@ class CompanionCore:
         self.schedule.reset()
         self.nav_state = None
         self.last_setpoint = None
+        self._steering = False
         self._origin = None
 
     @property
@@ -74,6 +76,8 @@ class CompanionCore:
             self.reset()
             return StepResult(sample.time_us)
         self.nav.update(sample)
+        if isinstance(sample, AirData):
+            self.engage.on_air_data(sample)
         if isinstance(sample, GpsFix):
             return StepResult(sample.time_us, track=self._track(sample))
         if isinstance(sample, FcStatus):
@@ -97,11 +101,14 @@ class CompanionCore:
         setpoint: AttitudeSetpoint | None = None
         diagnostics = {f"nav.{k}": v for k, v in self.nav.diagnostics().items()}
         if self.engage.state is EngageState.CONTROLLING and nav is not None:
-            if self.last_setpoint is None:
+            if not self._steering:
                 self.guidance.reset()  # start the integrators from rest on every engagement
             guided = self.guidance.update(nav)
             setpoint = guided.setpoint
             diagnostics.update({f"guidance.{k}": v for k, v in guided.diagnostics.items()})
+        elif self.engage.state is EngageState.HOLDING and nav is not None:
+            setpoint = self.engage.hold_setpoint(t, nav)  # PX4's proof of life: hold what you have, no steering
+        self._steering = self.engage.state is EngageState.CONTROLLING and setpoint is not None
         self.last_setpoint = setpoint
         return StepResult(t, nav=nav, setpoint=setpoint, mode_request=mode_request, events=tuple(events),
                           diagnostics=MappingProxyType(diagnostics) if diagnostics else EMPTY_DIAGNOSTICS)

@@ -13,7 +13,7 @@ from companion.guidance.hold import HeadingAltitudeHold
 from companion.nav.gps_tracker import GpsTracker
 from companion.nav.passthrough import PassThroughEstimator
 from companion.schedule import SetpointSchedule
-from companion.types import TrackerKind
+from companion.types import Profile, TrackerKind
 
 
 def build_core(config: CompanionConfig) -> CompanionCore:
@@ -26,7 +26,8 @@ def build_core(config: CompanionConfig) -> CompanionCore:
     return CompanionCore(
         estimator=estimator,
         guidance=HeadingAltitudeHold(config.hold),
-        engagement=Engagement(control.request_guided),
+        engagement=Engagement(control.request_guided,
+                              hold_stream=control.profile is Profile.PX4 and control.offboard_hold),
         schedule=SetpointSchedule(control.setpoint_rate_hz),
         tracker=None if tracker.kind is TrackerKind.NONE else GpsTracker(
             tracker.kind, tracker.accel_sigma_mps2, tracker.pos_sigma_m, tracker.vel_sigma_mps),

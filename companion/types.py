@@ -255,6 +255,7 @@ class EngageState(enum.Enum):
     """Whether the companion is flying the aircraft."""
 
     STANDBY = "standby"  # not in the external-control mode, or disarmed: nothing is sent
+    HOLDING = "holding"  # PX4, armed and healthy outside OFFBOARD: hold setpoints stream (proof of life), no steering
     WAITING = "waiting"  # in the right mode, but the estimate or inputs are not good enough: nothing is sent
     CONTROLLING = "controlling"  # setpoints are being sent
 

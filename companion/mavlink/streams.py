@@ -10,10 +10,10 @@ no RAW_IMU or AIRSPEED: its plan asks for HIGHRES_IMU in RAW_IMU's place, leaves
 watches one window, asking only for what does not already arrive at par (``DEFAULT`` streams are never asked, so
 PX4 keeps its own, faster, rates).
 
-Bounded asking: a stream refused as unavailable (MAV_RESULT_UNSUPPORTED, or FAILED as PX4 answers) is asked for once, logged once, never
-again for that flight controller, and replaced by its fallback (:data:`FALLBACKS`); the refusals are in
-:meth:`StreamManager.refusals` (the daemon's summary). A stream accepted but arriving below par is asked again at
-most ``MAX_REASKS`` windows in a row, then left ``SHORT`` until the next restart.
+Bounded asking: a stream refused as unavailable (MAV_RESULT_UNSUPPORTED, or FAILED as PX4 answers) is asked for
+once, logged once, never again for that flight controller, and replaced by its fallback (:data:`FALLBACKS`); the
+refusals are in :meth:`StreamManager.refusals` (the daemon's summary). A stream accepted but arriving below par is
+asked again at most ``MAX_REASKS`` windows in a row, then left ``SHORT`` until the next restart.
 """
 
 from __future__ import annotations

@@ -3,6 +3,7 @@ the decoder replays both shared recordings with zero reboots, and only boot-cloc
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import pytest
@@ -39,7 +40,7 @@ def test_px4_recording_decodes_with_zero_reboots(shared_data: Path) -> None:
     d, samples, clock = _replay(shared_data / PX4_TLOG)
     assert d.autopilot is Autopilot.PX4
     assert d.reboots == 0 and not any(isinstance(s, FcReboot) for s in samples)
-    assert all(b >= a for a, b in zip(clock, clock[1:], strict=False)), "the boot clock never goes back"
+    assert all(b >= a for a, b in itertools.pairwise(clock)), "the boot clock never goes back"
     fixes = [s for s in samples if isinstance(s, GpsFix)]
     assert len(fixes) == 435  # every GPS_RAW_INT of the file, each with time_usec = 0 (UTC, unknown in SIH)
     # stamped with the newest boot-clock time: the recording's 2.9 .. 57.2 s of boot time
@@ -54,7 +55,7 @@ def test_arduplane_recording_decodes_with_zero_reboots(shared_data: Path) -> Non
     d, samples, clock = _replay(shared_data / ARDUPLANE_TLOG)
     assert d.autopilot is Autopilot.ARDUPILOT
     assert d.reboots == 0 and not any(isinstance(s, FcReboot) for s in samples)
-    assert all(b >= a for a, b in zip(clock, clock[1:], strict=False))
+    assert all(b >= a for a, b in itertools.pairwise(clock))
     fixes = [s for s in samples if isinstance(s, GpsFix)]
     assert len(fixes) == 1621
     # the first 42 carry time_usec = 0 (no fix yet): unset, stamped with the newest boot time, never 0
