@@ -238,7 +238,7 @@ class CompanionService:
             return
         mode = external_control_mode(self._profile)
         log.info("asking the flight controller for its external-control mode (%d): %s", mode, req.reason)
-        self.link.send(encode.set_mode(*target, mode))
+        self.link.send(encode.set_mode(*target, mode, self._profile))
         self.stats.mode_requests += 1
 
     def _report(self) -> None:

@@ -38,7 +38,7 @@ class AircraftSection:
 
 @dataclass(frozen=True, slots=True)
 class AutopilotSection:
-    profile: str = param("arduplane", choices=("arduplane",), doc="px4 comes with the emulator-profiles issue")
+    profile: str = param("arduplane", choices=("arduplane", "px4"), doc="the emulated autopilot (sitl/fc/)")
     system_id: int = param(1, lo=1, hi=255)
 
 
@@ -49,7 +49,9 @@ class StartSection:
     alt_m: float = param(684.0, lo=-400.0, hi=10000.0, unit="m", doc="AMSL; the aircraft starts in the air")
     airspeed_mps: float = param(12.0, lo=5.0, hi=100.0, unit="m/s")
     heading_deg: float = param(0.0, lo=-360.0, hi=360.0, unit="deg")
-    mode: str = param("CRUISE", choices=("CRUISE", "LOITER", "FBWA", "GUIDED"), doc="the autopilot's mode at start")
+    mode: str = param("CRUISE", choices=("CRUISE", "LOITER", "FBWA", "GUIDED", "POSCTL", "AUTO.LOITER", "STABILIZED"),
+                      doc="the autopilot's mode at start: CRUISE, LOITER, FBWA, GUIDED (arduplane); POSCTL, "
+                      "AUTO.LOITER, STABILIZED (px4)")
     armed: bool = param(True)
 
 
@@ -118,6 +120,12 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
     sections = {name: load_section(cls, data.get(name, {}), path, name) for name, cls in SECTIONS.items()}
     from sitl.plant.point_mass import AIRCRAFT_DIR
 
+    from sitl.fc import PROFILES
+
+    profile, mode = sections["autopilot"].profile, sections["start"].mode
+    if mode not in PROFILES[profile].modes:
+        raise ConfigError(f"{path}: start.mode = {mode!r} is not a {profile} mode; known: "
+                          f"{', '.join(PROFILES[profile].modes)}")
     model = sections["aircraft"].model
     airframes = sorted(p.stem for p in AIRCRAFT_DIR.glob("*.toml"))
     if model not in airframes:

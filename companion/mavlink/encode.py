@@ -5,7 +5,9 @@ SET_ATTITUDE_TARGET profiles (see docs/mavlink.md):
   bit selects that axis from q, so 132 means roll + pitch + thrust, and the rudder stays with ArduPlane's own yaw
   controller. With mask 7 ArduPlane would write the yaw of q straight to the rudder (4500 cdeg = full); the zero
   yaw in q makes even that reading harmless.
-- ``px4``: type_mask 7 (attitude + thrust, body rates ignored), yaw of q = the setpoint's yaw, sent continuously.
+- ``px4``: type_mask 7 (attitude + thrust, body rates ignored), yaw of q = the setpoint's yaw, sent continuously
+  (before OFFBOARD too: the hold setpoints of the proof of life, see ``companion/engage.py``). Mode requests carry
+  PX4's main and sub mode in param2 and param3 (:func:`set_mode`).
 """
 
 from __future__ import annotations
@@ -71,7 +73,14 @@ def set_message_interval(target_system: int, target_component: int, msg_id: int,
     return command_long(target_system, target_component, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval_us)
 
 
-def set_mode(target_system: int, target_component: int, custom_mode: int) -> Any:
+def set_mode(target_system: int, target_component: int, custom_mode: int,
+             profile: Profile = Profile.ARDUPLANE) -> Any:
+    """MAV_CMD_DO_SET_MODE with a custom mode. ArduPilot: param2 = the mode number. PX4: param2 = the main mode,
+    param3 = the sub mode (the custom mode unpacked: main << 16 | sub << 24, px4_custom_mode.h)."""
+    if profile is Profile.PX4:
+        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+        return command_long(target_system, target_component, mavlink.MAV_CMD_DO_SET_MODE,
+                            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, float(main), float(sub))
     return command_long(
         target_system, target_component, mavlink.MAV_CMD_DO_SET_MODE,
         mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, float(custom_mode),

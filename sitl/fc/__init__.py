@@ -1,7 +1,7 @@
 """The emulated flight controller: a MAVLink server (``server.py``, ``encoders.py``) in front of the flight
 controller itself (``controller.py``: modes, arming, GUIDED setpoints and their lapse, throttle slew), its inner
 attitude loop (``attitude.py``: attitude demands to surfaces), its own navigation modes (``navigation.py``), and a
-profile (``profile.py``; ``arduplane.py`` now, a PX4 profile is a new file of the same shape).
+profile (``profile.py``; ``arduplane.py`` and ``px4.py``).
 
 The flight controller reads only the plant's :class:`sitl.plant.Truth`, the sensor readings, and the trim it was
 configured with at set-up (as a tuned ArduPlane has TRIM_THROTTLE); never the plant itself.
@@ -12,9 +12,10 @@ from __future__ import annotations
 from sitl.fc.arduplane import ARDUPLANE, ArduPlaneProfile
 from sitl.fc.controller import Demands, FcStats, FcTrim, FlightController
 from sitl.fc.profile import FcProfile
+from sitl.fc.px4 import PX4, Px4Profile
 from sitl.fc.server import MavlinkServer
 
-PROFILES: dict[str, FcProfile] = {ARDUPLANE.name: ARDUPLANE}
+PROFILES: dict[str, FcProfile] = {ARDUPLANE.name: ARDUPLANE, PX4.name: PX4}
 
-__all__ = ["ARDUPLANE", "PROFILES", "ArduPlaneProfile", "Demands", "FcProfile", "FcStats", "FcTrim",
+__all__ = ["ARDUPLANE", "PROFILES", "PX4", "ArduPlaneProfile", "Px4Profile", "Demands", "FcProfile", "FcStats", "FcTrim",
            "FlightController", "MavlinkServer"]

@@ -52,6 +52,8 @@ class FcStats:
     intervals_denied: int = 0
     mode_changes: list[tuple[float, str]] = dataclasses.field(default_factory=list)
     guided_lapses: int = 0  # times the timeout handed an axis back to the autopilot
+    guided_refusals: int = 0  # requests for the guided mode refused for want of a setpoint stream (PX4)
+    setpoint_losses: int = 0  # times the guided mode was left for the loss failsafe (PX4's COM_OF_LOSS_T)
 
 
 class FlightController:
@@ -71,6 +73,9 @@ class FlightController:
         self.demands = Demands(0.0, truth.pitch_rad, self.throttle, 0.0)
         self.own_target = self._here_target()
         self.orbit_center: tuple[float, float] | None = None
+        self.imu_bias_est: tuple[tuple[float, float, float], tuple[float, float, float]] = ((0.0,) * 3, (0.0,) * 3)
+        self._stream_since_s: float | None = None  # start of the current setpoint stream (any mode)
+        self._last_setpoint_s: float | None = None
         if mode in profile.orbit_entry_modes:
             self.orbit_center = (truth.north_m, truth.east_m)
 
@@ -98,11 +103,36 @@ class FlightController:
         if mode in self.p.orbit_entry_modes:
             self.orbit_center = (self.truth.north_m, self.truth.east_m)
 
+    def setpoint_stream_ok(self, t: float) -> bool:
+        """PX4's proof of life: setpoints faster than proof_of_life_hz, without a gap, for proof_of_life_s."""
+        p = self.p
+        if p.proof_of_life_hz <= 0.0:
+            return True
+        if self._stream_since_s is None or self._last_setpoint_s is None:
+            return False
+        fresh = t - self._last_setpoint_s <= 1.0 / p.proof_of_life_hz
+        return fresh and self._last_setpoint_s - self._stream_since_s >= p.proof_of_life_s - 1e-9
+
+    def request_mode(self, mode: str, t: float) -> bool:
+        """A mode change asked over MAVLink; the guided mode is refused without a setpoint stream (PX4)."""
+        if mode == self.p.guided_mode and mode != self.mode and not self.setpoint_stream_ok(t):
+            self.stats.guided_refusals += 1
+            log.info("t=%.2f %s refused: no setpoint stream", t, mode)
+            return False
+        self.set_mode(mode, t)
+        return True
+
     def set_armed(self, armed: bool) -> None:
         self.armed = armed
 
     def attitude_target(self, axes: dict[str, float], t: float) -> bool:
-        """Take these commanded axes; False (and counted) outside GUIDED, where the firmware drops setpoints."""
+        """Take these commanded axes; False (and counted) outside GUIDED, where the firmware drops setpoints.
+
+        Every setpoint, taken or not, counts towards the proof of life (PX4)."""
+        gap = None if self._last_setpoint_s is None else t - self._last_setpoint_s
+        if self.p.proof_of_life_hz > 0 and (gap is None or gap > 1.0 / self.p.proof_of_life_hz):
+            self._stream_since_s = t
+        self._last_setpoint_s = t
         if not self.in_guided:
             self.stats.set_attitude_targets_ignored += 1
             return False
@@ -117,6 +147,12 @@ class FlightController:
     # -- the loops ----------------------------------------------------------------------------------------------
     def control(self, t: float, dt: float) -> Demands:
         """The demands this loop: commanded axes while fresh, the autopilot's own otherwise."""
+        loss = self.p.setpoint_loss_mode
+        if loss is not None and self.in_guided and (self._last_setpoint_s is None
+                                                     or t - self._last_setpoint_s > self.p.guided_timeout_s):
+            self.stats.setpoint_losses += 1
+            log.info("t=%.2f no setpoint for %.1f s: %s failsafe -> %s", t, self.p.guided_timeout_s, self.mode, loss)
+            self.set_mode(loss, t)
         live = {k: a for k, a in self.axes.items() if t - a.time_s <= self.p.guided_timeout_s}
         if self._was_commanded and not live and self.axes:
             self.stats.guided_lapses += 1

@@ -34,6 +34,7 @@ class Telemetry:
     armed: bool
     throttle: float
     demands: Demands
+    imu_bias: tuple[tuple[float, float, float], tuple[float, float, float]] = ((0.0,) * 3, (0.0,) * 3)  # FC's estimate
 
 
 Encoder = Callable[[Telemetry, float], Any]
@@ -142,6 +143,30 @@ def attitude(x: Telemetry, t: float) -> Any:
     return mavlink.MAVLink_attitude_message(round(t * 1000), s.roll_rad, s.pitch_rad, s.yaw_rad, *rates)
 
 
+def attitude_quaternion(x: Telemetry, t: float) -> Any:
+    s = x.truth
+    w, qx, qy, qz = s.quat
+    rates = x.readings.imu.gyro_frd_radps if x.readings.imu else (0.0, 0.0, 0.0)
+    return mavlink.MAVLink_attitude_quaternion_message(round(t * 1000), w, qx, qy, qz, *rates)
+
+
+def altitude(x: Telemetry, t: float) -> Any:
+    alt = x.truth.alt_msl_m
+    rel = alt - x.frame.alt_m
+    return mavlink.MAVLink_altitude_message(round(t * 1e6), alt, alt, rel, rel, math.nan, math.nan)
+
+
+def extended_sys_state(_x: Telemetry, _t: float) -> Any:
+    return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, mavlink.MAV_LANDED_STATE_IN_AIR)
+
+
+UTC_AT_BOOT_US = 1_797_210_585_000_000  # the emulated flight controller's UTC at its boot (2026-12-13, as recorded)
+
+
+def system_time(_x: Telemetry, t: float) -> Any:
+    return mavlink.MAVLink_system_time_message(UTC_AT_BOOT_US + round(t * 1e6), round(t * 1000))
+
+
 ENCODERS: dict[str, Encoder] = {
     "HEARTBEAT": heartbeat,
     "SYS_STATUS": sys_status,
@@ -155,4 +180,8 @@ ENCODERS: dict[str, Encoder] = {
     "GLOBAL_POSITION_INT": global_position_int,
     "SERVO_OUTPUT_RAW": servo_output_raw,
     "ATTITUDE": attitude,
+    "ATTITUDE_QUATERNION": attitude_quaternion,
+    "ALTITUDE": altitude,
+    "EXTENDED_SYS_STATE": extended_sys_state,
+    "SYSTEM_TIME": system_time,
 }

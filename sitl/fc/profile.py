@@ -9,6 +9,7 @@ an override), registered in ``sitl.fc.PROFILES``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -59,6 +60,15 @@ class FcProfile:
     cruise_airspeed_mps: float = 12.0
     attitude: AttitudeTuning = field(default_factory=AttitudeTuning)
     nav: NavTuning = field(default_factory=NavTuning)
+    # After guided_timeout_s without setpoints in the guided mode: None = take the axes back quietly, no mode change
+    # (ArduPlane); a mode name = switch to it (PX4's offboard-loss failsafe, COM_OF_LOSS_T then COM_OBL_RC_ACT).
+    setpoint_loss_mode: str | None = None
+    # > 0: the guided mode is refused unless setpoints have arrived faster than this for proof_of_life_s (PX4)
+    proof_of_life_hz: float = 0.0
+    proof_of_life_s: float = 1.0
+    guided_refusal_text: str = ""  # the STATUSTEXT that comes with the refusal
+    encoders: Mapping[str, Callable[[Any, float], Any]] = field(default_factory=dict)  # per-message overrides
+    refused_result: int = 3  # the COMMAND_ACK result for a stream it cannot send (MAV_RESULT_UNSUPPORTED)
 
     @property
     def mode_names(self) -> dict[int, str]:
@@ -67,6 +77,10 @@ class FcProfile:
     def max_stream_hz(self) -> float:
         """Faster SET_MESSAGE_INTERVAL requests are denied."""
         return self.loop_rate_hz / 2
+
+    def mode_from_command(self, param2: float, param3: float) -> int:
+        """The custom mode a MAV_CMD_DO_SET_MODE asks for (ArduPilot: param2 is the mode number)."""
+        return int(param2)
 
     def attitude_target_axes(self, msg: Any, roll: float, pitch: float, yaw: float) -> dict[str, float]:
         """The axes a SET_ATTITUDE_TARGET commands (names from ``AXES``), limited; the profile's reading of the

@@ -57,7 +57,7 @@ class MavlinkServer:
         msg_id = int(msg.param1)
         name = mavlink.mavlink_map[msg_id].msgname if msg_id in mavlink.mavlink_map else ""
         if name not in self.p.available:
-            return int(mavlink.MAV_RESULT_UNSUPPORTED)
+            return self.p.refused_result
         interval_us = msg.param2
         if interval_us == -1:
             self.intervals_hz.pop(name, None)
@@ -78,7 +78,8 @@ class MavlinkServer:
         return int(mavlink.MAV_RESULT_ACCEPTED)
 
     def _do_set_mode(self, msg: Any, t: float) -> int:
-        return int(mavlink.MAV_RESULT_ACCEPTED if self._set_mode(int(msg.param2), t) else mavlink.MAV_RESULT_DENIED)
+        number = self.p.mode_from_command(msg.param2, msg.param3)
+        return int(mavlink.MAV_RESULT_ACCEPTED if self._set_mode(number, t) else mavlink.MAV_RESULT_DENIED)
 
     def _set_mode_message(self, msg: Any, t: float) -> None:
         self._set_mode(int(msg.custom_mode), t)
@@ -87,7 +88,11 @@ class MavlinkServer:
         name = self._mode_names.get(number)
         if name is None:
             return False
-        self.fc.set_mode(name, t)
+        if not self.fc.request_mode(name, t):
+            if self.p.guided_refusal_text:
+                self.outbox.append(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_CRITICAL,
+                                                                      self.p.guided_refusal_text.encode()))
+            return False
         return True
 
     def _set_attitude_target(self, msg: Any, t: float) -> None:
@@ -98,7 +103,7 @@ class MavlinkServer:
     def telemetry(self) -> Telemetry:
         fc = self.fc
         return Telemetry(fc.truth, fc.readings, self.frame, self.p.autopilot_type, self.p.vehicle_type,
-                         fc.mode_number, fc.armed, fc.throttle, fc.demands)
+                         fc.mode_number, fc.armed, fc.throttle, fc.demands, fc.imu_bias_est)
 
     def due_messages(self, t: float) -> list[Any]:
         """The messages whose interval has come round at time t, in sending order, then any command answers."""
@@ -112,13 +117,16 @@ class MavlinkServer:
             if t + 1e-9 >= nxt:
                 self._next_send[name] = max(nxt + 1.0 / hz, t + 0.5 / hz)
                 snapshot = snapshot or self.telemetry()
-                out.append(ENCODERS[name](snapshot, t))
+                out.append(self._encoder(name)(snapshot, t))
         out.extend(self.outbox)
         self.outbox.clear()
         return out
 
+    def _encoder(self, name: str) -> Callable[[Telemetry, float], Any]:
+        return self.p.encoders.get(name) or ENCODERS[name]
+
     def message(self, name: str, t: float) -> Any:
-        return ENCODERS[name](self.telemetry(), t)
+        return self._encoder(name)(self.telemetry(), t)
 
     def timesync_request(self, ts1: int) -> Any:
         return mavlink.MAVLink_timesync_message(0, ts1)

@@ -47,6 +47,8 @@ class Simulation:
                                      math.radians(airframe.pitch_rate_full_dps))
         self.truth: Truth = self.plant.truth
         self.fc = FlightController(profile, self.truth, trim, authority, mode=st.mode, armed=st.armed)
+        ab, gb = s.imu.accel_bias_mps2, s.imu.gyro_bias_radps
+        self.fc.imu_bias_est = ((ab, ab, ab), (gb, gb, gb))  # a converged estimator's (PX4 removes them)
         self.server = MavlinkServer(self.fc, self.frame, system_id=sc.autopilot.system_id)
         self.loop = 0
         self.fresh = self._sense()  # the sensors that produced at the current loop
