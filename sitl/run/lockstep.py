@@ -212,6 +212,8 @@ class Runner:
                 "set_attitude_targets": stats.set_attitude_targets,
                 "set_attitude_targets_ignored": stats.set_attitude_targets_ignored,
                 "guided_lapses": stats.guided_lapses,
+                "guided_refusals": stats.guided_refusals,
+                "setpoint_losses": stats.setpoint_losses,
                 "mode_changes": [[round(t, 2), m] for t, m in stats.mode_changes],
             },
             "daemon_exit_code": daemon_code,
