@@ -118,9 +118,8 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
     if "scenario" not in data:
         raise ConfigError(f"{path}: the [scenario] section is required (name, duration_s, seed)")
     sections = {name: load_section(cls, data.get(name, {}), path, name) for name, cls in SECTIONS.items()}
-    from sitl.plant.point_mass import AIRCRAFT_DIR
-
     from sitl.fc import PROFILES
+    from sitl.plant.point_mass import AIRCRAFT_DIR
 
     profile, mode = sections["autopilot"].profile, sections["start"].mode
     if mode not in PROFILES[profile].modes:

@@ -17,5 +17,5 @@ from sitl.fc.server import MavlinkServer
 
 PROFILES: dict[str, FcProfile] = {ARDUPLANE.name: ARDUPLANE, PX4.name: PX4}
 
-__all__ = ["ARDUPLANE", "PROFILES", "PX4", "ArduPlaneProfile", "Px4Profile", "Demands", "FcProfile", "FcStats", "FcTrim",
-           "FlightController", "MavlinkServer"]
+__all__ = ["ARDUPLANE", "PROFILES", "PX4", "ArduPlaneProfile", "Demands", "FcProfile", "FcStats", "FcTrim",
+           "FlightController", "MavlinkServer", "Px4Profile"]
