@@ -29,9 +29,13 @@ def imports(path: Path) -> set[str]:
 
 
 def test_every_streamable_message_has_exactly_one_encoder() -> None:
+    used: set[str] = set()
     for profile in PROFILES.values():
-        assert set(profile.available) == set(ENCODERS), profile.name
+        assert set(profile.available) <= set(ENCODERS) | set(profile.encoders), profile.name
+        assert set(profile.encoders) <= set(profile.available), profile.name
         assert set(profile.default_intervals_hz) <= set(profile.available)
+        used |= set(profile.available)
+    assert used == set(ENCODERS), "an encoder no profile streams"
 
 
 def test_attitude_loop_asks_for_the_rate_that_closes_the_error_in_tau() -> None:
