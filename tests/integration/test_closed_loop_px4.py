@@ -89,3 +89,16 @@ def test_offboard_refused_when_nothing_streams(tmp_path: Path, monkeypatch: pyte
     texts = [r.text for r in refusals if r.get_type() == "STATUSTEXT"]
     assert [a.result for a in acks] == [2]  # MAV_RESULT_DENIED
     assert texts == ["Switching to Offboard is currently not available"]
+
+
+def test_px4_in_process_flies_the_same_flight_as_over_udp(tmp_path: Path) -> None:
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(HEADING_HOLD_PX4.read_text().replace("duration_s = 120", "duration_s = 40"))
+    truths = []
+    for name, extra in (("udp", []), ("in-process", ["--in-process"])):
+        out = tmp_path / name
+        subprocess.run([sys.executable, "-m", "sitl", "run", str(scenario), "--out", str(out), *extra],
+                       capture_output=True, timeout=300, env={**os.environ, "PYTHONPATH": str(REPO)}, check=True)
+        truths.append((out / "truth.csv").read_text())
+    assert truths[0].count("\n") == 401
+    assert truths[0] == truths[1]
