@@ -107,7 +107,8 @@ class Engagement:
                 state, reason, ready = self.proof_of_life.evaluate(time_us, status, nav)
             if self._request_external_mode and ready and not self._asked and not self._pilot_left:
                 self._asked = True
-                out.append(ModeRequest(time_us, "estimate healthy and armed"))
+                why = "1 s of hold setpoints streamed" if self._hold_stream else "estimate healthy and armed"
+                out.append(ModeRequest(time_us, why))
         elif nav is None or not nav.healthy:
             state, reason = EngageState.WAITING, "navigation estimate not healthy"
         else:
