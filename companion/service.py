@@ -34,6 +34,7 @@ from companion.mavlink.link import Link, LinkState, Speaker
 from companion.mavlink.modes import external_control_mode
 from companion.mavlink.services import TimeSyncResponder
 from companion.mavlink.signing import Signing, SigningConfig
+from companion.mavlink.streams import PLANS, plan_rates
 from companion.mavlink.transport import Transport, transport_from_url
 from companion.nmea import NmeaGps
 from companion.sink import NullSink, StepSink
@@ -142,7 +143,8 @@ class CompanionService:
             clock,
             system_id=link_cfg.system_id,
             component_id=link_cfg.component_id,
-            stream_rates_hz={f.name: getattr(config.streams, f.name) for f in dataclasses.fields(config.streams)},
+            stream_rates_hz=plan_rates(config.control.profile, {f.name: getattr(config.streams, f.name)
+                                                                for f in dataclasses.fields(config.streams)}),
             heartbeat_hz=link_cfg.heartbeat_hz,
             loss_timeout_s=link_cfg.loss_timeout_s,
             reconnect_min_s=link_cfg.reconnect_min_s,
@@ -155,6 +157,7 @@ class CompanionService:
             gcs_system_ids=link_cfg.gcs_system_ids,
             signing=signing,
             unix_clock=unix_clock,
+            observe_streams_first=PLANS[config.control.profile].observe_first,
         )
         self.timesync = TimeSyncResponder(self.link.send, clock)
         self.link.services.append(self.timesync)
@@ -264,7 +267,7 @@ class CompanionService:
             return
         mode = external_control_mode(self._profile)
         log.info("asking the flight controller for its external-control mode (%d): %s", mode, req.reason)
-        self.link.send(encode.set_mode(*target, mode))
+        self.link.send(encode.set_mode(*target, mode, self._profile))
         self.stats.mode_requests += 1
 
     def _report(self) -> None:
@@ -304,6 +307,7 @@ class CompanionService:
             "rejected": dict(self.decoder.rejected),
             "link_counters": dict(Counter(self.link.counters)),
             "streams": self.link.streams.summary(),
+            "stream_refusals": self.link.streams.refusals(),
             "engage_events": list(self.stats.engage_events)[-20:],
             "faults": dict(self.stats.faults),
         }

@@ -104,6 +104,7 @@ class AirData:
     synthetic: bool
     source: str  # the MAVLink message it came from
     tas_mps: float | None = None  # true airspeed; None when the source does not say it
+    throttle_frac: float | None = None  # the throttle the flight controller applies (VFR_HUD), 0..1; None unknown
 
 
 @dataclass(frozen=True, slots=True)
@@ -254,6 +255,7 @@ class EngageState(enum.Enum):
     """Whether the companion is flying the aircraft."""
 
     STANDBY = "standby"  # not in the external-control mode, or disarmed: nothing is sent
+    HOLDING = "holding"  # PX4, armed and healthy outside OFFBOARD: hold setpoints stream (proof of life), no steering
     WAITING = "waiting"  # in the right mode, but the estimate or inputs are not good enough: nothing is sent
     CONTROLLING = "controlling"  # setpoints are being sent
 

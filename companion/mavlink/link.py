@@ -57,7 +57,10 @@ FOREIGN_SENDERS_MAX = 64  # (system, component) pairs counted apart in Link.fore
 CANDIDATES_MAX = 16  # autopilots counted towards a lock at once (the least recently heard is forgotten first)
 INPUT_BYTES_PER_POLL = 8192  # bytes fed to the framer per poll (a worst-case 8 KiB costs a few ms)
 INPUT_FRAMES_PER_POLL = 128  # messages handed out per poll; ~1.3 s of all default streams
-LOCK_SEQ_MAX_STEP = 64  # a candidate's heartbeats count as consistent when the sequence moves on by 1..this
+# A candidate's heartbeats count as consistent when the packet sequence has moved on (1..255): the sequence counts
+# every message on the link (PX4 sends ~400/s, so between two of its 1 Hz heartbeats it moves by anything), and only an
+# exact replay of a heartbeat repeats it.
+LOCK_SEQ_MAX_STEP = 255
 
 
 class Speaker(enum.Enum):
@@ -98,6 +101,7 @@ class Link:
         unix_clock: Callable[[], float] = time.time,
         input_bytes_per_poll: int = INPUT_BYTES_PER_POLL,
         input_frames_per_poll: int = INPUT_FRAMES_PER_POLL,
+        observe_streams_first: bool = False,
     ) -> None:
         self.transport = transport
         self._clock = clock
@@ -133,7 +137,8 @@ class Link:
         self.is_open = False
         self.state = LinkState.DISCONNECTED
         self.target: tuple[int, int] | None = None
-        self.streams = StreamManager(stream_rates_hz or {}, self.send, stream_window_s, min_rate_fraction)
+        self.streams = StreamManager(stream_rates_hz or {}, self.send, stream_window_s, min_rate_fraction,
+                                     observe_first=observe_streams_first)
         self.services: list[LinkService] = [self.streams]
         self.last_fc_heard_s: float | None = None
         self._last_hb_wall_s = -1e9
