@@ -33,7 +33,8 @@ class ScenarioMeta:
 
 @dataclass(frozen=True, slots=True)
 class AircraftSection:
-    model: str = param("xb-mia", doc="an airframe in sitl/aircraft/ (jsbsim:<name> comes with the JSBSim issue)")
+    model: str = param("xb-mia", doc="an airframe in sitl/aircraft/; its file's kind (point mass or 6-DOF) picks "
+                                     "the plant (jsbsim:<name> comes with the JSBSim issue)")
 
 
 @dataclass(frozen=True, slots=True)
@@ -116,14 +117,12 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
     if "scenario" not in data:
         raise ConfigError(f"{path}: the [scenario] section is required (name, duration_s, seed)")
     sections = {name: load_section(cls, data.get(name, {}), path, name) for name, cls in SECTIONS.items()}
-    from sitl.plant.point_mass import AIRCRAFT_DIR
+    from sitl.plant.factory import read_airframe
 
-    model = sections["aircraft"].model
-    airframes = sorted(p.stem for p in AIRCRAFT_DIR.glob("*.toml"))
-    if model not in airframes:
-        later = " (JSBSim plants come with the JSBSim issue)" if model.startswith("jsbsim:") else ""
-        raise ConfigError(f"{path}: aircraft.model = {model!r}: no such airframe{later}; "
-                          f"known: {', '.join(airframes)}")
+    try:
+        read_airframe(sections["aircraft"].model)  # the file's kind picks the plant; a malformed file stops here
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from exc
     thresholds = {}
     for key, value in data.get("pass", {}).items():
         if key not in metric_keys:

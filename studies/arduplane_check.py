@@ -20,6 +20,7 @@ from sitl.run import LOOP_HZ, Simulation
 from sitl.scenario import parse_scenario
 
 Series = list[tuple[float, float]]  # (seconds after GUIDED entry, value)
+ATTITUDE_EVERY = 2  # loops: the recording's ATTITUDE stream is 25 Hz
 
 
 @dataclass
@@ -132,12 +133,19 @@ def real_measures(tlog: Path, phases: dict[str, Any]) -> tuple[Measures, list[tu
     return measure(roll, pitch, throttle, rudder, phases, t_of), commands
 
 
-def emulated_measures(commands: list[tuple[int, Any]], phases: dict[str, Any]) -> Measures:
-    """Replay the recorded commands into the emulator (airborne, in GUIDED at the recording's GUIDED entry)."""
+def emulated_measures(commands: list[tuple[int, Any]], phases: dict[str, Any],
+                      model: str = "arduplane-sitl-plane") -> Measures:
+    """Replay the recorded commands into the emulator (airborne, in GUIDED at the recording's GUIDED entry).
+
+    By default on the 6-DOF model of ArduPilot's own SITL airframe at its cruise speed (22 m/s) and the recording's
+    60 m above home, flown by the emulator's ArduPlane attitude loop on its own estimate; ``model="xb-mia"`` flies
+    the point mass with its first-order loop, as before."""
     guided_us = int(phases["guided_entered"]["unix_us"])
     end_us = int(phases["end"]["unix_us"])
-    sc = parse_scenario({"scenario": {"name": "arduplane-check", "duration_s": 200}, "start": {"mode": "GUIDED",
-                         "airspeed_mps": 12.0}}, Path("<arduplane-check>"), frozenset())
+    six_dof = model != "xb-mia"
+    start = {"mode": "GUIDED", "airspeed_mps": 22.0 if six_dof else 12.0, "alt_m": 644.0}
+    sc = parse_scenario({"scenario": {"name": "arduplane-check", "duration_s": 200}, "aircraft": {"model": model},
+                         "start": start}, Path("<arduplane-check>"), frozenset())
     sim = Simulation(sc)
     server, fc = sim.server, sim.fc
     roll: Series = []
@@ -151,19 +159,20 @@ def emulated_measures(commands: list[tuple[int, Any]], phases: dict[str, Any]) -
         while queue and (queue[0][0] - guided_us) / 1e6 <= t:
             server.handle(queue.pop(0)[1], t)
         sim.step()
-        s = sim.truth
-        roll.append((sim.time_s, math.degrees(s.roll_rad)))
-        pitch.append((sim.time_s, math.degrees(s.pitch_rad)))
+        if sim.loop % ATTITUDE_EVERY == 0:  # what the recording holds: ATTITUDE (the estimate) at 25 Hz
+            s = fc.estimate or sim.truth
+            roll.append((sim.time_s, math.degrees(s.roll_rad)))
+            pitch.append((sim.time_s, math.degrees(s.pitch_rad)))
         throttle.append((sim.time_s, fc.throttle * 100.0))
-        rudder.append((sim.time_s, fc.demands.rudder))
+        rudder.append((sim.time_s, fc.last_surfaces.rudder))
     return measure(roll, pitch, throttle, rudder, phases, lambda us: (us - guided_us) / 1e6)
 
 
-def compare(data_dir: Path) -> tuple[Measures, Measures]:
+def compare(data_dir: Path, model: str = "arduplane-sitl-plane") -> tuple[Measures, Measures]:
     tlog = data_dir / "arduplane-sitl-guided-attitude.tlog"
     phases = json.loads((data_dir / "arduplane-sitl-guided-attitude.phases.json").read_text(encoding="utf-8"))
     real, commands = real_measures(tlog, phases)
-    return real, emulated_measures(commands, phases)
+    return real, emulated_measures(commands, phases, model)
 
 
 def table(real: Measures, emu: Measures) -> str:

@@ -11,7 +11,9 @@ import dataclasses
 import logging
 from dataclasses import dataclass
 
-from sitl.fc.attitude import AttitudeController, SurfaceAuthority, slew
+from sitl.atmosphere import RHO0_KGPM3, density
+from sitl.fc.attitude import AttitudeController, AttitudeInput, AttitudeLoop, SurfaceAuthority, slew
+from sitl.fc.estimator import FcEstimate, FcEstimator
 from sitl.fc.navigation import NavTarget, own_demands
 from sitl.fc.profile import FcProfile
 from sitl.plant import Surfaces, Truth
@@ -56,12 +58,18 @@ class FcStats:
 
 class FlightController:
     def __init__(self, profile: FcProfile, truth: Truth, trim: FcTrim, authority: SurfaceAuthority, *,
-                 mode: str = "CRUISE", armed: bool = True) -> None:
+                 mode: str = "CRUISE", armed: bool = True, attitude: AttitudeLoop | None = None,
+                 estimator: FcEstimator | None = None) -> None:
         self.p = profile
         self.trim = trim
         self.truth = truth
         self.readings = SensorReadings()
-        self.attitude = AttitudeController(profile.attitude, authority)
+        self.attitude: AttitudeLoop = attitude or AttitudeController(profile.attitude, authority)
+        self.estimator = estimator  # None: the attitude loop and the telemetry read the truth
+        self.estimate: FcEstimate | None = estimator.estimate if estimator is not None else None
+        self.last_surfaces = Surfaces(0.0, trim.pitch_rad, 0.0, trim.throttle)
+        self._rudder_cmd: float | None = None
+        self._last_surfaces_t: float | None = None
         self.mode = mode
         self.armed = armed
         self.stats = FcStats()
@@ -86,6 +94,8 @@ class FlightController:
         self.truth = truth
         if readings is not None:
             self.readings = readings
+            if self.estimator is not None:
+                self.estimate = self.estimator.update(readings, truth.time_s)
 
     # -- what the companion (through the server) asks -----------------------------------------------------------
     def set_mode(self, mode: str, t: float) -> None:
@@ -130,13 +140,27 @@ class FlightController:
         pitch = live["pitch"].value if "pitch" in live else pitch
         thr_target = live["throttle"].value if "throttle" in live else thr_own
         rudder = live["rudder"].value if "rudder" in live else 0.0
+        self._rudder_cmd = live["rudder"].value if "rudder" in live else None
         self.throttle = slew(self.throttle, thr_target, self.p.throttle_slew_per_s, dt)
         if not self.armed:
             self.throttle = 0.0
         self.demands = Demands(roll, pitch, self.throttle, rudder)
         return self.demands
 
+    def attitude_input(self) -> AttitudeInput:
+        """What the attitude loop reads: the estimate and the bias-corrected gyro, else (no estimator) the truth."""
+        e, s = self.estimate, self.truth
+        if e is not None:
+            return AttitudeInput(e.roll_rad, e.pitch_rad, e.rates_frd_radps, e.airspeed_cas_mps, e.eas2tas)
+        eas2tas = (RHO0_KGPM3 / density(s.alt_msl_m)) ** 0.5
+        return AttitudeInput(s.roll_rad, s.pitch_rad, s.body_rates_frd_radps, s.airspeed_cas_mps, eas2tas)
+
     def surfaces(self) -> Surfaces:
-        """The attitude loop on the latest truth: this plant step's surfaces."""
+        """The attitude loop on the latest estimate (or truth): this step's surfaces."""
         d = self.demands
-        return self.attitude.surfaces(d.roll_rad, d.pitch_rad, d.rudder, d.throttle, self.truth)
+        t = self.truth.time_s
+        dt = 0.0 if self._last_surfaces_t is None else max(0.0, t - self._last_surfaces_t)
+        self._last_surfaces_t = t
+        self.last_surfaces = self.attitude.surfaces(d.roll_rad, d.pitch_rad, self._rudder_cmd, d.throttle,
+                                                    self.attitude_input(), dt)
+        return self.last_surfaces

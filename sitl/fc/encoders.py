@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from companion.geo import LocalFrame
 from sitl.atmosphere import G0_MPS2, P0_PA
 from sitl.fc.controller import Demands
+from sitl.fc.estimator import FcEstimate
 from sitl.plant import Truth
 from sitl.sensors import SensorReadings
 
@@ -34,6 +35,7 @@ class Telemetry:
     armed: bool
     throttle: float
     demands: Demands
+    estimate: FcEstimate | None = None  # the flight controller's own; None: report the truth
 
 
 Encoder = Callable[[Telemetry, float], Any]
@@ -108,7 +110,7 @@ def scaled_pressure(x: Telemetry, t: float) -> Any:
 
 
 def vfr_hud(x: Telemetry, _t: float) -> Any:
-    s = x.truth
+    s = x.estimate or x.truth
     ground = math.hypot(s.vel_ned_mps[0], s.vel_ned_mps[1])
     heading = round(math.degrees(s.yaw_rad)) % 360
     return mavlink.MAVLink_vfr_hud_message(x.readings.airspeed_cas_mps or 0.0, ground, heading,
@@ -116,8 +118,10 @@ def vfr_hud(x: Telemetry, _t: float) -> Any:
 
 
 def global_position_int(x: Telemetry, t: float) -> Any:
-    s = x.truth
+    s = x.estimate or x.truth
     lat, lon, alt = x.frame.to_geodetic(s.north_m, s.east_m, s.down_m)
+    if x.estimate is not None:
+        alt = x.estimate.alt_msl_m  # the GPS height, dead-reckoned
     vn, ve, vd = s.vel_ned_mps
     hdg = round(math.degrees(s.yaw_rad) * 100) % 36000
     return mavlink.MAVLink_global_position_int_message(
@@ -137,8 +141,11 @@ def servo_output_raw(x: Telemetry, t: float) -> Any:
 
 
 def attitude(x: Telemetry, t: float) -> Any:
-    s = x.truth
-    rates = x.readings.imu.gyro_frd_radps if x.readings.imu else (0.0, 0.0, 0.0)
+    s = x.estimate or x.truth
+    if x.estimate is not None:
+        rates = x.estimate.rates_frd_radps
+    else:
+        rates = x.readings.imu.gyro_frd_radps if x.readings.imu else (0.0, 0.0, 0.0)
     return mavlink.MAVLink_attitude_message(round(t * 1000), s.roll_rad, s.pitch_rad, s.yaw_rad, *rates)
 
 

@@ -129,6 +129,8 @@ class Surfaces:
     aileron_rate_radps: float = param(6.0, lo=0.01, hi=100.0, unit="rad/s")
     elevator_rate_radps: float = param(6.0, lo=0.01, hi=100.0, unit="rad/s")
     rudder_rate_radps: float = param(6.0, lo=0.01, hi=100.0, unit="rad/s")
+    servo_lag_s: float = param(0.0, lo=0.0, hi=2.0, unit="s",
+                               doc="first-order lag of every servo before its slew limit (0: none); optional")
 
 
 @dataclass(frozen=True, slots=True)
@@ -164,6 +166,8 @@ def airframe_from_toml(data: dict[str, Any], file: Path | str) -> SixDofAirframe
             model = section.get("model", "beard_mclain")
             optional = {"max_thrust_n"} if model == "beard_mclain" else {"s_prop_m2", "c_prop", "k_motor_mps"}
             missing = [m for m in missing if m not in optional]
+        if name == "surfaces":
+            missing = [m for m in missing if m != "servo_lag_s"]
         if missing:
             raise ConfigError(f"{file}: missing key {name}.{missing[0]}")
     unknown = sorted(set(data) - {f.name for f in fields(SixDofAirframe)})

@@ -32,6 +32,10 @@ class Surfaces:
 class Truth:
     """What the aircraft is doing at ``time_s``: the one record sensors, flight controller and metrics read.
 
+    One record for every plant: the point mass fills the kinematic fields and the rest follows from them; a
+    rigid-body plant (the 6-DOF) also gives the body rates, specific force, quaternion and actuator positions it
+    integrates (the ``known_*`` fields, read through the same properties).
+
     Position is NED about the start point, ``alt_msl_m`` the height above mean sea level (the start altitude less
     ``pos_ned_m[2]``). Attitude is ZYX Euler (body FRD to NED). Air data: true and calibrated airspeed, angle of
     attack and sideslip where the plant knows them (``None`` otherwise), the flight-path angle and the air-relative
@@ -55,6 +59,17 @@ class Truth:
     gamma_rad: float  # flight-path angle, air-relative
     course_air_rad: float  # air-relative course
     wind_ned_mps: Vec3
+    # What a rigid-body plant integrates itself (the 6-DOF); None where they follow from the fields above.
+    known_rates_frd_radps: Vec3 | None = None
+    known_specific_force_frd_mps2: Vec3 | None = None
+    quat_body_to_ned: Quat | None = None
+    surfaces_rad: Vec3 | None = None  # actual aileron, elevator, rudder deflections (plants with actuators)
+    throttle: float | None = None
+
+    @property
+    def alt_rel_m(self) -> float:
+        """Height above the start point."""
+        return -self.pos_ned_m[2]
 
     @property
     def north_m(self) -> float:
@@ -72,16 +87,22 @@ class Truth:
         """The same state at this time (the simulation owns the clock); faster than ``dataclasses.replace``."""
         return Truth(time_s, self.pos_ned_m, self.alt_msl_m, self.vel_ned_mps, self.accel_ned_mps2, self.roll_rad,
                      self.pitch_rad, self.yaw_rad, self.euler_rates_radps, self.airspeed_tas_mps, self.alpha_rad,
-                     self.beta_rad, self.gamma_rad, self.course_air_rad, self.wind_ned_mps)
+                     self.beta_rad, self.gamma_rad, self.course_air_rad, self.wind_ned_mps,
+                     self.known_rates_frd_radps, self.known_specific_force_frd_mps2, self.quat_body_to_ned,
+                     self.surfaces_rad, self.throttle)
 
     @cached_property
     def body_rates_frd_radps(self) -> Vec3:
         """p, q, r."""
+        if self.known_rates_frd_radps is not None:
+            return self.known_rates_frd_radps
         return body_rates_from_euler_rates(self.roll_rad, self.pitch_rad, *self.euler_rates_radps)
 
     @cached_property
     def specific_force_frd_mps2(self) -> Vec3:
         """R^T (a - g): acceleration less gravity, in body axes."""
+        if self.known_specific_force_frd_mps2 is not None:
+            return self.known_specific_force_frd_mps2
         r = euler_to_dcm(self.roll_rad, self.pitch_rad, self.yaw_rad)
         f = r.T @ (np.array(self.accel_ned_mps2) - np.array([0.0, 0.0, G0_MPS2]))
         return (float(f[0]), float(f[1]), float(f[2]))
@@ -93,6 +114,8 @@ class Truth:
     @property
     def quat(self) -> Quat:
         """Body-to-NED attitude quaternion (w, x, y, z)."""
+        if self.quat_body_to_ned is not None:
+            return self.quat_body_to_ned
         return euler_to_quat(self.roll_rad, self.pitch_rad, self.yaw_rad)
 
     @property

@@ -58,7 +58,11 @@ def load_airframe(model: str) -> Airframe:
         from companion.errors import ConfigError
 
         raise ConfigError(f"aircraft.model = {model!r}: no such airframe; known: {known}") from exc
-    return load_section(Airframe, data.get("airframe", {}), path, "airframe")
+    if not isinstance(data.get("airframe"), dict):
+        from companion.errors import ConfigError
+
+        raise ConfigError(f"{path}: not a point-mass airframe (no [airframe] table); see sitl.plant.factory")
+    return load_section(Airframe, data["airframe"], path, "airframe")
 
 
 @dataclass(slots=True)

@@ -13,7 +13,8 @@ The air-relative velocity is ``v_b - R^T wind_ned``; the wind is held over one `
 (flat earth, no Coriolis: curvature and geodesy are handled elsewhere). RK4 at a fixed step of at most
 ``max_step_s`` (5 ms by default); a longer ``step(dt)`` is cut into equal substeps. The quaternion is renormalised
 after each substep. Control surfaces are actuators inside the plant: each follows its normalised command at its
-slew rate, within its travel, updated once per substep (held through the RK4 stages). Throttle acts at once.
+slew rate, within its travel, updated once per substep (held through the RK4 stages), after an optional first-order
+lag (``servo_lag_s``: ArduPilot's SITL servo model, SIM_SERVO_SPEED). Throttle acts at once.
 
 Controls: aileron, elevator and rudder normalised to -1..1 (1 = full travel, the travel in radians given by the
 airframe) and throttle 0..1. Signs (see ``sitl.plant.aero``): positive elevator pitches the nose up, positive aileron
@@ -28,8 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.errors import CompanionError, ConfigError
-from sitl.atmosphere import G0_MPS2, RHO0_KGPM3, density
+from sitl.atmosphere import G0_MPS2, density
 from sitl.plant.aero import AeroModel, SixDofAirframe
+from sitl.plant.base import Surfaces, Truth
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -40,44 +42,6 @@ N, E, D, U, V, W, Q0, Q1, Q2, Q3, P, Q, R = range(13)
 
 class TrimError(CompanionError):
     """No level-flight trim within the airframe's surface travel and throttle range."""
-
-
-@dataclass(frozen=True, slots=True)
-class SurfaceControls:
-    """The flight controller's outputs: surfaces normalised -1..1 (1 = full travel), throttle 0..1."""
-
-    aileron: float = 0.0
-    elevator: float = 0.0
-    rudder: float = 0.0
-    throttle: float = 0.0
-
-
-@dataclass(frozen=True, slots=True)
-class Truth6:
-    """What the 6-DOF plant knows at one instant. Body axes FRD, NED about the start point."""
-
-    time_s: float
-    pos_ned_m: Vec3
-    vel_ned_mps: Vec3
-    quat_body_to_ned: Quat
-    roll_rad: float
-    pitch_rad: float
-    yaw_rad: float
-    rates_frd_radps: Vec3
-    tas_mps: float
-    cas_mps: float
-    alpha_rad: float
-    beta_rad: float
-    specific_force_frd_mps2: Vec3
-    wind_ned_mps: Vec3
-    surfaces_rad: Vec3  # actual aileron, elevator, rudder deflections
-    throttle: float
-
-    alt_msl_m: float
-
-    @property
-    def alt_rel_m(self) -> float:
-        return -self.pos_ned_m[2]
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,8 +59,8 @@ class TrimResult:
     residual: float  # the largest remaining acceleration, m/s^2 or rad/s^2
 
     @property
-    def controls(self) -> SurfaceControls:
-        return SurfaceControls(self.aileron, self.elevator, self.rudder, self.throttle)
+    def controls(self) -> Surfaces:
+        return Surfaces(self.aileron, self.elevator, self.rudder, self.throttle)
 
 
 def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Quat:
@@ -149,6 +113,7 @@ class SixDofModel:
         s = airframe.surfaces
         self.travel_rad: Vec3 = (s.aileron_max_rad, s.elevator_max_rad, s.rudder_max_rad)
         self.rate_radps: Vec3 = (s.aileron_rate_radps, s.elevator_rate_radps, s.rudder_rate_radps)
+        self.servo_lag_s = s.servo_lag_s
 
     def loads(
         self, x: list[float] | tuple[float, ...], surf_rad: Vec3, throttle: float, wind_ned: Vec3, rho: float
@@ -238,9 +203,11 @@ class SixDofModel:
         return 0.5 * self.mass_kg * (u * u + v * v + w * w) + 0.5 * rot - self.mass_kg * G0_MPS2 * x[D]
 
 
-def _slew(actual: float, command: float, max_step: float, limit: float) -> float:
+def _slew(actual: float, command: float, max_step: float, limit: float, lag: float = 1.0) -> float:
+    """Towards the command (within the travel): a first-order lag (``lag`` = 1 - exp(-h / tau), 1: none), then the
+    slew limit."""
     target = max(-limit, min(limit, command))
-    return actual + max(-max_step, min(max_step, target - actual))
+    return actual + max(-max_step, min(max_step, lag * (target - actual)))
 
 
 class SixDofPlant:
@@ -339,7 +306,7 @@ class SixDofPlant:
         return t
 
     # --- running ----------------------------------------------------------------------------------------------
-    def step(self, dt_s: float, controls: SurfaceControls, wind_ned_mps: Vec3 = (0.0, 0.0, 0.0)) -> Truth6:
+    def step(self, dt_s: float, controls: Surfaces, wind_ned_mps: Vec3 = (0.0, 0.0, 0.0)) -> Truth:
         """Advance dt_s seconds with these controls and this wind (NED, m/s, the air's velocity over the ground)."""
         if dt_s <= 0.0:
             return self.truth
@@ -351,12 +318,14 @@ class SixDofPlant:
         cmd = (controls.aileron * tr[0], controls.elevator * tr[1], controls.rudder * tr[2])
         rho = self.rho()
         x = self.x
+        tau = self.model.servo_lag_s
+        lag = 1.0 - math.exp(-h / tau) if tau > 0.0 else 1.0
         for _ in range(n):
             s = self.surf_rad
             self.surf_rad = (
-                _slew(s[0], cmd[0], rate[0] * h, tr[0]),
-                _slew(s[1], cmd[1], rate[1] * h, tr[1]),
-                _slew(s[2], cmd[2], rate[2] * h, tr[2]),
+                _slew(s[0], cmd[0], rate[0] * h, tr[0], lag),
+                _slew(s[1], cmd[1], rate[1] * h, tr[1], lag),
+                _slew(s[2], cmd[2], rate[2] * h, tr[2], lag),
             )
             x = self.model.rk4(x, h, self.surf_rad, self.throttle, wind_ned_mps, rho)
             qn = 1.0 / math.sqrt(x[Q0] * x[Q0] + x[Q1] * x[Q1] + x[Q2] * x[Q2] + x[Q3] * x[Q3])
@@ -370,33 +339,44 @@ class SixDofPlant:
         return self.truth
 
     @property
-    def truth(self) -> Truth6:
-        """The state after the last step (or at set-up)."""
+    def truth(self) -> Truth:
+        """The state after the last step (or at set-up), as the one truth record every plant gives."""
         x = self.x
         rho = self.rho()
         fx, fy, fz, _, _, _, va, alpha, beta = self.model.loads(x, self.surf_rad, self.throttle, self.wind_ned, rho)
         quat: Quat = (x[Q0], x[Q1], x[Q2], x[Q3])
         rot = dcm_from_quat(quat)
         u, v, w = x[U], x[V], x[W]
-        vel_ned = tuple(row[0] * u + row[1] * v + row[2] * w for row in rot)
+        vn, ve, vd = (row[0] * u + row[1] * v + row[2] * w for row in rot)
         roll, pitch, yaw = euler_from_quat(quat)
         inv_m = 1.0 / self.model.mass_kg
-        return Truth6(
+        sfx, sfy, sfz = fx * inv_m, fy * inv_m, fz * inv_m
+        p, q, r = x[P], x[Q], x[R]
+        sr, cr = math.sin(roll), math.cos(roll)
+        cp = max(math.cos(pitch), 1e-9)
+        euler_rates = (p + (q * sr + r * cr) * math.tan(pitch), q * cr - r * sr, (q * sr + r * cr) / cp)
+        accel = tuple(row[0] * sfx + row[1] * sfy + row[2] * sfz for row in rot)
+        wn, we, wd = self.wind_ned
+        an, ae, ad = vn - wn, ve - we, vd - wd
+        return Truth(
             time_s=self.time_s,
             pos_ned_m=(x[N], x[E], x[D]),
             alt_msl_m=self.alt_amsl_m - x[D],
-            vel_ned_mps=(vel_ned[0], vel_ned[1], vel_ned[2]),
-            quat_body_to_ned=quat,
+            vel_ned_mps=(vn, ve, vd),
+            accel_ned_mps2=(accel[0], accel[1], accel[2] + G0_MPS2),
             roll_rad=roll,
             pitch_rad=pitch,
             yaw_rad=yaw,
-            rates_frd_radps=(x[P], x[Q], x[R]),
-            tas_mps=va,
-            cas_mps=va * math.sqrt(rho / RHO0_KGPM3),
+            euler_rates_radps=euler_rates,
+            airspeed_tas_mps=va,
             alpha_rad=alpha,
             beta_rad=beta,
-            specific_force_frd_mps2=(fx * inv_m, fy * inv_m, fz * inv_m),
+            gamma_rad=math.asin(max(-1.0, min(1.0, -ad / va))) if va > 0.1 else 0.0,
+            course_air_rad=math.atan2(ae, an),
             wind_ned_mps=self.wind_ned,
+            known_rates_frd_radps=(p, q, r),
+            known_specific_force_frd_mps2=(sfx, sfy, sfz),
+            quat_body_to_ned=quat,
             surfaces_rad=self.surf_rad,
             throttle=self.throttle,
         )

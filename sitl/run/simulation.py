@@ -1,7 +1,9 @@
 """Plant + sensors + faults + flight controller, stepped in fixed loops; no sockets, no clock (see lockstep.py).
 
-Each loop: the flight controller computes its demands from the last truth; the plant is integrated in ``SUBSTEPS``
-steps, the flight controller's attitude loop setting the surfaces before each; the truth (stamped with the loop's
+Each loop: the flight controller computes its demands from its last estimate; the plant is integrated in ``SUBSTEPS``
+steps, the flight controller's attitude loop setting the surfaces before each (the point mass), or once for the
+loop when the attitude loop runs at the loop rate, as ArduPlane's does (the 6-DOF, which cuts the loop into RK4
+steps of at most 5 ms itself); the truth (stamped with the loop's
 time, which the simulation owns) goes through the fault seam to the sensors, their readings through the seam to the
 flight controller; the flight controller's MAVLink server returns the messages due.
 """
@@ -18,9 +20,10 @@ from companion.geo import LocalFrame
 from sitl.atmosphere import SteadyWind
 from sitl.faults import FaultSeam
 from sitl.fc import PROFILES, FcTrim, FlightController, MavlinkServer
-from sitl.fc.attitude import SurfaceAuthority
+from sitl.fc.attitude import ArduPlaneAttitude, AttitudeLoop, SurfaceAuthority
+from sitl.fc.estimator import FcEstimator
 from sitl.plant import Plant, Truth
-from sitl.plant.point_mass import PointMassPlant, load_airframe
+from sitl.plant.factory import PlantKind, build_plant, read_airframe
 from sitl.scenario import Scenario
 from sitl.sensors import SensorSuite
 
@@ -34,19 +37,24 @@ class Simulation:
         st = sc.start
         self.frame = LocalFrame(st.lat_deg, st.lon_deg, st.alt_m)
         self.wind = SteadyWind(sc.wind.north_mps, sc.wind.east_mps, sc.wind.down_mps)
-        airframe = load_airframe(sc.aircraft.model)
-        self.plant: Plant = PointMassPlant.airborne(airframe, st.alt_m, st.airspeed_mps, math.radians(st.heading_deg),
-                                                    self.wind.at(0.0, st.alt_m))
+        self.airframe = read_airframe(sc.aircraft.model)
+        self.plant: Plant = build_plant(self.airframe, st.alt_m, st.airspeed_mps, math.radians(st.heading_deg),
+                                        self.wind.at(0.0, st.alt_m))
         rng = np.random.default_rng(sc.scenario.seed)
         s = sc.sensors
         self.sensors = SensorSuite(s.gps, s.imu, s.airspeed, s.baro, self.frame, rng)
         self.faults = faults or FaultSeam()
         profile = dataclasses.replace(PROFILES[sc.autopilot.profile], cruise_airspeed_mps=st.airspeed_mps)
         trim = FcTrim(*self.plant.trim(st.airspeed_mps))  # set-up only: the tuned autopilot's trim
-        authority = SurfaceAuthority(math.radians(airframe.roll_rate_full_dps),
-                                     math.radians(airframe.pitch_rate_full_dps))
+        pm = self.airframe.point_mass
+        authority = (SurfaceAuthority(math.radians(pm.roll_rate_full_dps), math.radians(pm.pitch_rate_full_dps))
+                     if pm is not None else SurfaceAuthority())
+        attitude: AttitudeLoop | None = ArduPlaneAttitude() if self.airframe.kind is PlantKind.SIX_DOF else None
         self.truth: Truth = self.plant.truth
-        self.fc = FlightController(profile, self.truth, trim, authority, mode=st.mode, armed=st.armed)
+        t0 = self.truth
+        estimator = FcEstimator(self.frame, t0.roll_rad, t0.pitch_rad, t0.yaw_rad, t0.pos_ned_m, t0.vel_ned_mps)
+        self.fc = FlightController(profile, self.truth, trim, authority, mode=st.mode, armed=st.armed,
+                                   attitude=attitude, estimator=estimator)
         self.server = MavlinkServer(self.fc, self.frame, system_id=sc.autopilot.system_id)
         self.loop = 0
         self.fresh = self._sense()  # the sensors that produced at the current loop
@@ -67,9 +75,13 @@ class Simulation:
         fc.control(self.time_s, dt)
         wind = self.wind.at(self.time_s, self.truth.alt_msl_m)
         truth = self.truth
-        for _ in range(SUBSTEPS):
-            truth = self.plant.step(dt / SUBSTEPS, fc.surfaces(), wind)
+        if fc.attitude.rate_hz is not None:  # the loop's rate: one set of surfaces for the whole loop
+            truth = self.plant.step(dt, fc.surfaces(), wind)
             fc.observe(truth)
+        else:
+            for _ in range(SUBSTEPS):
+                truth = self.plant.step(dt / SUBSTEPS, fc.surfaces(), wind)
+                fc.observe(truth)
         self.loop += 1
         self.truth = truth.stamped(self.time_s)  # no drift from summing floats
         self.fresh = self._sense()

@@ -13,7 +13,8 @@ import scipy.linalg
 from companion.errors import ConfigError
 from sitl.atmosphere import G0_MPS2
 from sitl.plant.aero import SixDofAirframe, airframe_from_toml, load_six_dof_airframe
-from sitl.plant.six_dof import SixDofPlant, SurfaceControls, TrimError, dcm_from_quat, euler_from_quat, quat_from_euler
+from sitl.plant.base import Surfaces
+from sitl.plant.six_dof import SixDofPlant, TrimError, dcm_from_quat, euler_from_quat, quat_from_euler
 from sitl.plant.trim import LON_INPUTS, LON_STATES, derivative12, lateral_modes, linearise, longitudinal_modes
 
 RHO0 = 1.225  # ISA sea level; the plants below start at 0 m AMSL
@@ -101,7 +102,7 @@ def test_released_at_trim_the_aircraft_holds_altitude_and_speed(name: str, speed
     for _ in range(20 * 50):
         truth = plant.step(0.02, trim.controls, (-3.0, 2.0, 0.0))
         worst_alt = max(worst_alt, abs(truth.alt_rel_m))
-        worst_speed = max(worst_speed, abs(truth.tas_mps - speed))
+        worst_speed = max(worst_speed, abs(truth.airspeed_tas_mps - speed))
         worst_roll = max(worst_roll, abs(truth.roll_rad))
     # The trim residual is 1e-11 m/s^2 or less: 20 s of free flight in a steady wind stays on the trim to
     # millimetres. (Both airframes' spirals are stable, so nothing diverges here.)
@@ -128,7 +129,7 @@ def test_perturbed_xb_mia_returns_to_trim_within_20_s(xb_mia: SixDofAirframe) ->
     for _ in range(20 * 50):
         truth = plant.step(0.02, trim.controls)
         alts.append(truth.alt_rel_m)
-        speeds.append(truth.tas_mps)
+        speeds.append(truth.airspeed_tas_mps)
         rolls.append(truth.roll_rad)
     # The phugoid (damping ratio 0.30, 1.12 rad/s) trades the 1 m/s for about 1 m of height and dies out;
     # the stable spiral (time constant 13 s) takes the bank back slowly, turning a little meanwhile.
@@ -158,7 +159,7 @@ def test_energy_and_angular_momentum_are_conserved_without_aerodynamics_and_thru
     vd0 = plant.truth.vel_ned_mps[2]
     worst_e = worst_h = 0.0
     for _ in range(20 * 200):
-        plant.step(0.005, SurfaceControls(0.5, -0.5, 1.0, 1.0))  # surfaces and throttle act on nothing
+        plant.step(0.005, Surfaces(0.5, -0.5, 1.0, 1.0))  # surfaces and throttle act on nothing
         worst_e = max(worst_e, abs(model.energy_j(plant.x) - e0))
         worst_h = max(worst_h, float(np.linalg.norm(momentum() - h0)))
     # 20 s of tumbling free fall (1.8 km, 12 kJ of kinetic energy gained): RK4 at 5 ms keeps the total to 0.1 mJ.
@@ -180,15 +181,15 @@ def test_the_quaternion_stays_unit(xb_mia: SixDofAirframe) -> None:
     plant = SixDofPlant(xb_mia)
     plant.set_state(vel_body_mps=(12.0, 1.0, 2.0), quat_body_to_ned=q, rates_frd_radps=(2.0, -1.5, 3.0))
     for _ in range(1000):
-        truth = plant.step(0.02, SurfaceControls(0.2, -0.3, 0.1, 0.8))
-    assert math.sqrt(sum(c * c for c in truth.quat_body_to_ned)) == pytest.approx(1.0, abs=1e-14)
-    roll, pitch, yaw = euler_from_quat(truth.quat_body_to_ned)
+        truth = plant.step(0.02, Surfaces(0.2, -0.3, 0.1, 0.8))
+    assert math.sqrt(sum(c * c for c in truth.quat)) == pytest.approx(1.0, abs=1e-14)
+    roll, pitch, yaw = euler_from_quat(truth.quat)
     assert (truth.roll_rad, truth.pitch_rad, truth.yaw_rad) == (roll, pitch, yaw)
     back = quat_from_euler(roll, pitch, yaw)
     assert (
         min(
-            np.linalg.norm(np.subtract(back, truth.quat_body_to_ned)),
-            np.linalg.norm(np.add(back, truth.quat_body_to_ned)),
+            np.linalg.norm(np.subtract(back, truth.quat)),
+            np.linalg.norm(np.add(back, truth.quat)),
         )
         < 1e-9
     )
@@ -236,7 +237,7 @@ def test_a_positive_elevator_step_pitches_the_flying_aircraft_up(xb_mia: SixDofA
     c = dataclasses.replace(trim.controls, elevator=trim.elevator + 0.2)
     for _ in range(25):
         truth = plant.step(0.02, c)
-    assert truth.rates_frd_radps[1] > 0.04
+    assert truth.body_rates_frd_radps[1] > 0.04
     assert truth.pitch_rad > trim.pitch_rad + math.radians(1.5)
     assert truth.alpha_rad > trim.alpha_rad
 
@@ -245,12 +246,12 @@ def test_surfaces_slew_at_their_rate_and_stop_at_their_travel(xb_mia: SixDofAirf
     plant = SixDofPlant(xb_mia)
     plant.start_at_trim(10.36)
     e0 = plant.surf_rad[1]
-    truth = plant.step(0.02, SurfaceControls(aileron=-1.0, elevator=1.0, rudder=0.1, throttle=0.6))
+    truth = plant.step(0.02, Surfaces(aileron=-1.0, elevator=1.0, rudder=0.1, throttle=0.6))
     assert truth.surfaces_rad[1] - e0 == pytest.approx(6.0 * 0.02, abs=1e-12)  # 6 rad/s for 20 ms
     assert truth.surfaces_rad[0] == pytest.approx(-0.12, abs=1e-12)
     assert truth.surfaces_rad[2] == pytest.approx(0.0349, abs=1e-12)  # reached 0.1 of travel within the step
     for _ in range(10):
-        truth = plant.step(0.02, SurfaceControls(aileron=-1.0, elevator=3.0, rudder=0.1, throttle=0.6))
+        truth = plant.step(0.02, Surfaces(aileron=-1.0, elevator=3.0, rudder=0.1, throttle=0.6))
     assert truth.surfaces_rad == pytest.approx((-0.349, 0.349, 0.0349), abs=1e-12)
 
 
@@ -263,8 +264,8 @@ def test_truth_record_in_level_flight(xb_mia: SixDofAirframe) -> None:
     assert truth.specific_force_frd_mps2 == pytest.approx(
         (G0_MPS2 * math.sin(theta), 0.0, -G0_MPS2 * math.cos(theta)), abs=1e-9
     )
-    assert truth.tas_mps == pytest.approx(10.36, abs=1e-9)
-    assert truth.cas_mps == pytest.approx(10.36 * math.sqrt(1.1474 / 1.225), abs=0.005)  # ISA 684 m: 1.1474 kg/m^3
+    assert truth.airspeed_tas_mps == pytest.approx(10.36, abs=1e-9)
+    assert truth.airspeed_cas_mps == pytest.approx(10.36 * math.sqrt(1.1474 / 1.225), abs=0.005)  # ISA 684 m
     assert truth.alpha_rad == pytest.approx(trim.alpha_rad, abs=1e-9)
     assert truth.vel_ned_mps == pytest.approx((10.36, 0.0, 0.0), abs=1e-9)
     assert truth.alt_msl_m == pytest.approx(684.0, abs=1e-6)
@@ -319,8 +320,8 @@ def test_the_linear_model_predicts_the_nonlinear_response(xb_mia: SixDofAirframe
         de = pulse if k < 50 else 0.0
         truth = plant.step(dt, dataclasses.replace(trim.controls, elevator=trim.elevator + de))
         xl = ad @ xl + bd @ np.array([de, 0.0])
-        peak_q = max(peak_q, abs(truth.rates_frd_radps[1]))
-        worst_q = max(worst_q, abs(truth.rates_frd_radps[1] - xl[2]))
+        peak_q = max(peak_q, abs(truth.body_rates_frd_radps[1]))
+        worst_q = max(worst_q, abs(truth.body_rates_frd_radps[1] - xl[2]))
         worst_theta = max(worst_theta, abs(truth.pitch_rad - trim.pitch_rad - xl[3]))
     assert peak_q > 0.005
     # The surface's slew (6 rad/s: 1.2 ms for 0.007 rad) is the linear model's only omission besides the
@@ -393,7 +394,7 @@ def test_a_long_step_is_cut_into_5_ms_rk4_substeps(xb_mia: SixDofAirframe) -> No
     assert (one.substeps, four.substeps) == (4, 4)
     # The same four RK4 steps, but the air density is taken once per step(): at the height of its start.
     assert a.pos_ned_m == pytest.approx(b.pos_ned_m, rel=1e-6)
-    assert a.rates_frd_radps == pytest.approx(b.rates_frd_radps, rel=1e-6)
+    assert a.body_rates_frd_radps == pytest.approx(b.body_rates_frd_radps, rel=1e-6)
     assert a.pos_ned_m != b.pos_ned_m
     assert SixDofPlant(xb_mia).step(0.0121, c).time_s == pytest.approx(0.0121)
     with pytest.raises(ConfigError, match="max_step_s"):
