@@ -1,0 +1,56 @@
+"""The regression check for any altitude controller: the skeleton's flight on real ArduPlane, replayed in our SITL.
+
+The recording (../shared/data/arduplane-sitl-skeleton-hold.tlog) shows the skeleton's altitude hold limit-cycling on
+ArduPlane's SITL ``plane``. Our SITL, on the same airframe (6-DOF) with the emulator's ArduPlane attitude loop and
+estimate, must show the same failure for the same daemon configuration: pitch demand at its +-15 deg limits, period
+within 20 %, climb-rate swing within 30 % (both measured by one function, ``studies.porpoise.measure``). A better
+altitude controller flips ``porpoises`` for its configuration here; it does not delete the case. The point mass is
+the simulator that was too kind: it holds where ArduPlane porpoised.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from studies.porpoise import SKELETON_HOLD, PorpoiseFigures, recorded_flight, same_failure, simulated_flight
+
+pytestmark = pytest.mark.integration
+
+CASES = [
+    # (id, airframe, the daemon's [hold], does it porpoise as the recording does?)
+    ("skeleton-on-arduplane-6dof", "arduplane-sitl-plane", SKELETON_HOLD, True),
+    ("climb-gain-1deg-on-arduplane-6dof", "arduplane-sitl-plane", {**SKELETON_HOLD, "pitch_per_climb_deg": 1.0}, False),
+    ("skeleton-on-point-mass", "xb-mia", SKELETON_HOLD, False),
+]
+
+
+@pytest.fixture(scope="module")
+def recording(shared_data: Path) -> PorpoiseFigures:
+    return recorded_flight(shared_data / "arduplane-sitl-skeleton-hold.tlog").figures()
+
+
+def test_the_recording_porpoises(recording: PorpoiseFigures) -> None:
+    # what README.md measured from the file, measured here by the function the SITL's run is measured by
+    assert recording.period_s == pytest.approx(1.62, abs=0.05)
+    assert recording.climb_swing_mps == pytest.approx(9.0, abs=0.5)
+    assert recording.at_limit_fraction > 0.7
+    assert recording.alt_err_rms_m > 40.0
+
+
+@pytest.mark.parametrize(("airframe", "hold", "porpoises"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_sitl_replay_of_the_skeleton_hold(tmp_path: Path, recording: PorpoiseFigures, airframe: str,
+                                          hold: dict[str, float], porpoises: bool) -> None:
+    flight, result = simulated_flight(tmp_path, model=airframe, hold=hold)
+    sim = flight.figures()
+    print(f"\nrecording: {recording.row()}\nour SITL : {sim.row()}")
+    assert flight.duration_s > 110.0 and flight.engage_alt_m == pytest.approx(644.0, abs=1.0)
+    assert result["link"]["missed_deadlines"] == 0
+    why = same_failure(sim, recording)
+    if porpoises:
+        assert why == [], why
+        assert sim.alt_err_rms_m > 20.0  # and it drifts far from its target, as the recording does
+    else:
+        assert why != []
+        assert sim.alt_err_rms_m < 10.0 and sim.climb_swing_mps < 2.0  # it holds
