@@ -14,6 +14,7 @@ import math
 import statistics
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -67,8 +68,8 @@ def measure(pitch_demand_deg: Series, climb_mps: Series, alt_err_m: Series, t0: 
     demand = [(t, v) for t, v in pitch_demand_deg if t0 <= t <= t1]
     values = [v for _, v in demand]
     mean = statistics.fmean(values)
-    ups = [t for (_, a), (t, b) in zip(demand, demand[1:], strict=False) if a < mean <= b]
-    gaps = [b - a for a, b in zip(ups, ups[1:], strict=False)]
+    ups = [t for (_, a), (t, b) in pairwise(demand) if a < mean <= b]
+    gaps = [b - a for a, b in pairwise(ups)]
     climb = _window(climb_mps, t0, t1)
     alt = _window(alt_err_m, t0, t1)
     p5, p95 = _pct(climb, 0.05), _pct(climb, 0.95)
