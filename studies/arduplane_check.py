@@ -18,9 +18,11 @@ from typing import Any
 from companion.mavlink.tlog import read_tlog
 from sitl.run import LOOP_HZ, Simulation
 from sitl.scenario import parse_scenario
+from studies.estimator_error import ErrorLog, EstimateErrors
 
 Series = list[tuple[float, float]]  # (seconds after GUIDED entry, value)
 ATTITUDE_EVERY = 2  # loops: the recording's ATTITUDE stream is 25 Hz
+LAST_ESTIMATE_ERRORS: dict[str, EstimateErrors] = {}  # "replay": the FC estimate against the truth, last replay
 
 
 @dataclass
@@ -153,18 +155,21 @@ def emulated_measures(commands: list[tuple[int, Any]], phases: dict[str, Any],
     throttle: Series = []
     rudder: Series = []
     queue = list(commands)
+    errors = ErrorLog()
     n_loops = int((end_us - guided_us) / 1e6 * LOOP_HZ)
     for _ in range(n_loops):
         t = sim.time_s
         while queue and (queue[0][0] - guided_us) / 1e6 <= t:
             server.handle(queue.pop(0)[1], t)
         sim.step()
+        errors.sample(sim)
         if sim.loop % ATTITUDE_EVERY == 0:  # what the recording holds: ATTITUDE (the estimate) at 25 Hz
             s = fc.estimate or sim.truth
             roll.append((sim.time_s, math.degrees(s.roll_rad)))
             pitch.append((sim.time_s, math.degrees(s.pitch_rad)))
         throttle.append((sim.time_s, fc.throttle * 100.0))
         rudder.append((sim.time_s, fc.last_surfaces.rudder))
+    LAST_ESTIMATE_ERRORS["replay"] = errors.result()
     return measure(roll, pitch, throttle, rudder, phases, lambda us: (us - guided_us) / 1e6)
 
 

@@ -23,6 +23,7 @@ from companion.mavlink.tlog import read_tlog
 from sitl.run.lockstep import Runner
 from sitl.run.port import InProcessDaemonPort, daemon_config
 from sitl.scenario import Scenario, parse_scenario
+from studies.estimator_error import ErrorLog
 
 Series = list[tuple[float, float]]  # (seconds after the daemon engaged, value)
 
@@ -156,10 +157,12 @@ class _Recorder(Runner):
         super().__init__(sc, out_dir, in_process=True)
         self.port = _SkeletonPort(sc, out_dir, lambda: self.sim.time_s, hold)
         self.flight = Flight()
+        self.errors = ErrorLog()
         self._t_engage: float | None = None
 
     def _record(self, t: float) -> None:
         super()._record(t)
+        self.errors.sample(self.sim)
         fc, s = self.sim.fc, self.sim.truth
         pitch = fc.axes.get("pitch")
         if pitch is None:
@@ -176,9 +179,11 @@ class _Recorder(Runner):
 
 def simulated_flight(out_dir: Path, model: str = "arduplane-sitl-plane", duration_s: float = 120.0,
                      hold: dict[str, float] | None = None) -> tuple[Flight, dict[str, Any]]:
-    """Fly the real daemon (in process) against our SITL; the flight and the runner's metrics."""
+    """Fly the real daemon (in process) against our SITL; the flight and the runner's metrics (with the flight
+    controller's estimate errors under ``"fc_estimate"``)."""
     runner = _Recorder(skeleton_scenario(model, duration_s), out_dir, dict(hold or SKELETON_HOLD))
     result = runner.run()
+    result["fc_estimate"] = runner.errors.result()
     return runner.flight, result
 
 

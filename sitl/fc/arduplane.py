@@ -19,7 +19,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sitl.fc.profile import FcProfile
+from sitl.fc.profile import FcProfile, NavTuning
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,4 +57,7 @@ ARDUPLANE = ArduPlaneProfile(
         "SCALED_PRESSURE", "VFR_HUD", "GLOBAL_POSITION_INT", "SERVO_OUTPUT_RAW", "ATTITUDE",
     ),
     throttle_slew_per_s=1.0,  # THR_SLEWRATE 100 %/s
+    # its own height hold gentle enough not to porpoise a 6-DOF at 22 m/s (the default gains limit-cycle there,
+    # as the skeleton's do: ArduPlane's TECS does not)
+    nav=NavTuning(alt_to_pitch=0.01, climb_to_pitch=0.03),
 )

@@ -117,7 +117,7 @@ class FcEstimator:
         rot = dcm_from_quat(self.q)
         w = (gyro[0] - self.bias[0], gyro[1] - self.bias[1], gyro[2] - self.bias[2])
         self._rates = w
-        vn = self._gps_vel
+        vn = self._velocity_now(rot, w)
         v_b = tuple(rot[0][i] * vn[0] + rot[1][i] * vn[1] + rot[2][i] * vn[2] for i in range(3))
         cent = _cross(w, (v_b[0], v_b[1], v_b[2]))
         predicted = (cent[0] - G0_MPS2 * rot[2][0], cent[1] - G0_MPS2 * rot[2][1], cent[2] - G0_MPS2 * rot[2][2])
@@ -140,6 +140,17 @@ class FcEstimator:
                           q2 + h * (q0 * q - q1 * r + q3 * p), q3 + h * (q0 * r + q1 * q - q2 * p))
         n = 1.0 / math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
         self.q = (q0 * n, q1 * n, q2 * n, q3 * n)
+
+    def _velocity_now(self, rot: tuple[Vec3, Vec3, Vec3], w: Vec3) -> Vec3:
+        """The last GPS velocity turned by the estimated turn rate since the fix (a fix is held for 1 / rate)."""
+        v = self._gps_vel
+        if self._gps_t is None or self._imu_t is None:
+            return v
+        age = max(0.0, self._imu_t - self._gps_t)
+        psi_dot = rot[2][0] * w[0] + rot[2][1] * w[1] + rot[2][2] * w[2]  # the earth-frame yaw rate
+        a = psi_dot * age
+        c, s = math.cos(a), math.sin(a)
+        return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
 
     def _make(self, t: float) -> FcEstimate:
         roll, pitch, yaw = euler_from_quat(self.q)

@@ -20,5 +20,6 @@ def test_emulator_answers_like_arduplane(shared_data: Path) -> None:
     assert abs(emu.fbwa_roll_deg or 99) < 5 and abs(real.fbwa_roll_deg or 99) < 5
     # what must come close: the 3 s lapse, the attitude response times
     assert emu.lapse_s == pytest.approx(real.lapse_s, abs=0.3)
-    for name in ("roll_rise63_30_s", "roll_rise63_60_s", "pitch_rise63_s"):
+    # on the 6-DOF ArduPilot plane with the ArduPlane attitude loop: every response figure within 20 %
+    for name in ("roll_rise63_30_s", "roll_rise63_60_s", "pitch_rise63_s", "roll_overshoot_30_deg"):
         assert getattr(emu, name) == pytest.approx(getattr(real, name), rel=0.2), name
