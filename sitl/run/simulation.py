@@ -21,7 +21,7 @@ from sitl.atmosphere import SteadyWind
 from sitl.faults import FaultSeam
 from sitl.fc import PROFILES, FcTrim, FlightController, MavlinkServer
 from sitl.fc.attitude import ArduPlaneAttitude, AttitudeLoop, SurfaceAuthority
-from sitl.fc.estimator import FcEstimator
+from sitl.fc.estimator import EstimatorTuning, FcEstimator
 from sitl.plant import Plant, Truth
 from sitl.plant.factory import PlantKind, build_plant, read_airframe
 from sitl.scenario import Scenario
@@ -52,7 +52,8 @@ class Simulation:
         attitude: AttitudeLoop | None = ArduPlaneAttitude() if self.airframe.kind is PlantKind.SIX_DOF else None
         self.truth: Truth = self.plant.truth
         t0 = self.truth
-        estimator = FcEstimator(self.frame, t0.roll_rad, t0.pitch_rad, t0.yaw_rad, t0.pos_ned_m, t0.vel_ned_mps)
+        estimator = FcEstimator(self.frame, t0.roll_rad, t0.pitch_rad, t0.yaw_rad, t0.pos_ned_m, t0.vel_ned_mps,
+                                EstimatorTuning(gps_delay_s=s.gps.latency_s))  # configured with its GPS lag
         self.fc = FlightController(profile, self.truth, trim, authority, mode=st.mode, armed=st.armed,
                                    attitude=attitude, estimator=estimator)
         self.server = MavlinkServer(self.fc, self.frame, system_id=sc.autopilot.system_id)

@@ -47,6 +47,10 @@ def test_sitl_replay_of_the_skeleton_hold(tmp_path: Path, recording: PorpoiseFig
     print(f"\nrecording: {recording.row()}\nour SITL : {sim.row()}")
     assert flight.duration_s > 110.0 and flight.engage_alt_m == pytest.approx(644.0, abs=1.0)
     assert result["link"]["missed_deadlines"] == 0
+    # the flight controller flies on its own estimate, which carries a realistic error (real ArduPlane's EKF3 against
+    # its simulator's truth in the recording: about 0.2 / 0.7 / 0.5 deg roll / pitch / yaw rms)
+    est = result["fc_estimate"]
+    assert 0.0 < est.roll_rms_deg < 1.0 and 0.0 < est.pitch_rms_deg < 1.0 and 0.0 < est.yaw_rms_deg < 2.0
     why = same_failure(sim, recording)
     if porpoises:
         assert why == [], why

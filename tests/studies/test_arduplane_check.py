@@ -6,12 +6,16 @@ from pathlib import Path
 
 import pytest
 
-from studies.arduplane_check import compare, table
+from studies.arduplane_check import LAST_ESTIMATE_ERRORS, compare, table
 
 
 def test_emulator_answers_like_arduplane(shared_data: Path) -> None:
     real, emu = compare(shared_data)
     print("\n" + table(real, emu))  # shown with pytest -s; scripts/compare_arduplane.py prints the same
+    est = LAST_ESTIMATE_ERRORS["replay"]
+    print(f"FC estimate against the truth: {est.row()}")
+    # the emulator's own estimate through steps, skids and throttle steps (no compass: the yaw follows the course)
+    assert 0.0 < est.roll_rms_deg < 1.0 and 0.0 < est.pitch_rms_deg < 1.5 and 0.0 < est.yaw_rms_deg < 3.0
     # what must agree exactly: throttle mapping and slew, yaw-to-rudder, FBWA ignoring setpoints
     assert emu.throttle_pct_at_thrust == pytest.approx(real.throttle_pct_at_thrust, abs=1.0)
     assert emu.throttle_slew_pct_per_s == pytest.approx(real.throttle_slew_pct_per_s, rel=0.05)

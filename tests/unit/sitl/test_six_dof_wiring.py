@@ -18,7 +18,7 @@ from sitl.plant.point_mass import PointMassPlant
 from sitl.plant.six_dof import SixDofPlant
 from sitl.run.simulation import Simulation
 from sitl.scenario import parse_scenario
-from sitl.sensors import ImuReading, SensorReadings
+from sitl.sensors import GpsReading, ImuReading, SensorReadings
 
 
 def test_the_file_kind_picks_the_plant() -> None:
@@ -122,13 +122,18 @@ def test_servo_lag_of_the_arduplane_airframe() -> None:
     assert plant.surf_rad[1] == pytest.approx(expected, rel=1e-12)
 
 
+FRAME = LocalFrame(-35.36, 149.16, 600.0)
+
+
 def _imu(t: float, gyro: tuple[float, float, float], accel: tuple[float, float, float]) -> SensorReadings:
-    return SensorReadings(imu=ImuReading(t, accel, gyro))
+    """50 Hz IMU; a 5 Hz GPS standing still at the origin."""
+    k = math.floor(t * 5.0 + 1e-9)
+    gps = GpsReading(k / 5.0, FRAME.lat_deg, FRAME.lon_deg, FRAME.alt_m, (0.0, 0.0, 0.0), 0.0)
+    return SensorReadings(gps=gps, imu=ImuReading(t, accel, gyro))
 
 
 def test_estimator_integrates_the_gyro_and_the_accelerometer_levels_it() -> None:
-    frame = LocalFrame(-35.36, 149.16, 600.0)
-    est = FcEstimator(frame, 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    est = FcEstimator(FRAME, 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     for k in range(1, 51):  # 1 s of 0.1 rad/s roll rate with an accelerometer that says "level"
         est.update(_imu(k * 0.02, (0.1, 0.0, 0.0), (0.0, 0.0, -9.80665)), k * 0.02)
     roll_1s = est.estimate.roll_rad
@@ -139,8 +144,7 @@ def test_estimator_integrates_the_gyro_and_the_accelerometer_levels_it() -> None
 
 
 def test_estimator_learns_a_gyro_bias() -> None:
-    frame = LocalFrame(-35.36, 149.16, 600.0)
-    est = FcEstimator(frame, 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    est = FcEstimator(FRAME, 0.0, 0.0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     for k in range(1, 50 * 300):
         est.update(_imu(k * 0.02, (0.01, -0.005, 0.0), (0.0, 0.0, -9.80665)), k * 0.02)
     assert est.bias[0] == pytest.approx(0.01, abs=0.002)
