@@ -67,7 +67,7 @@ class FlightController:
         self.attitude: AttitudeLoop = attitude or AttitudeController(profile.attitude, authority)
         self.estimator = estimator  # None: the attitude loop and the telemetry read the truth
         self.estimate: FcEstimate | None = estimator.estimate if estimator is not None else None
-        self.last_surfaces = Surfaces(0.0, trim.pitch_rad, 0.0, trim.throttle)
+        self.last_surfaces = Surfaces(0.0, 0.0, 0.0, trim.throttle)
         self._rudder_cmd: float | None = None
         self._last_surfaces_t: float | None = None
         self.mode = mode

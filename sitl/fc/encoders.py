@@ -17,7 +17,7 @@ from companion.geo import LocalFrame
 from sitl.atmosphere import G0_MPS2, P0_PA
 from sitl.fc.controller import Demands
 from sitl.fc.estimator import FcEstimate
-from sitl.plant import Truth
+from sitl.plant import Surfaces, Truth
 from sitl.sensors import SensorReadings
 
 SERVO_TRIM_US = 1500
@@ -36,6 +36,7 @@ class Telemetry:
     throttle: float
     demands: Demands
     estimate: FcEstimate | None = None  # the flight controller's own; None: report the truth
+    surfaces: Surfaces | None = None  # what the attitude loop sent to the servos; None: the old picture below
 
 
 Encoder = Callable[[Telemetry, float], Any]
@@ -130,11 +131,17 @@ def global_position_int(x: Telemetry, t: float) -> Any:
 
 
 def servo_output_raw(x: Telemetry, t: float) -> Any:
+    throttle = 1000 + round(x.throttle * 1000)
+    if x.surfaces is not None:  # the attitude loop's outputs, +-400 us = full travel (SERVOn_MIN/MAX 1100/1900)
+        sf = x.surfaces
+        aileron, elevator = SERVO_TRIM_US + round(400 * sf.aileron), SERVO_TRIM_US + round(400 * sf.elevator)
+        rudder = SERVO_TRIM_US + round(400 * sf.rudder)
+        return mavlink.MAVLink_servo_output_raw_message(round(t * 1e6) & 0xFFFFFFFF, 0, aileron, elevator, throttle,
+                                                        rudder, 0, 0, 0, 0)
     # the servo picture ArduPlane's recording shows: attitude error scaled to travel, throttle, rudder
     s, c = x.truth, x.demands
     aileron = SERVO_TRIM_US + int(400 * max(-1.0, min(1.0, (c.roll_rad - s.roll_rad) / 0.5)))
     elevator = SERVO_TRIM_US + int(400 * max(-1.0, min(1.0, (c.pitch_rad - s.pitch_rad) / 0.3)))
-    throttle = 1000 + round(x.throttle * 1000)
     rudder = SERVO_TRIM_US + round(400 * c.rudder)
     return mavlink.MAVLink_servo_output_raw_message(round(t * 1e6) & 0xFFFFFFFF, 0, aileron, elevator, throttle,
                                                     rudder, 0, 0, 0, 0)

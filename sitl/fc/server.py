@@ -98,7 +98,7 @@ class MavlinkServer:
     def telemetry(self) -> Telemetry:
         fc = self.fc
         return Telemetry(fc.truth, fc.readings, self.frame, self.p.autopilot_type, self.p.vehicle_type,
-                         fc.mode_number, fc.armed, fc.throttle, fc.demands, fc.estimate)
+                         fc.mode_number, fc.armed, fc.throttle, fc.demands, fc.estimate, fc.last_surfaces)
 
     def due_messages(self, t: float) -> list[Any]:
         """The messages whose interval has come round at time t, in sending order, then any command answers."""

@@ -167,3 +167,17 @@ def test_fc_reports_its_estimate_not_the_truth() -> None:
     gpi = sim.server.message("GLOBAL_POSITION_INT", sim.time_s)
     assert gpi.alt / 1000.0 == pytest.approx(e.alt_msl_m, abs=1e-3)
     assert abs(gpi.alt / 1000.0 - s.alt_msl_m) < 2.0
+
+
+def test_servo_output_raw_reports_the_attitude_loops_surfaces() -> None:
+    sc = parse_scenario({"scenario": {"name": "x"}, "aircraft": {"model": "arduplane-sitl-plane"},
+                         "start": {"airspeed_mps": 22.0, "alt_m": 644.0, "mode": "GUIDED"}}, Path("x"), frozenset())
+    sim = Simulation(sc)
+    for _ in range(25):
+        sim.step()
+    sf = sim.fc.last_surfaces
+    msg = sim.server.message("SERVO_OUTPUT_RAW", sim.time_s)
+    assert abs(sf.aileron) > 0.01  # entering its loiter: the ailerons work
+    assert (msg.servo1_raw, msg.servo2_raw, msg.servo4_raw) == (
+        1500 + round(400 * sf.aileron), 1500 + round(400 * sf.elevator), 1500 + round(400 * sf.rudder))
+    assert msg.servo3_raw == 1000 + round(sim.fc.throttle * 1000)
