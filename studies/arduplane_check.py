@@ -140,14 +140,16 @@ def emulated_measures(commands: list[tuple[int, Any]], phases: dict[str, Any],
     """Replay the recorded commands into the emulator (airborne, in GUIDED at the recording's GUIDED entry).
 
     By default on the 6-DOF model of ArduPilot's own SITL airframe at its cruise speed (22 m/s) and the recording's
-    60 m above home, flown by the emulator's ArduPlane attitude loop on its own estimate; ``model="xb-mia"`` flies
+    60 m above home, with ArduPilot's SITL GPS (5 Hz, ~85 ms latency, nearly noise-free), flown by the emulator's
+    ArduPlane attitude loop on its own estimate; ``model="xb-mia"`` flies
     the point mass with its first-order loop, as before."""
     guided_us = int(phases["guided_entered"]["unix_us"])
     end_us = int(phases["end"]["unix_us"])
     six_dof = model != "xb-mia"
     start = {"mode": "GUIDED", "airspeed_mps": 22.0 if six_dof else 12.0, "alt_m": 644.0}
+    sensors = {"gps": {"rate_hz": 5.0, "h_sigma_m": 0.05, "v_sigma_m": 0.05, "vel_sigma_mps": 0.02, "latency_s": 0.085}}
     sc = parse_scenario({"scenario": {"name": "arduplane-check", "duration_s": 200}, "aircraft": {"model": model},
-                         "start": start}, Path("<arduplane-check>"), frozenset())
+                         "start": start, "sensors": sensors}, Path("<arduplane-check>"), frozenset())
     sim = Simulation(sc)
     server, fc = sim.server, sim.fc
     roll: Series = []

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from sitl.fc import ARDUPLANE, PROFILES
-from sitl.fc.attitude import AttitudeController, SurfaceAuthority, slew
+from sitl.fc.attitude import AttitudeController, AttitudeInput, SurfaceAuthority, slew
 from sitl.fc.encoders import ENCODERS
 from sitl.fc.profile import AttitudeTuning
 from sitl.plant.point_mass import PointMassPlant, load_airframe
@@ -35,7 +35,8 @@ def test_every_streamable_message_has_exactly_one_encoder() -> None:
 
 
 def test_attitude_loop_asks_for_the_rate_that_closes_the_error_in_tau() -> None:
-    truth = PointMassPlant.airborne(load_airframe("xb-mia"), 600.0, 12.0, 0.0, (0.0, 0.0, 0.0)).truth
+    s0 = PointMassPlant.airborne(load_airframe("xb-mia"), 600.0, 12.0, 0.0, (0.0, 0.0, 0.0)).truth
+    truth = AttitudeInput(s0.roll_rad, s0.pitch_rad, s0.body_rates_frd_radps, s0.airspeed_cas_mps)
     ctl = AttitudeController(AttitudeTuning(roll_tau_s=0.4, pitch_tau_s=0.5),
                              SurfaceAuthority(roll_rate_full_radps=1.0, pitch_rate_full_radps=2.0))
     # GIVEN 0.2 rad of roll error and 0.1 rad of pitch error WHEN tau is 0.4 s and 0.5 s THEN the rates asked are

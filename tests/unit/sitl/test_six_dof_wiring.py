@@ -181,3 +181,19 @@ def test_servo_output_raw_reports_the_attitude_loops_surfaces() -> None:
     assert (msg.servo1_raw, msg.servo2_raw, msg.servo4_raw) == (
         1500 + round(400 * sf.aileron), 1500 + round(400 * sf.elevator), 1500 + round(400 * sf.rudder))
     assert msg.servo3_raw == 1000 + round(sim.fc.throttle * 1000)
+
+
+def test_the_estimate_is_seeded_and_deterministic() -> None:
+    def fly(seed: int) -> tuple[float, ...]:
+        sc = parse_scenario({"scenario": {"name": "x", "seed": seed}, "aircraft": {"model": "arduplane-sitl-plane"},
+                             "start": {"airspeed_mps": 22.0, "alt_m": 644.0, "mode": "GUIDED"}}, Path("x"),
+                            frozenset())
+        sim = Simulation(sc)
+        for _ in range(150):
+            sim.step()
+        e = sim.fc.estimate
+        assert e is not None
+        return (*e.quat_body_to_ned, *e.gyro_bias_frd_radps, e.alt_msl_m)
+
+    assert fly(7) == fly(7)
+    assert fly(7) != fly(8)
