@@ -10,6 +10,7 @@ simulated clock, through the normal lockstep runner) against our SITL with the s
 
 from __future__ import annotations
 
+import bisect
 import math
 import statistics
 from collections.abc import Callable
@@ -31,6 +32,11 @@ TARGET_ALT_M = 684.0  # the daemon's altitude target, AMSL (home 584 m + 100 m)
 HOME_ALT_M = 584.0
 SKELETON_HOLD = {"heading_deg": 90.0, "alt_msl_m": TARGET_ALT_M, "airspeed_mps": 22.0, "thrust_trim": 0.5}
 SETTLE_S = 10.0  # figures are taken from this long after the daemon engaged
+# The age of the GPS height the daemon differentiates: the recording's GPS-difference climb rate lags ArduPlane's own
+# by 0.32 s (gps_climb_lag_s): ArduPilot's SITL GPS lag plus the wait for the next GPS_RAW_INT of its 5 Hz stream, which
+# runs out of phase with the receiver. Our emulator streams GPS_RAW_INT in phase with its receiver, so the replay's
+# receiver latency carries both: 0.165 s gives 0.30 s (asserted in the test).
+LATENCY_S = 0.165
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,6 +101,7 @@ class Flight:
     pitch_demand_deg: Series = field(default_factory=list)
     climb_mps: Series = field(default_factory=list)
     alt_err_m: Series = field(default_factory=list)
+    gps_alt_m: Series = field(default_factory=list)  # GPS_RAW_INT heights as the daemon received them
     engage_alt_m: float | None = None
     duration_s: float = 0.0
 
@@ -106,19 +113,45 @@ def recorded_flight(tlog: Path) -> Flight:
     """The recording: the daemon's demands (component 191), ArduPlane's GLOBAL_POSITION_INT (component 1)."""
     demands: list[tuple[float, float]] = []
     position: list[tuple[float, float, float]] = []
+    gps: list[tuple[float, float]] = []
     for unix_us, msg in read_tlog(tlog):
         kind, comp = msg.get_type(), msg.get_srcComponent()
         if comp == 191 and kind == "SET_ATTITUDE_TARGET":
             demands.append((unix_us / 1e6, math.degrees(quat_to_euler(tuple(msg.q))[1])))
         elif comp == 1 and kind == "GLOBAL_POSITION_INT":
             position.append((unix_us / 1e6, msg.alt / 1000.0, -msg.vz / 100.0))
+        elif comp == 1 and kind == "GPS_RAW_INT":
+            gps.append((unix_us / 1e6, msg.alt / 1000.0))
     t_engage = demands[0][0]
     f = Flight(duration_s=demands[-1][0] - t_engage)
     f.pitch_demand_deg = [(t - t_engage, v) for t, v in demands]
     f.climb_mps = [(t - t_engage, c) for t, _, c in position if t >= t_engage]
     f.alt_err_m = [(t - t_engage, a - TARGET_ALT_M) for t, a, _ in position if t >= t_engage]
+    f.gps_alt_m = [(t - t_engage, a) for t, a in gps if t >= t_engage]
     f.engage_alt_m = next(a for t, a, _ in position if t >= t_engage)
     return f
+
+
+def gps_climb_lag_s(gps_alt_m: Series, climb_mps: Series, t0: float = SETTLE_S, max_s: float = 0.6) -> float:
+    """How far the climb rate from differences of successive GPS heights (what the skeleton's pass-through
+    estimate flies on) lags the climb rate itself: the shift, in 10 ms steps, that fits them best."""
+    diff = [(t1, (a1 - a0) / (t1 - t0_)) for (t0_, a0), (t1, a1) in pairwise(gps_alt_m) if t1 > t0_ and t1 >= t0]
+    times = [t for t, _ in climb_mps]
+    best: tuple[float, float] | None = None
+    for k in range(round(max_s / 0.01) + 1):
+        shift = 0.01 * k
+        errs = []
+        for t, c in diff:
+            i = bisect.bisect(times, t - shift)
+            if 0 < i < len(times):  # the climb rate interpolated at t - shift
+                (ta, va), (tb, vb) = climb_mps[i - 1], climb_mps[i]
+                ref = va + (vb - va) * (t - shift - ta) / (tb - ta) if tb > ta else va
+                errs.append((c - ref) ** 2)
+        cost = statistics.fmean(errs)
+        if best is None or cost < best[1]:
+            best = (shift, cost)
+    assert best is not None
+    return best[0]
 
 
 def skeleton_scenario(model: str = "arduplane-sitl-plane", duration_s: float = 120.0, seed: int = 1,
@@ -131,7 +164,7 @@ def skeleton_scenario(model: str = "arduplane-sitl-plane", duration_s: float = 1
         "start": {"lat_deg": -35.363262, "lon_deg": 149.165237, "alt_m": engage_alt_m, "airspeed_mps": 22.0,
                   "heading_deg": 90.0, "mode": "GUIDED"},
         "sensors": {"gps": {"rate_hz": 5.0, "h_sigma_m": 0.05, "v_sigma_m": 0.05, "vel_sigma_mps": 0.02,
-                            "latency_s": 0.085}},
+                            "latency_s": LATENCY_S}},
         "hold": {"heading_deg": SKELETON_HOLD["heading_deg"], "alt_m": TARGET_ALT_M,
                  "airspeed_mps": SKELETON_HOLD["airspeed_mps"]},
     }
@@ -159,6 +192,12 @@ class _Recorder(Runner):
         self.flight = Flight()
         self.errors = ErrorLog()
         self._t_engage: float | None = None
+
+    def _send(self, msgs: list[Any]) -> None:
+        if self._t_engage is not None:
+            te = self.sim.time_s - self._t_engage
+            self.flight.gps_alt_m += [(te, m.alt / 1000.0) for m in msgs if m.get_type() == "GPS_RAW_INT"]
+        super()._send(msgs)
 
     def _record(self, t: float) -> None:
         super()._record(t)

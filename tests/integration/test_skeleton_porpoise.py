@@ -14,7 +14,15 @@ from pathlib import Path
 
 import pytest
 
-from studies.porpoise import SKELETON_HOLD, PorpoiseFigures, recorded_flight, same_failure, simulated_flight
+from studies.porpoise import (
+    SKELETON_HOLD,
+    Flight,
+    PorpoiseFigures,
+    gps_climb_lag_s,
+    recorded_flight,
+    same_failure,
+    simulated_flight,
+)
 
 pytestmark = pytest.mark.integration
 
@@ -27,11 +35,18 @@ CASES = [
 
 
 @pytest.fixture(scope="module")
-def recording(shared_data: Path) -> PorpoiseFigures:
-    return recorded_flight(shared_data / "arduplane-sitl-skeleton-hold.tlog").figures()
+def recorded(shared_data: Path) -> Flight:
+    return recorded_flight(shared_data / "arduplane-sitl-skeleton-hold.tlog")
 
 
-def test_the_recording_porpoises(recording: PorpoiseFigures) -> None:
+@pytest.fixture(scope="module")
+def recording(recorded: Flight) -> PorpoiseFigures:
+    return recorded.figures()
+
+
+def test_the_recording_porpoises(recorded: Flight, recording: PorpoiseFigures) -> None:
+    # README.md: "the GPS-difference climb rate the daemon uses lags ArduPlane's own by about 0.2-0.3 s"
+    assert gps_climb_lag_s(recorded.gps_alt_m, recorded.climb_mps) == pytest.approx(0.32, abs=0.02)
     # what README.md measured from the file, measured here by the function the SITL's run is measured by
     assert recording.period_s == pytest.approx(1.62, abs=0.05)
     assert recording.climb_swing_mps == pytest.approx(9.0, abs=0.5)
@@ -40,12 +55,16 @@ def test_the_recording_porpoises(recording: PorpoiseFigures) -> None:
 
 
 @pytest.mark.parametrize(("airframe", "hold", "porpoises"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
-def test_sitl_replay_of_the_skeleton_hold(tmp_path: Path, recording: PorpoiseFigures, airframe: str,
+def test_sitl_replay_of_the_skeleton_hold(tmp_path: Path, recorded: Flight, recording: PorpoiseFigures, airframe: str,
                                           hold: dict[str, float], porpoises: bool) -> None:
     flight, result = simulated_flight(tmp_path, model=airframe, hold=hold)
     sim = flight.figures()
-    print(f"\nrecording: {recording.row()}\nour SITL : {sim.row()}")
+    lag, lag_rec = gps_climb_lag_s(flight.gps_alt_m, flight.climb_mps), gps_climb_lag_s(recorded.gps_alt_m,
+                                                                                          recorded.climb_mps)
+    print(f"\nrecording: {recording.row()}, GPS climb lag {lag_rec:.2f} s\nour SITL : {sim.row()}, GPS climb lag "
+          f"{lag:.2f} s")
     assert flight.duration_s > 110.0 and flight.engage_alt_m == pytest.approx(644.0, abs=1.0)
+    assert lag == pytest.approx(lag_rec, abs=0.05)  # the daemon's input is as old as it was on real ArduPlane
     assert result["link"]["missed_deadlines"] == 0
     # the flight controller flies on its own estimate, which carries a realistic error (real ArduPlane's EKF3 against
     # its simulator's truth in the recording: about 0.2 / 0.7 / 0.5 deg roll / pitch / yaw rms)
