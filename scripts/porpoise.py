@@ -1,0 +1,37 @@
+#!/usr/bin/env python3
+"""Print the skeleton's porpoise on real ArduPlane next to the same flight in our SITL (the 6-DOF ArduPilot plane
+flown by the emulator's ArduPlane loops, the real daemon in process), measured by one function.
+
+    scripts/porpoise.py [DATA_DIR] [--model AIRFRAME]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # studies/ is not installed: it lives in the checkout
+
+from studies.porpoise import gps_climb_lag_s, recorded_flight, same_failure, simulated_flight  # noqa: E402
+
+DATA = Path(os.environ.get("COMPANION_SHARED_DATA", ROOT.parent / "shared" / "data"))
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("data", nargs="?", type=Path, default=DATA)
+    ap.add_argument("--model", default="arduplane-sitl-plane")
+    args = ap.parse_args()
+    rec = recorded_flight(args.data / "arduplane-sitl-skeleton-hold.tlog")
+    with tempfile.TemporaryDirectory() as tmp:
+        sim, result = simulated_flight(Path(tmp), model=args.model)
+    r, s = rec.figures(), sim.figures()
+    print(f"recording (real ArduPlane): {r.row()}; GPS climb lag {gps_climb_lag_s(rec.gps_alt_m, rec.climb_mps):.2f} s")
+    print(f"our SITL ({args.model}): {s.row()}; GPS climb lag {gps_climb_lag_s(sim.gps_alt_m, sim.climb_mps):.2f} s")
+    why = same_failure(s, r)
+    print("same failure as the recording" if not why else "not the recording's failure: " + "; ".join(why))
+    print(f"FC estimate against the truth: {result['fc_estimate'].row()}")
+    print(f"speed factor {result['speed_factor']:.1f}x (daemon in process)")
