@@ -1,8 +1,10 @@
 """The flight controller proper: mode, arming, the companion's GUIDED setpoints and their lapse, the demands.
 
 :meth:`FlightController.control` runs once per loop (the demands: commanded axes while fresh, its own navigation
-otherwise; throttle slewed); :meth:`FlightController.surfaces` runs the attitude loop once per plant step. It sees
-the aircraft only through the :class:`Truth` it is handed (:meth:`observe`) and the trim it was set up with.
+otherwise; throttle slewed); :meth:`FlightController.surfaces` runs the attitude loop (once per plant step, or once
+per loop for a loop with its own rate). With an estimator (``estimator.py``) it flies and reports its own estimate,
+made from the sensor readings handed to :meth:`observe`; without one, the :class:`Truth` it is handed. Navigation
+still reads the truth (its own L1/TECS-like navigation is the next item).
 """
 
 from __future__ import annotations
