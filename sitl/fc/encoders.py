@@ -16,7 +16,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from companion.geo import LocalFrame
 from sitl.atmosphere import G0_MPS2, P0_PA
 from sitl.fc.controller import Demands
-from sitl.plant import Truth
+from sitl.fc.estimator import FcEstimate
+from sitl.plant import Surfaces, Truth
 from sitl.sensors import SensorReadings
 
 SERVO_TRIM_US = 1500
@@ -35,6 +36,8 @@ class Telemetry:
     throttle: float
     demands: Demands
     imu_bias: tuple[tuple[float, float, float], tuple[float, float, float]] = ((0.0,) * 3, (0.0,) * 3)  # FC's estimate
+    estimate: FcEstimate | None = None  # the flight controller's own; None: report the truth
+    surfaces: Surfaces | None = None  # what the attitude loop sent to the servos; None: the old picture below
 
 
 Encoder = Callable[[Telemetry, float], Any]
@@ -109,7 +112,7 @@ def scaled_pressure(x: Telemetry, t: float) -> Any:
 
 
 def vfr_hud(x: Telemetry, _t: float) -> Any:
-    s = x.truth
+    s = x.estimate or x.truth
     ground = math.hypot(s.vel_ned_mps[0], s.vel_ned_mps[1])
     heading = round(math.degrees(s.yaw_rad)) % 360
     return mavlink.MAVLink_vfr_hud_message(x.readings.airspeed_cas_mps or 0.0, ground, heading,
@@ -117,8 +120,10 @@ def vfr_hud(x: Telemetry, _t: float) -> Any:
 
 
 def global_position_int(x: Telemetry, t: float) -> Any:
-    s = x.truth
+    s = x.estimate or x.truth
     lat, lon, alt = x.frame.to_geodetic(s.north_m, s.east_m, s.down_m)
+    if x.estimate is not None:
+        alt = x.estimate.alt_msl_m  # the GPS height, dead-reckoned
     vn, ve, vd = s.vel_ned_mps
     hdg = round(math.degrees(s.yaw_rad) * 100) % 36000
     return mavlink.MAVLink_global_position_int_message(
@@ -127,19 +132,28 @@ def global_position_int(x: Telemetry, t: float) -> Any:
 
 
 def servo_output_raw(x: Telemetry, t: float) -> Any:
+    throttle = 1000 + round(x.throttle * 1000)
+    if x.surfaces is not None:  # the attitude loop's outputs, +-400 us = full travel (SERVOn_MIN/MAX 1100/1900)
+        sf = x.surfaces
+        aileron, elevator = SERVO_TRIM_US + round(400 * sf.aileron), SERVO_TRIM_US + round(400 * sf.elevator)
+        rudder = SERVO_TRIM_US + round(400 * sf.rudder)
+        return mavlink.MAVLink_servo_output_raw_message(round(t * 1e6) & 0xFFFFFFFF, 0, aileron, elevator, throttle,
+                                                        rudder, 0, 0, 0, 0)
     # the servo picture ArduPlane's recording shows: attitude error scaled to travel, throttle, rudder
     s, c = x.truth, x.demands
     aileron = SERVO_TRIM_US + int(400 * max(-1.0, min(1.0, (c.roll_rad - s.roll_rad) / 0.5)))
     elevator = SERVO_TRIM_US + int(400 * max(-1.0, min(1.0, (c.pitch_rad - s.pitch_rad) / 0.3)))
-    throttle = 1000 + round(x.throttle * 1000)
     rudder = SERVO_TRIM_US + round(400 * c.rudder)
     return mavlink.MAVLink_servo_output_raw_message(round(t * 1e6) & 0xFFFFFFFF, 0, aileron, elevator, throttle,
                                                     rudder, 0, 0, 0, 0)
 
 
 def attitude(x: Telemetry, t: float) -> Any:
-    s = x.truth
-    rates = x.readings.imu.gyro_frd_radps if x.readings.imu else (0.0, 0.0, 0.0)
+    s = x.estimate or x.truth
+    if x.estimate is not None:
+        rates = x.estimate.rates_frd_radps
+    else:
+        rates = x.readings.imu.gyro_frd_radps if x.readings.imu else (0.0, 0.0, 0.0)
     return mavlink.MAVLink_attitude_message(round(t * 1000), s.roll_rad, s.pitch_rad, s.yaw_rad, *rates)
 
 
