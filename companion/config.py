@@ -112,6 +112,70 @@ class LogConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class NavConfig:
+    """The navigation estimator and the INS filter's parameters (docs/navigation.md). Defaults from ArduPilot EKF3
+    (AP_NavEKF3.cpp) and PX4 EKF2 (ekf2_params.c), fixed-wing values where they differ."""
+
+    estimator: str = param("passthrough", choices=("passthrough", "ins_ekf"),
+                           doc="passthrough: newest GPS fix + the FC's attitude; ins_ekf: our INS error-state EKF")
+    compiled: bool = param(True, doc="run the filter's kernels compiled with numba when it is installed "
+                           "(the [fast] extra); else the plain numpy path")
+    imu_bias_corrected: bool = param(False, doc="the IMU input has its biases removed already (PX4 HIGHRES_IMU): "
+                                     "the bias states start near zero as residuals (initial sigmas x 0.1)")
+    gyro_noise_radps: float = param(0.015, lo=1e-5, hi=1.0, unit="rad/s", doc="gyro white noise (EKF3/EKF2)")
+    accel_noise_mps2: float = param(0.35, lo=1e-4, hi=10.0, unit="m/s^2", doc="accel white noise (EKF3/EKF2)")
+    gyro_bias_noise_radps2: float = param(1e-3, lo=0.0, hi=0.1, unit="rad/s^2", doc="gyro bias random walk")
+    accel_bias_noise_mps3: float = param(3e-3, lo=0.0, hi=1.0, unit="m/s^3", doc="accel bias random walk (EKF2)")
+    wind_noise_mps2: float = param(0.1, lo=0.0, hi=10.0, unit="m/s^2", doc="wind random walk (EKF3)")
+    baro_offset_noise_mps: float = param(0.05, lo=0.0, hi=5.0, unit="m/s",
+                                         doc="random walk of the baro height offset (weather, temperature)")
+    init_gyro_bias_sigma_radps: float = param(0.01, lo=1e-5, hi=0.5, unit="rad/s")
+    init_accel_bias_sigma_mps2: float = param(0.2, lo=1e-4, hi=5.0, unit="m/s^2")
+    init_wind_sigma_mps: float = param(5.0, lo=0.1, hi=30.0, unit="m/s")
+    init_att_sigma_rad: float = param(math.radians(3.0), key="init_att_sigma_deg", scale=DEG_TO_RAD, lo=0.1,
+                                      hi=30.0, unit="deg", doc="roll/pitch after levelling")
+    yaw_align_sigma_rad: float = param(math.radians(15.0), key="yaw_align_sigma_deg", scale=DEG_TO_RAD, lo=1.0,
+                                       hi=90.0, unit="deg", doc="yaw uncertainty when aligned to the GPS course")
+    yaw_align_speed_mps: float = param(5.0, lo=1.0, hi=50.0, unit="m/s",
+                                       doc="GPS ground speed above which the yaw is aligned to the course (EKF3)")
+    level_time_s: float = param(0.5, lo=0.05, hi=10.0, unit="s", doc="accelerometer averaging for levelling")
+    origin_fixes: int = param(10, lo=1, hi=600, doc="good fixes averaged into the origin (seed 1)")
+    origin_max_hdop: float = param(2.0, lo=0.5, hi=50.0, doc="a fix counts for the origin below this HDOP")
+    origin_min_satellites: int = param(7, lo=0, hi=64, doc="... and with at least this many satellites")
+    gps_delay_s: float = param(0.22, lo=0.0, hi=0.5, unit="s",
+                               doc="GPS measurement age at arrival (u-blox lag in AP_GPS; EKF3 caps it at 0.25)")
+    gps_pos_noise_m: float = param(0.5, lo=0.01, hi=50.0, unit="m", doc="floor under the reported hAcc (EKF3)")
+    gps_hgt_noise_m: float = param(0.7, lo=0.01, hi=50.0, unit="m", doc="floor under the reported vAcc")
+    gps_vel_noise_mps: float = param(0.5, lo=0.01, hi=10.0, unit="m/s", doc="floor under the reported sAcc (EKF3)")
+    gps_pos_gate: float = param(5.0, lo=1.0, hi=100.0, unit="sigma")
+    gps_vel_gate: float = param(5.0, lo=1.0, hi=100.0, unit="sigma")
+    gps_hgt_gate: float = param(5.0, lo=1.0, hi=100.0, unit="sigma")
+    gps_glitch_radius_m: float = param(25.0, lo=1.0, hi=1000.0, unit="m", doc="EKF3 GLITCH_RAD: reset variance "
+                                       "(radius/2)^2 after a rejection lasting gps_retry_s")
+    gps_retry_s: float = param(10.0, lo=0.5, hi=120.0, unit="s",
+                               doc="GPS rejected this long: reset position and velocity to it (EKF3 10 s with TAS)")
+    gps_timeout_s: float = param(2.0, lo=0.2, hi=30.0, unit="s",
+                                 doc="no GPS fused for this long: dead reckoning (on airspeed + wind if fused)")
+    lever_arm_frd_m: tuple[float, float, float] = param(
+        [0.0, 0.0, 0.0], unit="m", doc="GPS antenna position in the body frame from the IMU")
+    tas_noise_mps: float = param(1.4, lo=0.01, hi=20.0, unit="m/s", doc="EKF3/EKF2")
+    tas_gate: float = param(5.0, lo=1.0, hi=100.0, unit="sigma", doc="EKF2 5, EKF3 4")
+    tas_delay_s: float = param(0.1, lo=0.0, hi=0.5, unit="s")
+    min_airspeed_mps: float = param(5.0, lo=0.0, hi=50.0, unit="m/s",
+                                    doc="below this airspeed is not fused (on the ground)")
+    sideslip_noise_rad: float = param(math.sqrt(0.03), lo=0.01, hi=2.0, unit="rad",
+                                      doc="synthetic sideslip beta = 0 (EKF3: R = 0.03 rad^2)")
+    sideslip_gate: float = param(5.0, lo=1.0, hi=100.0, unit="sigma")
+    baro_noise_m: float = param(3.0, lo=0.01, hi=50.0, unit="m", doc="EKF3 3, EKF2 3.5")
+    baro_gate: float = param(5.0, lo=1.0, hi=100.0, unit="sigma")
+    baro_delay_s: float = param(0.06, lo=0.0, hi=0.5, unit="s", doc="EKF3")
+    max_dead_reckoning_s: float = param(60.0, lo=1.0, hi=3600.0, unit="s",
+                                        doc="dead reckoning longer than this: estimate unhealthy")
+    max_pos_sigma_m: float = param(100.0, lo=1.0, hi=1e4, unit="m",
+                                   doc="horizontal position sigma above this: estimate unhealthy")
+
+
+@dataclass(frozen=True, slots=True)
 class CompanionConfig:
     link: LinkConfig = field(default_factory=LinkConfig)
     streams: StreamConfig = field(default_factory=StreamConfig)
@@ -120,6 +184,7 @@ class CompanionConfig:
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     gps: GpsConfig = field(default_factory=GpsConfig)
     log: LogConfig = field(default_factory=LogConfig)
+    nav: NavConfig = field(default_factory=NavConfig)
 
 
 SECTIONS: dict[str, type[Any]] = {
@@ -130,6 +195,7 @@ SECTIONS: dict[str, type[Any]] = {
     "tracker": TrackerConfig,
     "gps": GpsConfig,
     "log": LogConfig,
+    "nav": NavConfig,
 }
 
 
