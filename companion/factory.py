@@ -10,7 +10,9 @@ from companion.config import CompanionConfig
 from companion.core import CompanionCore
 from companion.engage import Engagement
 from companion.guidance.hold import HeadingAltitudeHold
+from companion.nav import Estimator
 from companion.nav.gps_tracker import GpsTracker
+from companion.nav.ins_ekf import InsEkf
 from companion.nav.passthrough import PassThroughEstimator
 from companion.schedule import SetpointSchedule
 from companion.types import TrackerKind
@@ -18,11 +20,13 @@ from companion.types import TrackerKind
 
 def build_core(config: CompanionConfig) -> CompanionCore:
     control, tracker = config.control, config.tracker
-    estimator = PassThroughEstimator(
+    estimator: Estimator = PassThroughEstimator(
         max_gps_age_s=control.max_gps_age_s,
         max_attitude_age_s=control.max_attitude_age_s,
         max_airspeed_age_s=control.max_airspeed_age_s,
     )
+    if config.nav.estimator == "ins_ekf":
+        estimator = InsEkf(config.nav, max_airspeed_age_s=control.max_airspeed_age_s)
     return CompanionCore(
         estimator=estimator,
         guidance=HeadingAltitudeHold(config.hold),

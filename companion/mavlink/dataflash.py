@@ -56,8 +56,22 @@ def _open(path: Path) -> Any:
     return DFReader.DFReader_text(str(path))
 
 
+def _close(reader: Any) -> None:
+    for name in ("data_map", "filehandle"):  # the text reader has no close() of its own
+        handle = getattr(reader, name, None)
+        if handle is not None:
+            handle.close()
+
+
 def read_flight(path: Path | str) -> DataFlashFlight:
     reader = _open(Path(path))
+    try:
+        return _read(reader)
+    finally:
+        _close(reader)
+
+
+def _read(reader: Any) -> DataFlashFlight:
     samples: list[Sample] = []
     sim: list[tuple[float, ...]] = []
     att: list[tuple[float, ...]] = []

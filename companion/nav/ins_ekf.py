@@ -155,6 +155,11 @@ class InsEkf:
         """A copy of the (delayed) error-state covariance (18 x 18)."""
         return self._P.copy()
 
+    def delayed(self) -> tuple[int, F64, F64]:
+        """The filter proper at its delayed horizon: (time_us, nominal state, covariance), copies."""
+        x = self._xo if self._x is None else self._x
+        return self._t_d, x.copy(), self._P.copy()
+
     # ------------------------------------------------------------------ input
     def update(self, sample: Sample) -> None:
         if isinstance(sample, ImuSample):
