@@ -29,7 +29,7 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 from companion.config import NavConfig
 from companion.geo import LocalFrame
-from companion.nav.fuse_gps import GpsMeasurement, gps_measurement
+from companion.nav.fuse_gps import GpsMeasurement
 from companion.nav.ins_ekf import G_MPS2, InsEkf
 from companion.nav.ins_kernels import DBA, DBG, DP, DV, NE, PLAIN, TH, numba_available
 from companion.types import AirData, BaroSample, GpsFix, ImuSample
@@ -72,7 +72,7 @@ def median_us(fn: Callable[[], object], steps: int) -> float:
 def our_costs(cfg: NavConfig, steps: int) -> dict[str, float]:
     ekf = level_flight(cfg)
     k = ekf.kernels
-    t_d, x0, P0 = ekf.delayed()
+    _, x0, P0 = ekf.delayed()
     gyro, acc = np.array([0.001, -0.002, 0.003]), np.array([0.1, -0.05, -G_MPS2])
     x, P = x0.copy(), P0.copy()
 
@@ -155,20 +155,19 @@ def filterpy_costs(cfg: NavConfig, steps: int) -> dict[str, float]:
     out = {"IMU predict": median_us(f.predict, steps)}
     m: GpsMeasurement | None = ekf._gps
     assert m is not None
-    rows = [0, 1, 3, 4, 5]
 
     def h_jac(_x: np.ndarray) -> np.ndarray:
-        innov, H = np.empty(6), np.empty((6, NE))
+        innov, H = np.empty(5), np.empty((5, NE))
         PLAIN.gps_model(f.nominal, np.zeros(3), np.zeros(3), m.meas, 0.0, innov, H)
-        return H[rows]
+        return H
 
     def hx(_x: np.ndarray) -> np.ndarray:
-        innov, H = np.empty(6), np.empty((6, NE))
+        innov, H = np.empty(5), np.empty((5, NE))
         PLAIN.gps_model(f.nominal, np.zeros(3), np.zeros(3), m.meas, 0.0, innov, H)
-        return (m.meas - innov)[rows].reshape(5, 1)
+        return (m.meas - innov).reshape(5, 1)
 
     R = np.diag(m.var)
-    z = m.meas[rows].reshape(5, 1)
+    z = m.meas.reshape(5, 1)
 
     def gps() -> None:
         f.update(z, h_jac, hx, R=R)
@@ -176,7 +175,8 @@ def filterpy_costs(cfg: NavConfig, steps: int) -> dict[str, float]:
         # inject like ours (attitude multiplicatively) and reset the error state
         ang = dx[0:3]
         th = float(np.linalg.norm(ang))
-        dq = np.array([1.0, *(0.5 * ang)]) if th < 1e-9 else np.array([math.cos(th / 2), *(math.sin(th / 2) * ang / th)])
+        dq = (np.array([1.0, *(0.5 * ang)]) if th < 1e-9
+              else np.array([math.cos(th / 2), *(math.sin(th / 2) * ang / th)]))
         a, b = f.nominal[0:4], dq
         f.nominal[0:4] = [a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
                           a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
@@ -212,10 +212,9 @@ def main() -> None:
                   ("plain numpy", "numba")]
         print(f"| {name} | " + " | ".join("-" if v is None else f"{v:.1f}" for v in vals) + " | "
               + " | ".join(ratios) + " |")
-    for c in cols:
+    for c, v in cols.items():
         if c == "filterpy":
             continue
-        v = cols[c]
         share = (250 * v["IMU sample"] + 5 * v["GPS update"] + 10 * v["airspeed update"]
                  + 10 * 0.5 * v["GPS update"]) * 1e-6
         print(f"{c}: share of one core at 250 Hz IMU (+ 5 Hz GPS, 10 Hz airspeed, 10 Hz baro): {100 * share:.1f} %")

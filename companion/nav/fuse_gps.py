@@ -19,7 +19,6 @@ from companion.nav.ins_kernels import F64, NE, Kernels
 from companion.nav.origin import Origin
 from companion.types import GpsFix
 
-ROWS = np.array([0, 1, 3, 4, 5])  # of the kernel's (vn, ve, vd, pn, pe, pd): no vertical velocity from the fix
 GROUP_VEL, GROUP_POS, GROUP_HGT = 0.0, 1.0, 2.0
 GROUPS = np.array([GROUP_VEL, GROUP_VEL, GROUP_POS, GROUP_POS, GROUP_HGT])
 
@@ -27,7 +26,7 @@ GROUPS = np.array([GROUP_VEL, GROUP_VEL, GROUP_POS, GROUP_POS, GROUP_HGT])
 @dataclass(frozen=True, slots=True)
 class GpsMeasurement:
     time_valid_us: int
-    meas: F64  # (6,): vn, ve, vd (unused), pn, pe, pd about the origin
+    meas: F64  # (5,): vn, ve, pn, pe, pd about the origin
     var: F64  # (5,) noise variances of the fused rows
     speed_mps: float
     course_rad: float
@@ -44,15 +43,18 @@ def gps_measurement(fix: GpsFix, origin: Origin, cfg: NavConfig) -> GpsMeasureme
     pos_var = max(h_acc, cfg.gps_pos_noise_m) ** 2
     hgt_var = max(v_acc, cfg.gps_hgt_noise_m) ** 2
     vel_var = max(s_acc, cfg.gps_vel_noise_mps) ** 2
-    meas = np.array([speed * math.cos(course), speed * math.sin(course), 0.0, n, e, d])
+    meas = np.array([speed * math.cos(course), speed * math.sin(course), n, e, d])
     var = np.array([vel_var, vel_var, pos_var, pos_var, hgt_var])
     return GpsMeasurement(fix.time_us - round(cfg.gps_delay_s * 1e6), meas, var, speed, course)
 
 
+def gps_gates(cfg: NavConfig) -> F64:
+    return np.array([cfg.gps_vel_gate, cfg.gps_vel_gate, cfg.gps_pos_gate, cfg.gps_pos_gate, cfg.gps_hgt_gate])
+
+
 def gps_arrays(k: Kernels, x: F64, gyro: F64, lever: F64, m: GpsMeasurement, dt_ahead: float,
-               cfg: NavConfig) -> tuple[F64, F64, F64, F64, F64]:
-    """innovations, H, R, gates, groups of the five fused rows."""
-    innov, H = np.empty(6), np.empty((6, NE))
+               gates: F64) -> tuple[F64, F64, F64, F64, F64]:
+    """innovations, H, R, gates, groups of the five fused rows (``gates`` from :func:`gps_gates`)."""
+    innov, H = np.empty(5), np.empty((5, NE))
     k.gps_model(x, gyro, lever, m.meas, dt_ahead, innov, H)
-    gate = np.array([cfg.gps_vel_gate, cfg.gps_vel_gate, cfg.gps_pos_gate, cfg.gps_pos_gate, cfg.gps_hgt_gate])
-    return innov[ROWS], np.ascontiguousarray(H[ROWS]), m.var, gate, GROUPS
+    return innov, H, m.var, gates, GROUPS

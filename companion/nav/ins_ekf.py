@@ -38,7 +38,7 @@ from companion.config import NavConfig
 from companion.geo import euler_to_quat, quat_to_euler
 from companion.nav.fuse_airspeed import tas_arrays, tas_of
 from companion.nav.fuse_baro import baro_arrays
-from companion.nav.fuse_gps import GpsMeasurement, gps_arrays, gps_measurement
+from companion.nav.fuse_gps import GpsMeasurement, gps_arrays, gps_gates, gps_measurement
 from companion.nav.fuse_sideslip import sideslip_arrays
 from companion.nav.ins_kernels import DBA, DBB, DBG, DP, DV, DW, F64, NE, NX, PLAIN, TH, Kernels, compiled
 from companion.nav.origin import Origin, OriginAverager
@@ -94,6 +94,7 @@ class InsEkf:
                                 c.accel_bias_noise_mps3, c.wind_noise_mps2, c.baro_offset_noise_mps])
         self._var_min, self._var_max = variance_limits(c)
         self._lever = np.array([float(v) for v in c.lever_arm_frd_m])
+        self._gps_gates = gps_gates(c)
         self._horizon_us = round(max(c.gps_delay_s, c.tas_delay_s, c.baro_delay_s) * 1e6)
         self._cap = max(64, int(max(c.gps_delay_s, c.tas_delay_s, c.baro_delay_s) * 1000) + 64)
         self._max_air_age_us = round(max_airspeed_age_s * 1e6)
@@ -254,7 +255,7 @@ class InsEkf:
         x = np.zeros(NX)
         x[0:4] = euler_to_quat(roll, pitch, yaw)
         x[4:6] = m.meas[0:2]
-        x[7:10] = m.meas[3:6]
+        x[7:10] = m.meas[2:5]
         P = np.zeros((NE, NE))
         diag = np.empty(NE)
         bias_scale = 0.1 if c.imu_bias_corrected else 1.0
@@ -331,13 +332,14 @@ class InsEkf:
         c = self.cfg
         if not self._aligned and m.speed_mps >= c.yaw_align_speed_mps:
             self._align_yaw(m.course_rad)
-        arrays = gps_arrays(self.kernels, self._x, self._gyro_d, self._lever, m, dt_ahead, c)
+        arrays = gps_arrays(self.kernels, self._x, self._gyro_d, self._lever, m, dt_ahead, self._gps_gates)
         innov = arrays[0]
         ratio, ok = self._fuse(arrays)
         r = self._ratios
-        r["gps_vel"], r["gps_pos"], r["gps_hgt"] = max(ratio[0], ratio[1]), max(ratio[2], ratio[3]), ratio[4]
-        for name, v in zip(("gps_vn", "gps_ve", "gps_pn", "gps_pe", "gps_pd"), innov, strict=True):
-            self._innov[name] = float(v)
+        rl, il = ratio.tolist(), innov.tolist()
+        r["gps_vel"], r["gps_pos"], r["gps_hgt"] = max(rl[0], rl[1]), max(rl[2], rl[3]), rl[4]
+        for name, v in zip(("gps_vn", "gps_ve", "gps_pn", "gps_pe", "gps_pd"), il, strict=True):
+            self._innov[name] = v
         t = m.time_valid_us
         if ok.any():
             self._last_gps_fused_us = t
@@ -362,10 +364,10 @@ class InsEkf:
             P[i, :] = 0.0
             P[:, i] = 0.0
             if i in (DP, DP + 1):
-                x[7 + i - DP] = m.meas[3 + i - DP]
+                x[7 + i - DP] = m.meas[2 + i - DP]
                 P[i, i] = var[DP]
             elif i == DP + 2:
-                x[9] = m.meas[5]
+                x[9] = m.meas[4]
                 P[i, i] = max(m.var[4], 1.0)
             else:
                 x[4 + i - DV] = m.meas[i - DV]

@@ -252,10 +252,11 @@ def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
 
     @jit
     def gps_model(x: F64, gyro: F64, lever: F64, meas: F64, dt_ahead: float, innov: F64, H: F64) -> None:
-        """GPS NED velocity (0:3) and position (3:6) at the antenna, lever arm ``lever`` (body, m).
+        """GPS NE velocity (rows 0:2) and NED position (rows 2:5) at the antenna, lever arm ``lever`` (body, m).
 
-        y_pos = p + R l, y_vel = v + R (w x l); H as Sola/Groves: d/dtheta -R[l]x and -R[w x l]x, d/dbg R[l]x.
-        ``dt_ahead`` = t_measurement - t_state (s, small): the predicted position is moved by v dt_ahead.
+        ``meas`` = (vn, ve, pn, pe, pd). y_pos = p + R l, y_vel = v + R (w x l); H as Sola/Groves: d/dtheta
+        -R[l]x and -R[w x l]x, d/dbg R[l]x. ``dt_ahead`` = t_measurement - t_state (s, small): the predicted
+        position is moved by v dt_ahead. GPS_RAW_INT has no vertical velocity, so there is no vd row.
         """
         r = dcm(x[0:4])
         w = gyro - x[10:13]
@@ -269,16 +270,18 @@ def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
         h_th_p = -(r @ skew(lever))
         h_bg_v = r @ skew(lever)
         H[:, :] = 0.0
-        for i in range(3):
+        for i in range(2):
             innov[i] = meas[i] - vel[i]
-            innov[3 + i] = meas[3 + i] - pos[i]
             H[i, DV + i] = 1.0
-            H[3 + i, DP + i] = 1.0
-            H[3 + i, DV + i] = dt_ahead
             for j in range(3):
                 H[i, TH + j] = h_th_v[i, j]
                 H[i, DBG + j] = h_bg_v[i, j]
-                H[3 + i, TH + j] = h_th_p[i, j]
+        for i in range(3):
+            innov[2 + i] = meas[2 + i] - pos[i]
+            H[2 + i, DP + i] = 1.0
+            H[2 + i, DV + i] = dt_ahead
+            for j in range(3):
+                H[2 + i, TH + j] = h_th_p[i, j]
 
     @jit
     def tas_model(x: F64, tas: float, innov: F64, H: F64) -> float:

@@ -44,9 +44,8 @@ def fly(sc: Scenario, cfg: NavConfig = BASE, every_us: int = 200_000,
     ekf = InsEkf(cfg)
     rows: list[tuple[float, ...]] = []
     nees, var_pn, diag, pos_out = [], [], [], []
-    for s in smp:
-        if inject and isinstance(s, GpsFix) and s.time_us in inject:
-            s = inject[s.time_us]
+    for sample in smp:
+        s = inject[sample.time_us] if inject and isinstance(sample, GpsFix) and sample.time_us in inject else sample
         ekf.update(s)
         if not isinstance(s, ImuSample) or s.time_us % every_us or not ekf.initialised:
             continue
@@ -183,7 +182,7 @@ def test_innovation_gating_rejects_a_10_sigma_outlier() -> None:
     smp, _ = ins_sim.samples(sc)
     t_bad = next(s.time_us for s in smp if isinstance(s, GpsFix) and s.time_us > 40_000_000)
     bad = next(s for s in smp if isinstance(s, GpsFix) and s.time_us == t_bad)
-    lat, lon, h = FRAME.to_geodetic(*np.add(FRAME.to_ned(bad.lat_deg, bad.lon_deg, bad.alt_msl_m), [5.0, 0, 0]))
+    lat, lon, _ = FRAME.to_geodetic(*np.add(FRAME.to_ned(bad.lat_deg, bad.lon_deg, bad.alt_msl_m), [5.0, 0, 0]))
     outlier = {t_bad: dataclasses.replace(bad, lat_deg=lat, lon_deg=lon)}  # 5 m north: 10 sigma of 0.5 m
     clean = fly(sc, every_us=20_000)
     dirty = fly(sc, every_us=20_000, inject=outlier)
@@ -196,7 +195,8 @@ def test_innovation_gating_rejects_a_10_sigma_outlier() -> None:
     # accepted, the outlier pulls it by most of a metre
     moved = float(np.max(np.abs(dirty.pos_err[:, 0] - clean.pos_err[:, 0])))
     pulled = float(np.max(np.abs(ungated.pos_err[:, 0] - clean.pos_err[:, 0])))
-    assert moved < 0.3 < 0.8 < pulled, (moved, pulled)
+    assert moved < 0.3, moved
+    assert pulled > 0.8, pulled
 
 
 def test_imu_at_25_and_250_hz() -> None:
