@@ -30,11 +30,13 @@ class GpsMeasurement:
     var: F64  # (5,) noise variances of the fused rows
     speed_mps: float
     course_rad: float
+    has_velocity: bool  # False for a fix without ground speed and course (NMEA GGA without RMC): position only
 
 
 def gps_measurement(fix: GpsFix, origin: Origin, cfg: NavConfig) -> GpsMeasurement:
     """The fix in the local frame with its noise; valid ``gps_delay_s`` before it arrived."""
     n, e, d = origin.frame.to_ned(fix.lat_deg, fix.lon_deg, fix.alt_msl_m + origin.geoid_sep_m)
+    has_velocity = fix.ground_speed_mps is not None and fix.course_rad is not None
     speed = fix.ground_speed_mps or 0.0
     course = fix.course_rad or 0.0
     h_acc = fix.h_acc_m if fix.h_acc_m is not None else (fix.hdop if fix.hdop is not None else cfg.gps_pos_noise_m)
@@ -45,7 +47,7 @@ def gps_measurement(fix: GpsFix, origin: Origin, cfg: NavConfig) -> GpsMeasureme
     vel_var = max(s_acc, cfg.gps_vel_noise_mps) ** 2
     meas = np.array([speed * math.cos(course), speed * math.sin(course), n, e, d])
     var = np.array([vel_var, vel_var, pos_var, pos_var, hgt_var])
-    return GpsMeasurement(fix.time_us - round(cfg.gps_delay_s * 1e6), meas, var, speed, course)
+    return GpsMeasurement(fix.time_us - round(cfg.gps_delay_s * 1e6), meas, var, speed, course, has_velocity)
 
 
 def gps_gates(cfg: NavConfig) -> F64:
@@ -54,7 +56,10 @@ def gps_gates(cfg: NavConfig) -> F64:
 
 def gps_arrays(k: Kernels, x: F64, gyro: F64, lever: F64, m: GpsMeasurement, dt_ahead: float,
                gates: F64) -> tuple[F64, F64, F64, F64, F64]:
-    """innovations, H, R, gates, groups of the five fused rows (``gates`` from :func:`gps_gates`)."""
+    """innovations, H, R, gates, groups of the fused rows (``gates`` from :func:`gps_gates`): all five, or the
+    three position rows of a fix without velocity."""
     innov, H = np.empty(5), np.empty((5, NE))
     k.gps_model(x, gyro, lever, m.meas, dt_ahead, innov, H)
+    if not m.has_velocity:
+        return innov[2:], H[2:], m.var[2:], gates[2:], GROUPS[2:]
     return innov, H, m.var, gates, GROUPS

@@ -50,6 +50,7 @@ MAX_IMU_GAP_S = 0.25
 OBS_GPS, OBS_TAS, OBS_BARO = 0, 1, 2
 FROZEN_BEFORE_YAW = (TH + 2, DBA, DBA + 1)
 UNALIGNED_YAW_VAR = 1.0  # rad^2, held while the yaw is frozen
+NO_VELOCITY_VAR = 30.0 ** 2  # (m/s)^2, initial velocity variance from a fix that reports no velocity
 AIDING_NONE, AIDING_AIRSPEED, AIDING_GPS = 0.0, 1.0, 2.0
 AIDING_NAMES = {AIDING_NONE: "none", AIDING_AIRSPEED: "airspeed", AIDING_GPS: "gps"}
 # unhealthy_code in diagnostics: index into this tuple
@@ -261,7 +262,7 @@ class InsEkf:
         bias_scale = 0.1 if c.imu_bias_corrected else 1.0
         diag[TH:TH + 3] = c.init_att_sigma_rad ** 2
         diag[TH + 2] = c.yaw_align_sigma_rad ** 2 if self._aligned else UNALIGNED_YAW_VAR
-        diag[DV:DV + 2] = m.var[0]
+        diag[DV:DV + 2] = m.var[0] if m.has_velocity else NO_VELOCITY_VAR
         diag[DV + 2] = 4.0 * m.var[0]
         diag[DP:DP + 2] = m.var[2]
         diag[DP + 2] = m.var[4]
@@ -330,11 +331,13 @@ class InsEkf:
     def _fuse_gps(self, m: GpsMeasurement, dt_ahead: float) -> None:
         assert self._x is not None
         c = self.cfg
-        if not self._aligned and m.speed_mps >= c.yaw_align_speed_mps:
+        if not self._aligned and m.has_velocity and m.speed_mps >= c.yaw_align_speed_mps:
             self._align_yaw(m.course_rad)
         arrays = gps_arrays(self.kernels, self._x, self._gyro_d, self._lever, m, dt_ahead, self._gps_gates)
         innov = arrays[0]
         ratio, ok = self._fuse(arrays)
+        if not m.has_velocity:  # position rows only: pad the velocity pair as not fused
+            innov, ratio, ok = (np.concatenate([np.zeros(2), a]) for a in (innov, ratio, ok))
         r = self._ratios
         rl, il = ratio.tolist(), innov.tolist()
         r["gps_vel"], r["gps_pos"], r["gps_hgt"] = max(rl[0], rl[1]), max(rl[2], rl[3]), rl[4]
@@ -358,7 +361,7 @@ class InsEkf:
         """EKF3's reset after a long rejection: the state to the GPS, its variance (GLITCH_RAD / 2)^2."""
         assert self._x is not None
         x, P = self._x, self._P
-        idx = [DP, DP + 1, DV, DV + 1] if horizontal else [DP + 2]
+        idx = ([DP, DP + 1] + ([DV, DV + 1] if m.has_velocity else [])) if horizontal else [DP + 2]
         var = {DP: (0.5 * self.cfg.gps_glitch_radius_m) ** 2, DV: m.var[0]}
         for i in idx:
             P[i, :] = 0.0

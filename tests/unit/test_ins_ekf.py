@@ -234,3 +234,22 @@ def test_build_core_picks_the_filter_only_when_configured() -> None:
     assert results[-1].time_us == smp[-1].time_us
     with_diag = [r for r in results if r.nav is not None][-1]
     assert with_diag.diagnostics["nav.aiding"] == 2.0 and "nav.tr_gps_pos" in with_diag.diagnostics
+
+
+def test_a_fix_without_velocity_fuses_its_position_only() -> None:
+    smp, _ = ins_sim.samples(Scenario(duration_s=30.0, turns=()))
+    ekf = InsEkf(BASE)
+    for s in smp:
+        ekf.update(s)
+    before = ekf.diagnostics()["gps_rejected"]
+    t = smp[-1].time_us
+    lat, lon, alt = FRAME.to_geodetic(*ins_sim.truth(Scenario(duration_s=30.0, turns=())).pos_ned_m[30_000 - 200])
+    # an NMEA GGA without RMC: no ground speed, no course; a zero velocity here would be a 20 m/s lie
+    ekf.update(GpsFix(t + 1, 3, lat, lon, alt, None, None, 12, 0.8, None))
+    for k in range(1, 30):
+        ekf.update(ImuSample(t + k * 20_000, (0.0, 0.0, -ins_sim.G), (0.0, 0.0, 0.0)))
+    x = ekf.state()
+    assert math.hypot(x[4], x[5]) == pytest.approx(20.0, abs=0.3)
+    d = ekf.diagnostics()
+    assert d["gps_rejected"] == before  # the position was fused
+    assert d["tr_gps_vel"] == 0.0  # and no velocity was tested (a zero velocity would score ~1600 here)
