@@ -4,7 +4,9 @@
 readable reference, :data:`PLAIN`), ``numba.njit`` the compiled one (:func:`compiled`, built on first use, only if
 numba is installed: the ``[fast]`` extra). Both run the same source, so their results agree to rounding (a test
 holds them to 1e-9 relative). Only numpy operations numba supports are used: explicit loops where numpy would
-allocate, no fancy indexing, no keyword arguments between kernels.
+allocate, no fancy indexing, no keyword arguments between kernels. Reductions go through ``@`` (BLAS in both
+paths), which keeps the two bit-identical today; ``np.sum`` sums pairwise in numpy and in order in numba, which
+alone moved small cross-covariances by ~1e-9 relative when tried.
 
 Layout (Sola 2017, arXiv:1711.02508, sections 5-7; the error attitude is in the body frame, q_true = q x q{dtheta}):
 
@@ -220,25 +222,16 @@ def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
                     ok = 0.0
             accepted[i] = ok
         dx = np.zeros(NE)
+        free = 1.0 - frozen
         n_fused = 0
         for i in range(m):
             if accepted[i] < 0.5:
                 continue
-            h = H[i].copy()
-            for j in range(NE):
-                if frozen[j] > 0.5:
-                    h[j] = 0.0
-            ph = P @ H[i]
-            for j in range(NE):
-                if frozen[j] > 0.5:
-                    ph[j] = 0.0
+            h = H[i] * free
+            ph = (P @ H[i]) * free
             s = H[i] @ ph + R[i]
             k = ph / s
-            bad = False
-            for j in range(NE):
-                if P[j, j] - k[j] * ph[j] < 0.0:
-                    bad = True
-            if bad:
+            if np.any(np.diag(P) - k * ph < 0.0):
                 accepted[i] = 0.0
                 continue
             e = innov[i] - h @ dx

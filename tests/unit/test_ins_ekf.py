@@ -232,6 +232,12 @@ def test_build_core_picks_the_filter_only_when_configured() -> None:
     navs = [r.nav for r in results if r.nav is not None]
     assert navs and navs[-1].source == "ins_ekf" and navs[-1].healthy
     assert results[-1].time_us == smp[-1].time_us
+    # the setpoint schedule runs on the IMU clock: an estimate on IMU samples only, at the 25 Hz setpoint rate
+    imu_times = {s.time_us for s in smp if isinstance(s, ImuSample)}
+    nav_times = [r.time_us for r in results if r.nav is not None]
+    assert set(nav_times) <= imu_times
+    rate = (len(nav_times) - 1) / ((nav_times[-1] - nav_times[0]) * 1e-6)
+    assert rate == pytest.approx(25.0, rel=0.02)
     with_diag = [r for r in results if r.nav is not None][-1]
     assert with_diag.diagnostics["nav.aiding"] == 2.0 and "nav.tr_gps_pos" in with_diag.diagnostics
 
