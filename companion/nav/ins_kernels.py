@@ -110,15 +110,17 @@ def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
     @jit
     def nominal_step(x: F64, gyro: F64, accel: F64, dt: float, g: float) -> None:
         """Advance the nominal state in place by one IMU interval (rates already averaged over it)."""
-        w = gyro - x[10:13]
-        a = accel - x[13:16]
+        wdt, a = np.empty(3), np.empty(3)
+        for i in range(3):  # element loops, not array expressions: numba compiles these much faster
+            wdt[i] = (gyro[i] - x[10 + i]) * dt
+            a[i] = accel[i] - x[13 + i]
         r = dcm(x[0:4])
         acc = r @ a
         acc[2] += g
         for i in range(3):
             x[7 + i] += x[4 + i] * dt + 0.5 * acc[i] * dt * dt
             x[4 + i] += acc[i] * dt
-        q = quat_mul(x[0:4], quat_from_rotvec(w * dt))
+        q = quat_mul(x[0:4], quat_from_rotvec(wdt))
         n = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         for i in range(4):
             x[i] = q[i] / n
@@ -127,7 +129,10 @@ def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
     def constrain(P: F64, var_min: F64, var_max: F64) -> None:
         """Symmetrise P (average of the triangles) and hold every variance within [var_min, var_max]."""
         n = P.shape[0]
-        P[:, :] = 0.5 * (P + P.T)
+        # in place, no array expression: numba compiles those slowly (6 s for this kernel on this machine)
+        pt = P.T.copy()
+        P += pt
+        P *= 0.5
         d = np.diag(P).copy()
         for i in range(n):
             if d[i] < var_min[i]:
@@ -135,8 +140,9 @@ def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
             elif d[i] > var_max[i]:
                 # scale the row and column so correlations are kept while the variance is capped
                 s = np.sqrt(var_max[i] / d[i])
-                P[i, :] *= s
-                P[:, i] *= s
+                for j in range(n):
+                    P[i, j] *= s
+                    P[j, i] *= s
 
     @jit
     def predict(x: F64, P: F64, gyro: F64, accel: F64, dt: float, g: float, noise: F64, var_min: F64,
@@ -146,8 +152,10 @@ def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
         ``frozen`` (18, 0 or 1): states held out of the estimate (yaw and horizontal accel bias before the yaw is
         aligned): their cross-covariances are zeroed and their variance is held, so no fusion moves them.
         """
-        w = gyro - x[10:13]
-        a = accel - x[13:16]
+        w, a = np.empty(3), np.empty(3)
+        for i in range(3):
+            w[i] = gyro[i] - x[10 + i]
+            a[i] = accel[i] - x[13 + i]
         r = dcm(x[0:4])
         F = np.eye(NE)
         # dtheta: R^T{w dt} ~ I - [w dt]x, and -I dt from the gyro bias
@@ -222,21 +230,29 @@ def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
                     ok = 0.0
             accepted[i] = ok
         dx = np.zeros(NE)
-        free = 1.0 - frozen
         n_fused = 0
+        h, k = np.empty(NE), np.empty(NE)
         for i in range(m):
             if accepted[i] < 0.5:
                 continue
-            h = H[i] * free
-            ph = (P @ H[i]) * free
+            ph = P @ H[i]
+            for j in range(NE):  # frozen states: no gain
+                f = 1.0 - frozen[j]
+                h[j] = H[i, j] * f
+                ph[j] *= f
             s = H[i] @ ph + R[i]
-            k = ph / s
-            if np.any(np.diag(P) - k * ph < 0.0):
+            bad = False
+            for j in range(NE):
+                k[j] = ph[j] / s
+                bad = bad or P[j, j] - k[j] * ph[j] < 0.0
+            if bad:
                 accepted[i] = 0.0
                 continue
             e = innov[i] - h @ dx
-            dx += k * e
-            P -= np.outer(k, ph)
+            for j in range(NE):
+                dx[j] += k[j] * e
+            kph = np.outer(k, ph)
+            P -= kph
             n_fused += 1
         if n_fused > 0:
             constrain(P, var_min, var_max)
@@ -252,29 +268,33 @@ def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
         position is moved by v dt_ahead. GPS_RAW_INT has no vertical velocity, so there is no vd row.
         """
         r = dcm(x[0:4])
-        w = gyro - x[10:13]
+        w = np.empty(3)
+        for i in range(3):
+            w[i] = gyro[i] - x[10 + i]
         wl = np.empty(3)
         wl[0] = w[1] * lever[2] - w[2] * lever[1]
         wl[1] = w[2] * lever[0] - w[0] * lever[2]
         wl[2] = w[0] * lever[1] - w[1] * lever[0]
-        vel = x[4:7] + r @ wl
-        pos = x[7:10] + r @ lever + x[4:7] * dt_ahead
-        h_th_v = -(r @ skew(wl))
-        h_th_p = -(r @ skew(lever))
+        rwl, rl = r @ wl, r @ lever
+        h_th_v = r @ skew(wl)  # negated below
         h_bg_v = r @ skew(lever)
+        vel, pos = np.empty(3), np.empty(3)
+        for i in range(3):
+            vel[i] = x[4 + i] + rwl[i]
+            pos[i] = x[7 + i] + rl[i] + x[4 + i] * dt_ahead
         H[:, :] = 0.0
         for i in range(2):
             innov[i] = meas[i] - vel[i]
             H[i, DV + i] = 1.0
             for j in range(3):
-                H[i, TH + j] = h_th_v[i, j]
+                H[i, TH + j] = -h_th_v[i, j]
                 H[i, DBG + j] = h_bg_v[i, j]
         for i in range(3):
             innov[2 + i] = meas[2 + i] - pos[i]
             H[2 + i, DP + i] = 1.0
             H[2 + i, DV + i] = dt_ahead
             for j in range(3):
-                H[2 + i, TH + j] = h_th_p[i, j]
+                H[2 + i, TH + j] = -h_bg_v[i, j]  # -R[l]x
 
     @jit
     def tas_model(x: F64, tas: float, innov: F64, H: F64) -> float:
