@@ -7,6 +7,7 @@ nobody believes a mission or a fault was flown when it was not. docs/scenarios.m
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -130,7 +131,14 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
             raise ConfigError(f"{path}: pass.{key}: not a metric; known: {', '.join(sorted(metric_keys))}")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: pass.{key} = {value!r}: not a number")
+        if not math.isfinite(value):
+            raise ConfigError(f"{path}: pass.{key} = {value!r}: not a finite number (a NaN or infinite limit "
+                              "would pass anything)")
         thresholds[key] = float(value)
+    meta = sections["scenario"]
+    if meta.duration_s <= meta.settle_s:
+        raise ConfigError(f"{path}: scenario.duration_s = {meta.duration_s:g} is not longer than scenario.settle_s = "
+                          f"{meta.settle_s:g}: nothing would be measured")
     return Scenario(path=path, thresholds=thresholds, **sections)
 
 

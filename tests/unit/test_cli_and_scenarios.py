@@ -32,6 +32,11 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
         ("[scenario]\nname='x'\n[sensors.gps]\nrate_hz=0\n", "sensors.gps.rate_hz = 0.0: below the minimum"),
         ("[sensors.gps]\nrate_hz=5\n", "the [scenario] section is required"),
         ("[scenario]\nname='x'\n[weather]\n", "unknown section [weather]"),
+        ("[scenario]\nname='x'\n[pass]\nalt_err_max_m=nan\n", "pass.alt_err_max_m = nan: not a finite number"),
+        ("[scenario]\nname='x'\n[pass]\nspeed_factor=-inf\n", "pass.speed_factor = -inf: not a finite number"),
+        ("[scenario]\nname='x'\n[pass]\nalt_err_max_m=inf\n", "pass.alt_err_max_m = inf: not a finite number"),
+        ("[scenario]\nname='x'\nduration_s=30\nsettle_s=30\n", "scenario.duration_s = 30 is not longer than"),
+        ("[scenario]\nname='x'\nduration_s=10\n", "scenario.duration_s = 10 is not longer than scenario.settle_s = 30"),
     ],
 )
 def test_scenarios_refuse_what_they_do_not_implement(tmp_path: Path, text: str, message: str) -> None:
