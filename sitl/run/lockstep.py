@@ -30,6 +30,7 @@ DEADLINE_S = 1.0
 STARTUP_TIMEOUT_S = 60.0
 TRUTH_EVERY = 5  # loops: 10 Hz
 PROGRESS_EVERY_S = 10.0
+KEEP_SENT = 2000  # ATTITUDE send times kept (40 s at 50 Hz); a setpoint answering an older one is stale
 
 __all__ = ["DEADLINE_S", "Runner", "SitlError"]
 
@@ -51,6 +52,8 @@ class Runner:
         self._att_sent_wall: dict[int, float] = {}
         self._timesync_answered = 0
         self.missed_deadlines = 0
+        self.stale_setpoints = 0
+        self.daemon_died_at_s: float | None = None
         self.daemon_heard = False
         self._stop = False
 
@@ -92,8 +95,13 @@ class Runner:
             if stats.set_attitude_targets > accepted_before:
                 self.metrics.engaged(t)
                 sent = self._att_sent_wall.get(int(msg.time_boot_ms))
-                latency = (time.monotonic() - sent) * 1000.0 if sent is not None else None
-                self.metrics.setpoint(t, latency)
+                latency_s = time.monotonic() - sent if sent is not None else None
+                # stale: it answers a sample older than the deadline (in wall or simulated time), or one so old
+                # that we no longer hold it; such a setpoint is a miss, not a setpoint with a fine latency
+                stale = latency_s is None or latency_s > DEADLINE_S or t - msg.time_boot_ms / 1000.0 > DEADLINE_S
+                if stale:
+                    self.stale_setpoints += 1
+                self.metrics.setpoint(t, None if latency_s is None else latency_s * 1000.0, stale=stale)
         else:
             self.sim.server.handle(msg, t)
         return False
@@ -148,13 +156,18 @@ class Runner:
         with open(self.out / "truth.csv", "w", newline="", encoding="utf-8") as tf:
             truth = TruthWriter(tf)
             while sim.loop < n_loops and not self._stop:
+                if not self.port.alive():  # noticed within one loop; the flight ends here, as a failure
+                    self.daemon_died_at_s = sim.time_s
+                    log.error("t=%.2f s: the %s died (exit code %s); the flight ends here", sim.time_s,
+                              self.port.description, self.port.exit_code())
+                    break
                 msgs = sim.step()
                 t = sim.time_s
                 for m in msgs:
                     if m.get_type() == "ATTITUDE":
                         self._att_sent_wall[m.time_boot_ms] = time.monotonic()
-                if len(self._att_sent_wall) > 500:
-                    for key in sorted(self._att_sent_wall)[:250]:
+                if len(self._att_sent_wall) > KEEP_SENT:  # the oldest half: far older than the deadline
+                    for key in sorted(self._att_sent_wall)[:KEEP_SENT // 2]:
                         del self._att_sent_wall[key]
                 ts1 = sim.loop
                 self._send([*msgs, sim.server.timesync_request(ts1)])
@@ -197,7 +210,11 @@ class Runner:
     def _write_results(self, flight_wall_s: float, startup_s: float, daemon_code: int | None) -> dict[str, Any]:
         stats = self.sim.fc.stats
         failures = []
-        if daemon_code not in (None, 0, -signal.SIGTERM):
+        if self.daemon_died_at_s is not None:
+            last_words = (self.port.log_tail().strip().splitlines() or ["(no log)"])[-1]
+            failures.append(f"the companion daemon died at t = {self.daemon_died_at_s:.2f} s "
+                            f"(exit code {daemon_code}): {last_words}")
+        elif daemon_code not in (None, 0, -signal.SIGTERM):
             failures.append(f"the companion daemon exited with {daemon_code}")
         if self._stop:
             failures.append("interrupted")
@@ -205,7 +222,9 @@ class Runner:
             "startup_wall_s": startup_s,
             "companion": self.port.description,
             "link": {
-                "missed_deadlines": self.missed_deadlines,
+                "missed_deadlines": self.missed_deadlines + self.stale_setpoints,
+                "unanswered_loops": self.missed_deadlines,
+                "stale_setpoints": self.stale_setpoints,
                 "timesync_answers": self._timesync_answered,
                 "interval_requests": stats.interval_requests,
                 "intervals_denied": stats.intervals_denied,
@@ -215,6 +234,7 @@ class Runner:
                 "mode_changes": [[round(t, 2), m] for t, m in stats.mode_changes],
             },
             "daemon_exit_code": daemon_code,
+            "daemon_died_at_s": self.daemon_died_at_s,
         }
         result = self.metrics.result(
             scenario=self.sc.scenario.name, seed=self.sc.scenario.seed, sim_time_s=self.sim.time_s,

@@ -17,7 +17,8 @@ NAV_KEYS = ("pos_err_h_rms_m", "pos_err_v_rms_m", "vel_err_rms_mps", "roll_err_r
             "yaw_err_rms_deg", "wind_err_rms_mps", "gps_err_h_rms_m")
 GUIDANCE_KEYS = ("xtrack_rms_m", "xtrack_max_m", "alt_err_rms_m", "airspeed_err_rms_mps", "waypoints_reached",
                  "waypoints_total", "heading_err_rms_deg", "heading_err_max_deg", "alt_err_max_m")
-CONTROL_KEYS = ("setpoint_rate_hz", "setpoint_latency_p50_ms", "setpoint_latency_p99_ms", "rudder_max_abs")
+CONTROL_KEYS = ("setpoint_rate_hz", "setpoint_latency_p50_ms", "setpoint_latency_p99_ms", "setpoint_latency_max_ms",
+                "setpoint_gap_max_s", "setpoints_stale", "rudder_max_abs")
 TOP_KEYS = ("sim_time_s", "wall_time_s", "speed_factor")
 METRIC_KEYS = frozenset(NAV_KEYS + GUIDANCE_KEYS + CONTROL_KEYS + TOP_KEYS)
 AT_LEAST = frozenset({"setpoint_rate_hz", "speed_factor", "waypoints_reached"})  # thresholds that are minimums
@@ -42,6 +43,9 @@ class MetricsRecorder:
     rudder: list[float] = field(default_factory=list)
     latencies_ms: list[float] = field(default_factory=list)
     setpoints_in_window: int = 0
+    setpoints_stale: int = 0  # in the window: answers to samples older than the deadline (misses, not setpoints)
+    last_setpoint_s: float | None = None  # the newest fresh setpoint in the window
+    gap_max_s: float = 0.0
     window_start_s: float | None = None
     window_end_s: float | None = None
 
@@ -67,11 +71,25 @@ class MetricsRecorder:
         if self.in_window(t):
             self.gps_err_h.append(err_h_m)
 
-    def setpoint(self, t: float, latency_ms: float | None) -> None:
-        if self.in_window(t):
-            self.setpoints_in_window += 1
-            if latency_ms is not None:
-                self.latencies_ms.append(latency_ms)
+    def setpoint(self, t: float, latency_ms: float | None, *, stale: bool = False) -> None:
+        """One accepted setpoint at simulated time ``t``. A stale one (it answers a sample older than the deadline,
+        e.g. replayed after the daemon was paused) is a miss: it closes no gap and does not count in the rate; its
+        latency, when known, still counts (it is what the aircraft got)."""
+        if not self.in_window(t):
+            return
+        if latency_ms is not None:
+            self.latencies_ms.append(latency_ms)
+        if stale:
+            self.setpoints_stale += 1
+            return
+        self.setpoints_in_window += 1
+        self._gap_to(t)
+        self.last_setpoint_s = t
+
+    def _gap_to(self, t: float) -> None:
+        since = self.last_setpoint_s if self.last_setpoint_s is not None else self.window_start_s
+        if since is not None:
+            self.gap_max_s = max(self.gap_max_s, t - since)
 
     def result(self, *, scenario: str, seed: int, sim_time_s: float, wall_time_s: float,
                thresholds: dict[str, float], extra_failures: list[str], extra: dict[str, Any]) -> dict[str, Any]:
@@ -88,10 +106,15 @@ class MetricsRecorder:
             heading_err_max_deg=_max_abs(self.heading_err_deg),
         )
         lat = self.latencies_ms
+        if end is not None:
+            self._gap_to(end)  # a daemon that fell silent before the end has a gap up to the end
         control = {
             "setpoint_rate_hz": self.setpoints_in_window / span if span > 0 else None,
             "setpoint_latency_p50_ms": float(np.percentile(lat, 50)) if lat else None,
             "setpoint_latency_p99_ms": float(np.percentile(lat, 99)) if lat else None,
+            "setpoint_latency_max_ms": float(np.max(lat)) if lat else None,
+            "setpoint_gap_max_s": self.gap_max_s if span > 0 else None,
+            "setpoints_stale": self.setpoints_stale if span > 0 else None,
             "rudder_max_abs": _max_abs(self.rudder),
         }
         out: dict[str, Any] = {

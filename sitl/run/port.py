@@ -19,9 +19,10 @@ import signal
 import socket
 import subprocess
 import sys
+import traceback
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, BinaryIO, Protocol
 
 import tomli_w
 
@@ -91,6 +92,7 @@ class UdpDaemonPort:
         self.sock.bind(("127.0.0.1", 0))
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         self.daemon: subprocess.Popen[bytes] | None = None
+        self._logf: BinaryIO | None = None
         self.addr: tuple[str, int] = ("127.0.0.1", 0)
         self.description = "companion over UDP"
 
@@ -107,7 +109,7 @@ class UdpDaemonPort:
         self.description = f"companion child process at 127.0.0.1:{free_port}"
         cfg = self.out / "companion.toml"
         cfg.write_text(daemon_config_text(self.sc, f"udpin:127.0.0.1:{free_port}"), encoding="utf-8")
-        logf = open(self.out / "companion.log", "wb")  # noqa: SIM115 - lives as long as the child
+        self._logf = logf = open(self.out / "companion.log", "wb")  # noqa: SIM115 - lives as long as the child
         cmd = [sys.executable, "-m", "companion", "run", "--config", str(cfg),
                "--summary", str(self.out / "companion-summary.json")]
         self.daemon = subprocess.Popen(cmd, stdout=logf, stderr=subprocess.STDOUT,
@@ -143,6 +145,8 @@ class UdpDaemonPort:
                 return self.daemon.wait(5.0)
         finally:
             self.sock.close()
+            if self._logf is not None:
+                self._logf.close()
 
     def log_tail(self) -> str:
         path = self.out / "companion.log"
@@ -161,29 +165,41 @@ class InProcessDaemonPort:
         self.service = CompanionService(self.config, transport=self.transport, clock=clock)
         self._inbox: collections.deque[bytes] = collections.deque()
         self.description = "companion in process"
+        self._tail = ""
+        self.died_of: BaseException | None = None  # what escaped the service: the in-process daemon is dead
 
     def start(self) -> None:
-        self.service.step(0.0)  # opens the transport
+        self._step()  # opens the transport
 
-    def send(self, data: bytes) -> None:
-        self.transport.feed(data)
-        self.service.step(0.0)
+    def _step(self) -> None:
+        if self.died_of is not None:
+            return
+        try:
+            self.service.step(0.0)
+        except Exception as exc:  # the daemon would have died of it: so does the flight (Runner checks alive())
+            self.died_of = exc
+            self._tail = "".join(traceback.format_exception(exc))
         self._inbox.extend(self.transport.sent)
         self.transport.sent.clear()
+
+    def send(self, data: bytes) -> None:
+        if self.died_of is None:
+            self.transport.feed(data)
+            self._step()
 
     def receive(self, timeout_s: float) -> bytes | None:
         return self._inbox.popleft() if self._inbox else None
 
     def alive(self) -> bool:
-        return True
+        return self.died_of is None
 
     def exit_code(self) -> int | None:
-        return None
+        return None if self.died_of is None else 1
 
     def stop(self) -> int | None:
         summary = self.out / "companion-summary.json"
         summary.write_text(json.dumps(self.service.summary(), indent=2), encoding="utf-8")
-        return None
+        return self.exit_code()
 
     def log_tail(self) -> str:
-        return ""
+        return self._tail

@@ -1,0 +1,92 @@
+"""Honest verdicts over UDP with the real child process: a daemon that dies ends the flight at once; a paused daemon
+that replays its queued samples shows misses, its latency and its gap, not a perfect rate."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sitl.run import Runner, UdpDaemonPort
+from sitl.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parents[2]
+HEADING_HOLD = REPO / "sitl" / "scenarios" / "heading-hold.toml"
+pytestmark = pytest.mark.integration
+
+
+def short(duration_s: float, settle_s: float = 5.0) -> Any:
+    sc = load_scenario(HEADING_HOLD)
+    return dataclasses.replace(sc, scenario=dataclasses.replace(sc.scenario, duration_s=duration_s,
+                                                                 settle_s=settle_s))
+
+
+def at_sim_time(runner: Runner, t_s: float, action: Any) -> threading.Thread:
+    def wait_then_act() -> None:
+        while runner.sim.time_s < t_s:
+            time.sleep(0.005)
+        action()
+
+    thread = threading.Thread(target=wait_then_act, daemon=True)
+    thread.start()
+    return thread
+
+
+def child_pid(runner: Runner) -> int:
+    port = runner.port
+    assert isinstance(port, UdpDaemonPort)
+    while port.daemon is None:
+        time.sleep(0.01)
+    return port.daemon.pid
+
+
+def test_a_child_daemon_killed_mid_flight_ends_the_flight_within_a_loop(tmp_path: Path) -> None:
+    runner = Runner(short(600.0), tmp_path)
+    killed_at: list[float] = []
+
+    def kill() -> None:
+        killed_at.append(runner.sim.time_s)
+        os.kill(child_pid(runner), signal.SIGKILL)
+
+    at_sim_time(runner, 10.0, kill)
+    start = time.monotonic()
+    m = runner.run()
+    wall_s = time.monotonic() - start
+    assert not m["pass"]
+    assert m["daemon_exit_code"] == -signal.SIGKILL
+    # noticed at the next loop's check: one loop waits out its deadline (1 s), the next one ends the flight
+    assert m["daemon_died_at_s"] - killed_at[0] <= 0.06
+    assert m["sim_time_s"] == m["daemon_died_at_s"]
+    assert m["link"]["unanswered_loops"] <= 1
+    assert wall_s < 30.0  # not the 600 s of the scenario at real-time pace
+    assert any("died at t = " in f and f"exit code {-signal.SIGKILL}" in f for f in m["failures"]), m["failures"]
+
+
+def test_a_paused_daemon_replaying_queued_samples_shows_misses_not_a_perfect_rate(tmp_path: Path) -> None:
+    runner = Runner(short(30.0), tmp_path)
+
+    def pause_for_3_s() -> None:
+        pid = child_pid(runner)
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(3.0)
+        os.kill(pid, signal.SIGCONT)
+
+    at_sim_time(runner, 15.0, pause_for_3_s)
+    m = runner.run()
+    c, link = m["control"], m["link"]
+    assert m["daemon_died_at_s"] is None and m["daemon_exit_code"] == 0
+    assert link["unanswered_loops"] >= 1
+    # the runner ran on at real-time pace for the 3 s: the daemon's answers to those samples come late
+    assert c["setpoints_stale"] >= 25 and link["stale_setpoints"] >= c["setpoints_stale"]
+    assert link["missed_deadlines"] == link["unanswered_loops"] + link["stale_setpoints"]
+    assert c["setpoint_latency_max_ms"] > 2000.0
+    assert c["setpoint_gap_max_s"] > 1.9  # 3 s of wall: 1 s waiting out the deadline, then 2 s at real-time pace
+    # the 24 s window at 25 Hz lacks about 1 s of fresh setpoints (those answering the last second of the pause
+    # came within the deadline)
+    assert c["setpoint_rate_hz"] < 25.0 * 23.4 / 24.0

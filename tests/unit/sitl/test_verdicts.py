@@ -1,0 +1,75 @@
+"""Honest verdicts: a dead daemon ends the flight as a failure; stale setpoints are misses; gaps and latency maxima."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sitl.run import InProcessDaemonPort, Runner
+from sitl.run.metrics import MetricsRecorder
+from sitl.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[3]
+HEADING_HOLD = ROOT / "sitl" / "scenarios" / "heading-hold.toml"
+
+
+def short(duration_s: float = 20.0, settle_s: float = 5.0) -> Any:
+    sc = load_scenario(HEADING_HOLD)
+    return dataclasses.replace(sc, scenario=dataclasses.replace(sc.scenario, duration_s=duration_s,
+                                                                 settle_s=settle_s))
+
+
+def test_an_in_process_daemon_that_raises_ends_the_flight_at_once_as_a_failure(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    runner = Runner(short(), tmp_path, in_process=True)
+    assert isinstance(runner.port, InProcessDaemonPort)
+    service = runner.port.service
+    real_step = service.step
+    sim = runner.sim
+
+    def dying_step(timeout_s: float = 0.0) -> None:
+        if sim.time_s >= 8.0:
+            raise RuntimeError("the loop broke")
+        real_step(timeout_s)
+
+    monkeypatch.setattr(service, "step", dying_step)
+    m = runner.run()
+    assert not m["pass"]
+    assert m["daemon_died_at_s"] == pytest.approx(8.02, abs=0.021)  # the loop after the one that raised
+    assert m["sim_time_s"] == pytest.approx(8.02, abs=0.021)  # not the scenario's 20 s
+    assert m["daemon_exit_code"] == 1
+    assert any("died at t = 8.0" in f and "RuntimeError: the loop broke" in f for f in m["failures"]), m["failures"]
+
+
+def test_metrics_count_stale_setpoints_as_misses_and_measure_the_longest_gap() -> None:
+    rec = MetricsRecorder(settle_s=0.0)
+    rec.engaged(0.0)
+    for k in range(101):  # 0..2 s at 50 Hz: window samples
+        t = k * 0.02
+        if k <= 50:
+            rec.setpoint(t, 10.0)  # fresh, every loop, up to 1.0 s
+        elif k > 75:  # 1.0 .. 1.52 s: nothing; then replayed answers to old samples
+            rec.setpoint(t, 1500.0, stale=True)
+        rec.sample(t, 0.0, 0.0, 0.0, 0.0)
+    r = rec.result(scenario="s", seed=0, sim_time_s=2.0, wall_time_s=1.0, thresholds={"setpoint_gap_max_s": 0.5},
+                   extra_failures=[], extra={})
+    c = r["control"]
+    assert c["setpoints_stale"] == 25
+    assert c["setpoint_rate_hz"] == pytest.approx(51 / 2.0)  # the fresh ones only, over the 2 s window
+    assert c["setpoint_gap_max_s"] == pytest.approx(1.0)  # from the last fresh one at 1.0 s to the end at 2.0 s
+    assert c["setpoint_latency_max_ms"] == 1500.0
+    assert c["setpoint_latency_p50_ms"] == 10.0
+    assert r["failures"] == ["setpoint_gap_max_s = 1 > 0.5"]
+
+
+def test_in_process_flight_has_no_gap_and_no_stale_setpoint(tmp_path: Path) -> None:
+    m = Runner(short(settle_s=10.0), tmp_path, in_process=True).run()
+    c = m["control"]
+    assert m["pass"], m["failures"]
+    assert c["setpoints_stale"] == 0 and m["link"]["stale_setpoints"] == 0 and m["link"]["missed_deadlines"] == 0
+    assert c["setpoint_gap_max_s"] == pytest.approx(0.04, abs=0.001)  # 25 Hz on a 50 Hz loop
+    assert 0.0 < c["setpoint_latency_max_ms"] < 1000.0
