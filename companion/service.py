@@ -16,17 +16,19 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import os
 import signal
-import socket
 import threading
 import time
 from collections import Counter, deque
 from collections.abc import Callable
 from typing import Any
 
+from companion.announce import Severity, StatusTextLimiter
+from companion.config import SECTIONS as CONFIG_SECTIONS
 from companion.config import CompanionConfig
+from companion.errors import CompanionError
 from companion.factory import build_core
+from companion.guidance.hold import HeadingAltitudeHold
 from companion.mavlink import encode
 from companion.mavlink.decode import Decoder
 from companion.mavlink.link import Link, LinkState
@@ -35,12 +37,14 @@ from companion.mavlink.services import TimeSyncResponder
 from companion.mavlink.transport import Transport, transport_from_url
 from companion.nmea import NmeaGps
 from companion.sink import NullSink, StepSink
+from companion.systemd import Notifier
 from companion.types import (
     AttitudeSetpoint,
     EngageEvent,
     EngageState,
     FcReboot,
     GpsFix,
+    HoldTarget,
     ModeRequest,
     Sample,
     TrackEstimate,
@@ -49,25 +53,14 @@ from companion.types import (
 log = logging.getLogger(__name__)
 
 POLL_S = 0.02
-STATUS_PERIOD_S = 10.0
+STATUS_PERIOD_S = 10.0  # the status log line
+NOTIFY_STATUS_PERIOD_S = 2.0  # systemd's STATUS= line (at once on a link or engagement change)
+# what SIGHUP applies to the running daemon; every other key needs a restart (and the reload says which)
+RELOADABLE = frozenset({"log.level", "hold.heading_rad", "hold.alt_msl_m", "hold.airspeed_mps"})
 ENGAGE_HISTORY = 100  # engagement changes kept in ServiceStats.engage_events
 MAX_FAULT_TYPES = 32  # distinct exception types counted apart; more go under OTHER_FAULTS
 OTHER_FAULTS = "other"
 FAULT_LOG_PERIOD_S = 10.0  # at most one log line per exception type per this long (injected clock)
-
-
-def sd_notify(message: str) -> None:
-    """Tell systemd (Type=notify) how we are; a no-op outside systemd."""
-    addr = os.environ.get("NOTIFY_SOCKET")
-    if not addr:
-        return
-    if addr.startswith("@"):
-        addr = "\0" + addr[1:]
-    try:
-        with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as sock:
-            sock.sendto(message.encode(), addr)
-    except OSError as exc:
-        log.debug("sd_notify failed: %s", exc)
 
 
 class NmeaReader(threading.Thread):
@@ -152,6 +145,11 @@ class CompanionService:
         self._last_link_state = self.link.state
         self._was_controlling = False
         self.stop_event = threading.Event()
+        self.notifier = Notifier(clock=clock)
+        self.announcer = StatusTextLimiter()
+        self._last_notify_status_s: float | None = None
+        self._reload_requested = False
+        self.reloads = 0
 
     # -- one iteration ------------------------------------------------------------------------------------------
     def step(self, timeout_s: float = POLL_S) -> None:
@@ -204,8 +202,10 @@ class CompanionService:
         self.stats.engage_events.append(f"{out.time_us / 1e6:.2f}s {out.state.value}: {out.reason}")
         if out.state is EngageState.CONTROLLING:
             log.info("controlling: %s", out.reason)
+            self._announce(Severity.NOTICE, f"companion engaged: {out.reason}")
         elif self._was_controlling:
             log.warning("stopped controlling (%s): %s", out.state.value, out.reason)
+            self._announce(Severity.WARNING, f"companion disengaged: {out.reason}")
         else:
             log.info("not controlling (%s): %s", out.state.value, out.reason)
         self._was_controlling = out.state is EngageState.CONTROLLING
@@ -215,6 +215,7 @@ class CompanionService:
         if kind not in self.stats.faults and len(self.stats.faults) >= MAX_FAULT_TYPES:
             kind = OTHER_FAULTS
         self.stats.faults[kind] += 1
+        self._announce(Severity.ERROR, f"companion fault: {kind}")
         now = self._clock()
         last = self._fault_logged_s.get(kind)
         if last is None or now - last >= FAULT_LOG_PERIOD_S:
@@ -240,15 +241,30 @@ class CompanionService:
 
     def _report(self) -> None:
         now = self._clock()
-        if self.link.state is not self._last_link_state:
+        changed = self.link.state is not self._last_link_state
+        if changed:
             self._last_link_state = self.link.state
             if self.link.state is LinkState.STREAMING:
-                sd_notify("READY=1\nSTATUS=streaming")
-            sd_notify(f"STATUS=link {self.link.state.value}, {self.core.state.value}")
+                self.notifier.ready(self.notify_status())
+        if self.notifier.enabled and (changed or self._last_notify_status_s is None
+                                      or now - self._last_notify_status_s >= NOTIFY_STATUS_PERIOD_S):
+            self._last_notify_status_s = now
+            self.notifier.status(self.notify_status())
         if now - self._last_status_s >= STATUS_PERIOD_S:
             self._last_status_s = now
-            sd_notify("WATCHDOG=1")
             log.info("status: %s", self.status_line())
+        announcement = self.announcer.due(now)
+        if announcement is not None:
+            self.link.send(encode.statustext(int(announcement.severity), announcement.text))
+
+    def _announce(self, severity: Severity, text: str) -> None:
+        """A STATUSTEXT for the ground station, rate-limited (companion/announce.py); sent from :meth:`_report`."""
+        self.announcer.offer(severity, text, self._clock())
+
+    def notify_status(self) -> str:
+        """systemd's STATUS= line: link, engagement, setpoints."""
+        return (f"link {self.link.state.value}, {self.core.state.value}, setpoints {self.stats.setpoints_sent}, "
+                f"faults {sum(self.stats.faults.values())}")
 
     def status_line(self) -> str:
         bad = sum(self.decoder.rejected.values())
@@ -274,28 +290,106 @@ class CompanionService:
             "streams": self.link.streams.summary(),
             "engage_events": list(self.stats.engage_events)[-20:],
             "faults": dict(self.stats.faults),
+            "statustexts": {"sent": self.announcer.sent, "suppressed": self.announcer.suppressed},
+            "reloads": self.reloads,
         }
 
+    # -- reload -----------------------------------------------------------------------------------------------
+    def reload(self, new: CompanionConfig) -> tuple[list[str], list[str]]:
+        """Apply what is safe to change in flight (``RELOADABLE``: log level, hold targets) from a new configuration;
+        return (applied, needs a restart), as ``section.key`` names. One log line says both."""
+        changed = _changed_keys(self.config, new)
+        applied = [k for k in changed if k in RELOADABLE]
+        restart = [k for k in changed if k not in RELOADABLE]
+        if "log.level" in applied:
+            logging.getLogger().setLevel(new.log.level.value.upper())
+        hold = dataclasses.replace(self.config.hold, heading_rad=new.hold.heading_rad, alt_msl_m=new.hold.alt_msl_m,
+                                   airspeed_mps=new.hold.airspeed_mps)
+        guidance = self.core.guidance
+        if isinstance(guidance, HeadingAltitudeHold):
+            guidance.target = HoldTarget(hold.heading_rad, hold.alt_msl_m, hold.airspeed_mps)
+        self.config = dataclasses.replace(self.config, hold=hold, log=new.log)
+        self.reloads += 1
+        log.warning("reload: applied %s; needs a restart (not applied): %s",
+                    ", ".join(_value(new, k) for k in applied) or "nothing",
+                    ", ".join(_user_key(k) for k in restart) or "nothing")
+        return applied, restart
+
+    def _reload_from(self, load: Callable[[], CompanionConfig] | None) -> None:
+        self._reload_requested = False
+        if load is None:
+            log.warning("reload: SIGHUP ignored (no configuration file to read again)")
+            return
+        try:
+            new = load()
+        except CompanionError as exc:
+            log.error("reload refused, the running configuration stays: %s", exc)
+            return
+        self.reload(new)
+
     # -- the loop -----------------------------------------------------------------------------------------------
-    def run(self) -> int:
+    def run(self, reload_config: Callable[[], CompanionConfig] | None = None) -> int:
+        """The daemon's loop until SIGTERM/SIGINT. SIGHUP reads the configuration again with ``reload_config`` and
+        applies what is safe (:meth:`reload`). The loop itself pets systemd's watchdog, once per iteration at most
+        every half WatchdogSec: if it hangs, systemd kills and restarts the daemon."""
         def on_signal(signum: int, _frame: object) -> None:
             log.info("signal %d: stopping", signum)
             self.stop_event.set()
 
-        signal.signal(signal.SIGTERM, on_signal)
-        signal.signal(signal.SIGINT, on_signal)
+        def on_hup(_signum: int, _frame: object) -> None:
+            self._reload_requested = True  # applied by the loop, between two iterations
+
+        handlers = {signal.SIGTERM: on_signal, signal.SIGINT: on_signal, signal.SIGHUP: on_hup}
+        previous = {sig: signal.signal(sig, handler) for sig, handler in handlers.items()}
         if self._nmea_reader is not None:
             self._nmea_reader.start()
-        log.info("companion daemon starting on %s (profile %s, pass-through estimate)",
-                 self.link.transport.description, self._profile.value)
+        log.info("companion daemon starting on %s (profile %s, pass-through estimate%s)",
+                 self.link.transport.description, self._profile.value,
+                 f", watchdog every {self.notifier.watchdog_period_s:.1f} s"
+                 if self.notifier.watchdog_period_s is not None else "")
+        self.notifier.status(f"starting on {self.link.transport.description}")
         try:
             while not self.stop_event.is_set():
                 self.step()
+                self.notifier.pet()
+                if self._reload_requested:
+                    self._reload_from(reload_config)
         finally:
+            self.notifier.stopping(f"stopping: {self.notify_status()}")
             if self._nmea_reader is not None:
                 self._nmea_reader.stop.set()
             self.link.close()
             self.sink.close()
-            sd_notify("STOPPING=1")
+            self.notifier.close()
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
             log.info("stopped: %s", self.status_line())
         return 0
+
+
+def _changed_keys(old: CompanionConfig, new: CompanionConfig) -> list[str]:
+    """``section.field`` of every field that differs between two configurations."""
+    out = []
+    for section in dataclasses.fields(old):
+        a, b = getattr(old, section.name), getattr(new, section.name)
+        out += [f"{section.name}.{f.name}" for f in dataclasses.fields(a) if getattr(a, f.name) != getattr(b, f.name)]
+    return out
+
+
+def _user_key(key: str) -> str:
+    """``hold.heading_rad`` -> ``hold.heading_deg``: the name users write in the file."""
+    section, name = key.split(".")
+    field = next(f for f in dataclasses.fields(CONFIG_SECTIONS[section]) if f.name == name)
+    return f"{section}.{field.metadata.get('key') or name}"
+
+
+def _value(config: CompanionConfig, key: str) -> str:
+    """The value as users write it (degrees where the file says degrees)."""
+    section, name = key.split(".")
+    part = getattr(config, section)
+    field = next(f for f in dataclasses.fields(part) if f.name == name)
+    value = getattr(part, name)
+    scale = field.metadata.get("scale")
+    if scale:
+        return f"{_user_key(key)} = {value / scale:g}"
+    return f"{_user_key(key)} = {getattr(value, 'value', value)}"

@@ -80,3 +80,12 @@ def set_mode(target_system: int, target_component: int, custom_mode: int) -> Any
 
 def timesync_reply(tc1_ns: int, ts1: int) -> Any:
     return mavlink.MAVLink_timesync_message(tc1=tc1_ns, ts1=ts1)
+
+
+STATUSTEXT_MAX_CHARS = 50  # the MAVLink 1 field; longer texts are cut (no chunking: the ground station shows one line)
+
+
+def statustext(severity: int, text: str) -> Any:
+    """STATUSTEXT to the ground station (the flight controller forwards it); ``severity`` is a MAV_SEVERITY."""
+    data = text.encode("ascii", errors="replace")[:STATUSTEXT_MAX_CHARS]
+    return mavlink.MAVLink_statustext_message(severity=severity, text=data)

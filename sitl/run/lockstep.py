@@ -154,7 +154,7 @@ class Runner:
         next_progress = 0.0
         n_loops = round(self.sc.scenario.duration_s * LOOP_HZ)
         with open(self.out / "truth.csv", "w", newline="", encoding="utf-8") as tf:
-            truth = TruthWriter(tf)
+            truth = TruthWriter(tf, sim.frame)
             while sim.loop < n_loops and not self._stop:
                 if not self.port.alive():  # noticed within one loop; the flight ends here, as a failure
                     self.daemon_died_at_s = sim.time_s

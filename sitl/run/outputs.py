@@ -8,23 +8,26 @@ import math
 from pathlib import Path
 from typing import Any, TextIO
 
+from companion.geo import LocalFrame
 from sitl.fc import Demands
 from sitl.plant import Truth
 
 TRUTH_COLUMNS = ["time_s", "north_m", "east_m", "alt_m", "airspeed_mps", "roll_deg", "pitch_deg", "yaw_deg",
-                 "throttle", "rudder", "mode"]
+                 "throttle", "rudder", "mode", "lat_deg", "lon_deg"]
 
 
 class TruthWriter:
-    def __init__(self, f: TextIO) -> None:
+    def __init__(self, f: TextIO, frame: LocalFrame) -> None:
+        self._frame = frame  # the simulation's earth (sitl/earth.py): the GPS's latitude and longitude come from it
         self._w = csv.writer(f)
         self._w.writerow(TRUTH_COLUMNS)
 
     def write(self, t: float, s: Truth, demands: Demands, mode: str) -> None:
+        lat, lon, _ = self._frame.to_geodetic(s.north_m, s.east_m, s.down_m)
         self._w.writerow([f"{t:.2f}", f"{s.north_m:.3f}", f"{s.east_m:.3f}", f"{s.alt_msl_m:.3f}",
                           f"{s.airspeed_tas_mps:.3f}", f"{math.degrees(s.roll_rad):.2f}",
                           f"{math.degrees(s.pitch_rad):.2f}", f"{math.degrees(s.yaw_rad):.2f}",
-                          f"{demands.throttle:.3f}", f"{demands.rudder:.3f}", mode])
+                          f"{demands.throttle:.3f}", f"{demands.rudder:.3f}", mode, f"{lat:.8f}", f"{lon:.8f}"])
 
 
 def write_metrics(out_dir: Path, result: dict[str, Any]) -> None:

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from companion.geo import LocalFrame
 from sitl.atmosphere import SteadyWind
+from sitl.earth import LocalLevelFrame
 from sitl.faults import FaultSeam
 from sitl.fc import PROFILES, FcTrim, FlightController, MavlinkServer
 from sitl.fc.attitude import SurfaceAuthority
@@ -32,7 +32,7 @@ class Simulation:
     def __init__(self, sc: Scenario, faults: FaultSeam | None = None) -> None:
         self.sc = sc
         st = sc.start
-        self.frame = LocalFrame(st.lat_deg, st.lon_deg, st.alt_m)
+        self.frame = LocalLevelFrame(st.lat_deg, st.lon_deg, st.alt_m)  # the one earth (sitl/earth.py)
         self.wind = SteadyWind(sc.wind.north_mps, sc.wind.east_mps, sc.wind.down_mps)
         airframe = load_airframe(sc.aircraft.model)
         self.plant: Plant = PointMassPlant.airborne(airframe, st.alt_m, st.airspeed_mps, math.radians(st.heading_deg),
