@@ -20,15 +20,26 @@ def setup_logging(level: str) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from companion.config import CompanionConfig, LogConfig
     from companion.config_file import load_config
     from companion.service import CompanionService
+    from companion.systemd import logs_directory
 
     config = load_config(args.config)
     setup_logging(args.log_level or config.log.level.value)
     service = CompanionService(config)
-    code = service.run()
-    if args.summary:
-        with open(args.summary, "w", encoding="utf-8") as f:
+
+    def reload_config() -> CompanionConfig:  # SIGHUP: the file again; --log-level still wins over [log] level
+        new = load_config(args.config)
+        return dataclasses.replace(new, log=LogConfig(LogLevel(args.log_level))) if args.log_level else new
+
+    code = service.run(reload_config)
+    logs = logs_directory()  # under systemd (LogsDirectory=companion) the summary goes there unless --summary
+    summary = args.summary or (str(logs / "companion-summary.json") if logs is not None else None)
+    if summary:
+        with open(summary, "w", encoding="utf-8") as f:
             json.dump(service.summary(), f, indent=2)
     return code
 
