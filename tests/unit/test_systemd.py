@@ -256,3 +256,13 @@ def test_the_unit_scores_2_or_better_in_systemd_analyze_security() -> None:
     assert line is not None, proc.stdout + proc.stderr
     score = float(line.split(":")[1].split()[0])
     assert score <= SCORE_LIMIT, proc.stdout
+
+
+def test_statustext_limiter_stays_bounded_whatever_it_is_offered() -> None:
+    lim = StatusTextLimiter()
+    for k in range(20_000):  # 200 s, a new text every 10 ms
+        t = k * 0.01
+        lim.offer(Severity.ERROR, f"companion fault: Kind{k}", t)
+        lim.due(t)
+        assert len(lim._pending) <= 8 and len(lim._text_sent_s) <= 65
+    assert lim.sent == 200 and lim.sent + lim.suppressed + len(lim._pending) == 20_000
