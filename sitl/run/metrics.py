@@ -7,6 +7,7 @@ simulator until the MCAP recorder lands; there is no path to cross-track while m
 
 from __future__ import annotations
 
+import array
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -24,30 +25,44 @@ METRIC_KEYS = frozenset(NAV_KEYS + GUIDANCE_KEYS + CONTROL_KEYS + TOP_KEYS)
 AT_LEAST = frozenset({"setpoint_rate_hz", "speed_factor", "waypoints_reached"})  # thresholds that are minimums
 
 
-def _rms(values: list[float]) -> float | None:
-    return float(math.sqrt(np.mean(np.square(values)))) if values else None
+@dataclass
+class Running:
+    """RMS and largest magnitude of a stream of values, in constant memory (a two-hour flight is 360,000 loops)."""
 
+    n: int = 0
+    sum_sq: float = 0.0
+    max_abs: float = 0.0
 
-def _max_abs(values: list[float]) -> float | None:
-    return float(np.max(np.abs(values))) if values else None
+    def add(self, value: float) -> None:
+        self.n += 1
+        self.sum_sq += value * value
+        self.max_abs = max(self.max_abs, abs(value))
+
+    def rms(self) -> float | None:
+        return math.sqrt(self.sum_sq / self.n) if self.n else None
+
+    def max(self) -> float | None:
+        return self.max_abs if self.n else None
 
 
 @dataclass
 class MetricsRecorder:
     settle_s: float
     engaged_at_s: float | None = None
-    alt_err: list[float] = field(default_factory=list)
-    airspeed_err: list[float] = field(default_factory=list)
-    heading_err_deg: list[float] = field(default_factory=list)
-    gps_err_h: list[float] = field(default_factory=list)
-    rudder: list[float] = field(default_factory=list)
-    latencies_ms: list[float] = field(default_factory=list)
+    alt_err: Running = field(default_factory=Running)
+    airspeed_err: Running = field(default_factory=Running)
+    heading_err_deg: Running = field(default_factory=Running)
+    gps_err_h: Running = field(default_factory=Running)
+    rudder: Running = field(default_factory=Running)
+    # every latency, for exact percentiles: 4 bytes a setpoint (0.7 MB for two hours at 25 Hz)
+    latencies_ms: array.array[float] = field(default_factory=lambda: array.array("f"))
     setpoints_in_window: int = 0
     setpoints_stale: int = 0  # in the window: answers to samples older than the deadline (misses, not setpoints)
     last_setpoint_s: float | None = None  # the newest fresh setpoint in the window
     gap_max_s: float = 0.0
     window_start_s: float | None = None
     window_end_s: float | None = None
+    latency_max_ms: float | None = None  # exact (the array holds float32)
 
     def engaged(self, t: float) -> None:
         if self.engaged_at_s is None:
@@ -62,14 +77,14 @@ class MetricsRecorder:
         if self.window_start_s is None:
             self.window_start_s = t
         self.window_end_s = t
-        self.alt_err.append(alt_err)
-        self.airspeed_err.append(airspeed_err)
-        self.heading_err_deg.append(math.degrees(heading_err_rad))
-        self.rudder.append(rudder)
+        self.alt_err.add(alt_err)
+        self.airspeed_err.add(airspeed_err)
+        self.heading_err_deg.add(math.degrees(heading_err_rad))
+        self.rudder.add(rudder)
 
     def gps(self, t: float, err_h_m: float) -> None:
         if self.in_window(t):
-            self.gps_err_h.append(err_h_m)
+            self.gps_err_h.add(err_h_m)
 
     def setpoint(self, t: float, latency_ms: float | None, *, stale: bool = False) -> None:
         """One accepted setpoint at simulated time ``t``. A stale one (it answers a sample older than the deadline,
@@ -79,6 +94,7 @@ class MetricsRecorder:
             return
         if latency_ms is not None:
             self.latencies_ms.append(latency_ms)
+            self.latency_max_ms = latency_ms if self.latency_max_ms is None else max(self.latency_max_ms, latency_ms)
         if stale:
             self.setpoints_stale += 1
             return
@@ -96,26 +112,26 @@ class MetricsRecorder:
         start, end = self.window_start_s, self.window_end_s
         span = end - start if start is not None and end is not None else 0.0
         nav: dict[str, float | None] = dict.fromkeys(NAV_KEYS)
-        nav["gps_err_h_rms_m"] = _rms(self.gps_err_h)
+        nav["gps_err_h_rms_m"] = self.gps_err_h.rms()
         guidance: dict[str, float | int | None] = dict.fromkeys(GUIDANCE_KEYS)
         guidance.update(
-            alt_err_rms_m=_rms(self.alt_err),
-            alt_err_max_m=_max_abs(self.alt_err),
-            airspeed_err_rms_mps=_rms(self.airspeed_err),
-            heading_err_rms_deg=_rms(self.heading_err_deg),
-            heading_err_max_deg=_max_abs(self.heading_err_deg),
+            alt_err_rms_m=self.alt_err.rms(),
+            alt_err_max_m=self.alt_err.max(),
+            airspeed_err_rms_mps=self.airspeed_err.rms(),
+            heading_err_rms_deg=self.heading_err_deg.rms(),
+            heading_err_max_deg=self.heading_err_deg.max(),
         )
-        lat = self.latencies_ms
+        lat = np.frombuffer(self.latencies_ms, dtype=np.float32).astype(np.float64) if self.latencies_ms else None
         if end is not None:
             self._gap_to(end)  # a daemon that fell silent before the end has a gap up to the end
         control = {
             "setpoint_rate_hz": self.setpoints_in_window / span if span > 0 else None,
-            "setpoint_latency_p50_ms": float(np.percentile(lat, 50)) if lat else None,
-            "setpoint_latency_p99_ms": float(np.percentile(lat, 99)) if lat else None,
-            "setpoint_latency_max_ms": float(np.max(lat)) if lat else None,
+            "setpoint_latency_p50_ms": float(np.percentile(lat, 50)) if lat is not None else None,
+            "setpoint_latency_p99_ms": float(np.percentile(lat, 99)) if lat is not None else None,
+            "setpoint_latency_max_ms": self.latency_max_ms,
             "setpoint_gap_max_s": self.gap_max_s if span > 0 else None,
             "setpoints_stale": self.setpoints_stale if span > 0 else None,
-            "rudder_max_abs": _max_abs(self.rudder),
+            "rudder_max_abs": self.rudder.max(),
         }
         out: dict[str, Any] = {
             "scenario": scenario,
