@@ -45,7 +45,6 @@ class Notifier:
         addr = env.get("NOTIFY_SOCKET", "")
         self._addr: str | None = ("\0" + addr[1:] if addr.startswith("@") else addr) or None
         self.watchdog_period_s = _watchdog_period_s(env, os.getpid()) if self._addr else None
-        self._sock: socket.socket | None = None
         self._last_pet_s: float | None = None
         self._last_status = ""
         self.ready_sent = False
@@ -60,11 +59,10 @@ class Notifier:
         """Send one message (``KEY=VALUE`` lines); False when there is no systemd or the send failed."""
         if self._addr is None:
             return False
-        try:
-            if self._sock is None:
-                self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-                self._sock.settimeout(SEND_TIMEOUT_S)  # a stuck systemd cannot stall the loop for long
-            self._sock.sendto(message.encode("utf-8", errors="replace"), self._addr)
+        try:  # a socket per message (a few a second at most): nothing to keep open or to leak
+            with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as sock:
+                sock.settimeout(SEND_TIMEOUT_S)  # a stuck systemd cannot stall the loop for long
+                sock.sendto(message.encode("utf-8", errors="replace"), self._addr)
         except OSError as exc:
             self.failed += 1
             if self.failed == 1 or self.failed % 1000 == 0:
@@ -98,9 +96,7 @@ class Notifier:
         self.notify(f"STOPPING=1\nSTATUS={status}")
 
     def close(self) -> None:
-        if self._sock is not None:
-            self._sock.close()
-            self._sock = None
+        """Nothing is held open between messages; kept so that the service's shutdown reads in order."""
 
 
 def _directory(env: Mapping[str, str] | None, name: str) -> Path | None:

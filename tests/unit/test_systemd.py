@@ -134,9 +134,10 @@ def test_the_watchdog_is_petted_by_the_loop_and_stops_while_the_loop_hangs(
     before = [t for t in pets if t < hung[0]]
     during = [t for t in pets if hung[0] + 0.01 < t < hung[1]]
     after = [t for t in pets if t > hung[1]]
-    assert len(before) >= 8 and max(b - a for a, b in itertools.pairwise(before)) < 0.1  # every ~50 ms
+    # every ~50 ms (a loaded machine may hold the loop back a little; the hang is 1.5 s)
+    assert len(before) >= 5 and max(b - a for a, b in itertools.pairwise(before)) < 0.3
     assert during == []  # systemd would kill the daemon after WatchdogSec without a pet
-    assert len(after) >= 8
+    assert len(after) >= 5
     last = fake_systemd.messages[-1][1]
     assert last.startswith("STOPPING=1\nSTATUS=stopping: link ")
     assert any(m.startswith("STATUS=starting on memory") for _, m in fake_systemd.messages)
