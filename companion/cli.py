@@ -66,14 +66,26 @@ def _write_summary(path: Path, summary: dict[str, object]) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from companion.config import LogConfig
     from companion.config_file import load_config
     from companion.service import CompanionService
+    from companion.systemd import logs_directory
 
     summary = check_writable_file(args.summary, "--summary") if args.summary else None
     config = load_config(args.config)
     setup_logging(args.log_level or config.log.level.value)
     service = CompanionService(config)
-    code = service.run()
+
+    def reload_config() -> CompanionConfig:  # SIGHUP: the file again; --log-level still wins over [log] level
+        new = load_config(args.config)
+        return dataclasses.replace(new, log=LogConfig(LogLevel(args.log_level))) if args.log_level else new
+
+    code = service.run(reload_config)
+    logs = logs_directory()  # under systemd (LogsDirectory=companion) the summary goes there unless --summary
+    if summary is None and logs is not None:
+        summary = logs / "companion-summary.json"
     if summary is not None:
         _write_summary(summary, service.summary())
     return code

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from companion.geo import LocalFrame
 from sitl.atmosphere import SteadyWind
+from sitl.earth import LocalLevelFrame
 from sitl.faults import FaultSeam
 from sitl.fc import PROFILES, FcTrim, FlightController, MavlinkServer
 from sitl.fc.attitude import ArduPlaneAttitude, AttitudeLoop, SurfaceAuthority
@@ -35,7 +35,7 @@ class Simulation:
     def __init__(self, sc: Scenario, faults: FaultSeam | None = None) -> None:
         self.sc = sc
         st = sc.start
-        self.frame = LocalFrame(st.lat_deg, st.lon_deg, st.alt_m)
+        self.frame = LocalLevelFrame(st.lat_deg, st.lon_deg, st.alt_m)  # the one earth (sitl/earth.py)
         self.wind = SteadyWind(sc.wind.north_mps, sc.wind.east_mps, sc.wind.down_mps)
         self.airframe = read_airframe(sc.aircraft.model)
         self.plant: Plant = build_plant(self.airframe, st.alt_m, st.airspeed_mps, math.radians(st.heading_deg),
