@@ -34,7 +34,8 @@ class ScenarioMeta:
 @dataclass(frozen=True, slots=True)
 class AircraftSection:
     model: str = param("xb-mia", doc="an airframe in sitl/aircraft/; its file's kind (point mass or 6-DOF) picks "
-                                     "the plant (jsbsim:<name> comes with the JSBSim issue)")
+                                     "the plant; jsbsim:<name> flies an aircraft of the jsbsim package "
+                                     "(extra .[jsbsim])")
 
 
 @dataclass(frozen=True, slots=True)

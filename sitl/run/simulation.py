@@ -20,10 +20,10 @@ from companion.geo import LocalFrame
 from sitl.atmosphere import SteadyWind
 from sitl.faults import FaultSeam
 from sitl.fc import PROFILES, FcTrim, FlightController, MavlinkServer
-from sitl.fc.attitude import ArduPlaneAttitude, AttitudeLoop, SurfaceAuthority
+from sitl.fc.attitude import AttitudeLoop, SurfaceAuthority
 from sitl.fc.estimator import EstimatorTuning, FcEstimator
 from sitl.plant import Plant, Truth
-from sitl.plant.factory import PlantKind, build_plant, read_airframe
+from sitl.plant.factory import attitude_loop, build_plant, read_airframe
 from sitl.scenario import Scenario
 from sitl.sensors import SensorSuite
 
@@ -39,7 +39,7 @@ class Simulation:
         self.wind = SteadyWind(sc.wind.north_mps, sc.wind.east_mps, sc.wind.down_mps)
         self.airframe = read_airframe(sc.aircraft.model)
         self.plant: Plant = build_plant(self.airframe, st.alt_m, st.airspeed_mps, math.radians(st.heading_deg),
-                                        self.wind.at(0.0, st.alt_m))
+                                        self.wind.at(0.0, st.alt_m), st.lat_deg, st.lon_deg)
         rng = np.random.default_rng(sc.scenario.seed)
         s = sc.sensors
         self.sensors = SensorSuite(s.gps, s.imu, s.airspeed, s.baro, self.frame, rng)
@@ -49,7 +49,7 @@ class Simulation:
         pm = self.airframe.point_mass
         authority = (SurfaceAuthority(math.radians(pm.roll_rate_full_dps), math.radians(pm.pitch_rate_full_dps))
                      if pm is not None else SurfaceAuthority())
-        attitude: AttitudeLoop | None = ArduPlaneAttitude() if self.airframe.kind is PlantKind.SIX_DOF else None
+        attitude: AttitudeLoop | None = attitude_loop(self.airframe)
         self.truth: Truth = self.plant.truth
         t0 = self.truth
         estimator = FcEstimator(self.frame, t0.roll_rad, t0.pitch_rad, t0.yaw_rad, t0.pos_ned_m, t0.vel_ned_mps,

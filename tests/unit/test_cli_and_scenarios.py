@@ -26,7 +26,7 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
         ("[scenario]\nname='x'\n[mission]\nwaypoints=[]\n", "[mission] is not implemented yet"),
         ("[scenario]\nname='x'\n[[faults]]\nat_s=1\n", "[faults] is not implemented yet"),
         ("[scenario]\nname='x'\n[wind]\nturbulence='severe'\n", "wind.turbulence = 'severe': not a known choice"),
-        ("[scenario]\nname='x'\n[aircraft]\nmodel='jsbsim:c172p'\n", "JSBSim plants come with the JSBSim issue"),
+        ("[scenario]\nname='x'\n[aircraft]\nmodel='jsbsim-c172p'\n", "or jsbsim:<an aircraft of the jsbsim package>"),
         ("[scenario]\nname='x'\n[autopilot]\nprofile='px5'\n", "autopilot.profile = 'px5': not a known choice"),
         ("[scenario]\nname='x'\n[autopilot]\nprofile='px4'\n", "start.mode = 'CRUISE' is not a px4 mode"),
         ("[scenario]\nname='x'\n[pass]\nxtrack=1\n", "pass.xtrack: not a metric"),
