@@ -18,6 +18,7 @@ ArduPlane's defaults where there is no such file.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import tomllib
 from dataclasses import dataclass, fields
@@ -104,7 +105,8 @@ def _gains(data: dict[str, Any], path: Path) -> ArduPlaneGains:
             bad = sorted(set(value) - pid_keys) if isinstance(value, dict) else ["(not a table)"]
             if bad:
                 raise ConfigError(f"{path}: attitude.{key}.{bad[0]}: unknown; known: {', '.join(sorted(pid_keys))}")
-            args[key] = RatePid(**{k: float(v) for k, v in value.items()})
+            default = getattr(ArduPlaneGains(), key)  # a key left out keeps ArduPlane's value for that axis
+            args[key] = dataclasses.replace(default, **{k: float(v) for k, v in value.items()})
         elif isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: attitude.{key} = {value!r}: not a number")
         else:

@@ -9,16 +9,22 @@ debug level 0, ``load_model(name)``, the ``ic/*`` initial conditions then ``run_
 are ``fcs/aileron-cmd-norm`` etc.; the wind is ``atmosphere/wind-north|east|down-fps``, the velocity of the air over
 the ground as in the rest of the SITL.
 
-Units: JSBSim speaks feet, knots and feet per second squared. Everything is converted once, here, into the same SI
+Units: JSBSim speaks feet, knots and feet per second squared. Everything is converted once, here, into the SI
 :class:`Truth` record every plant gives: position NED about the start point (from JSBSim's geodetic position through
-a local tangent frame), ground velocity NED, Euler angles and their quaternion, body rates FRD, true airspeed
-(calibrated follows from it and the ISA, as for every plant), alpha and beta, the specific force FRD of an ideal
-accelerometer at the pilot's station (``accelerations/a-pilot-*``), and the wind.
+a local tangent frame; the altitude AMSL is JSBSim's geodetic height, which the tangent plane's ``-down`` leaves by
+the earth's curvature, 8 m at 10 km from the start), ground velocity NED, Euler angles and their quaternion, body
+rates FRD, true airspeed (calibrated follows from it and the ISA, as for every plant), alpha and beta, the specific
+force FRD of an ideal accelerometer at the pilot's station (``accelerations/a-pilot-*``), and the wind.
 
 Signs: this SITL's surfaces are +1 = roll right, pitch nose up, yaw nose right (``sitl.plant.base``). JSBSim's
 normalised commands follow its own axis convention: a positive elevator command is trailing edge down (nose down)
 and a positive rudder command yaws the nose left, so both change sign at this edge; a positive aileron command
 rolls right, as ours. ``tests/unit/sitl/test_jsbsim_plant.py`` checks each sign on the aircraft.
+
+Wind at the start: JSBSim's initial conditions and its trim reset the wind to calm, so the aircraft is trimmed in
+calm air and the start's wind is applied from the first step: a start in wind begins with a wind step of the whole
+wind (a steady crosswind yaws it into the wind in a few seconds). Scenarios that need a trimmed start in wind fly
+the built-in 6-DOF, whose trim is air-relative.
 
 Time: JSBSim integrates at its own step, 1/120 s by default. A ``step(dt)`` is cut into whole JSBSim steps of at
 most that length (a 50 Hz loop: three steps of 1/150 s), so the plant's time is always the loop's time.
@@ -108,7 +114,6 @@ class JsbsimPlant:
 
     def _start(self, airspeed_mps: float, heading_rad: float, *, trim: bool) -> None:
         fdm = self.fdm
-        self._set_wind(self.wind_ned)
         for name in ("aileron", "elevator", "rudder", "throttle"):  # the trim starts from neutral, every time
             fdm[f"fcs/{name}-cmd-norm"] = 0.0
         fdm["fcs/pitch-trim-cmd-norm"] = 0.0
@@ -125,6 +130,7 @@ class JsbsimPlant:
         fdm["propulsion/set-running"] = -1
         if trim:
             fdm["simulation/do_simple_trim"] = 1  # full trim; raises when it fails
+        self._set_wind(self.wind_ned)  # after run_ic and the trim, which both reset JSBSim's wind to the IC's (calm)
         self.time_s = 0.0
         self.start_airspeed_mps = airspeed_mps
         self.start_heading_rad = heading_rad
@@ -185,7 +191,7 @@ class JsbsimPlant:
         get = fdm.get_property_value
         pos = self.frame.to_ned(get("position/lat-geod-deg"), get("position/long-gc-deg"),
                                 get("position/h-sl-ft") * FT_M)
-        alt = self.alt0_amsl_m - pos[2]
+        alt = get("position/h-sl-ft") * FT_M  # geodetic: the tangent plane's down drops below it with distance
         vel = (get("velocities/v-north-fps") * FT_M, get("velocities/v-east-fps") * FT_M,
                get("velocities/v-down-fps") * FT_M)
         roll, pitch, yaw = get("attitude/phi-rad"), get("attitude/theta-rad"), get("attitude/psi-rad")
