@@ -81,6 +81,17 @@ def check_aircraft(name: str) -> None:
                           f"known: {', '.join(known)}")
 
 
+_READ = (
+    "position/lat-geod-deg", "position/long-gc-deg", "position/h-sl-ft",
+    "velocities/v-north-fps", "velocities/v-east-fps", "velocities/v-down-fps",
+    "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad",
+    "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
+    "accelerations/a-pilot-x-ft_sec2", "accelerations/a-pilot-y-ft_sec2", "accelerations/a-pilot-z-ft_sec2",
+    "velocities/vtrue-fps", "aero/alpha-rad", "aero/beta-rad",
+    "fcs/left-aileron-pos-rad", "fcs/elevator-pos-rad", "fcs/rudder-pos-rad",
+)
+
+
 class JsbsimPlant:
     """One JSBSim aircraft, airborne at the start point; the :class:`~sitl.plant.base.Plant` shape."""
 
@@ -95,6 +106,17 @@ class JsbsimPlant:
         if not fdm.load_model(aircraft):
             raise ConfigError(f"aircraft.model = '{PREFIX}{aircraft}': JSBSim could not load it")
         self.fdm = fdm
+        manager = fdm.get_property_manager()
+        # property nodes, read and written without a name look-up each time (10x faster than fdm[name])
+        self._nodes = {name: manager.get_node(name) for name in _READ}
+        self._get = {name: node.get_double_value for name, node in self._nodes.items()}
+        engines = max(1, fdm.get_propulsion().get_num_engines())
+        self._set = (
+            manager.get_node("fcs/aileron-cmd-norm").set_double_value,
+            manager.get_node("fcs/elevator-cmd-norm").set_double_value,
+            manager.get_node("fcs/rudder-cmd-norm").set_double_value,
+            tuple(manager.get_node(f"fcs/throttle-cmd-norm[{i}]").set_double_value for i in range(engines)),
+        )
         self.base_dt_s: float = fdm.get_delta_t()
         self.frame = LocalFrame(lat_deg, lon_deg, alt_amsl_m)
         self.alt0_amsl_m = alt_amsl_m
@@ -172,10 +194,13 @@ class JsbsimPlant:
             fdm.set_dt(h)
         if wind_ned_mps != self.wind_ned:
             self._set_wind(wind_ned_mps)
-        fdm["fcs/aileron-cmd-norm"] = max(-1.0, min(1.0, surfaces.aileron))
-        fdm["fcs/elevator-cmd-norm"] = -max(-1.0, min(1.0, surfaces.elevator))
-        fdm["fcs/rudder-cmd-norm"] = -max(-1.0, min(1.0, surfaces.rudder))
-        fdm["fcs/throttle-cmd-norm"] = max(0.0, min(1.0, surfaces.throttle))
+        aileron, elevator, rudder, throttle = self._set
+        aileron(max(-1.0, min(1.0, surfaces.aileron)))
+        elevator(-max(-1.0, min(1.0, surfaces.elevator)))
+        rudder(-max(-1.0, min(1.0, surfaces.rudder)))
+        thr = max(0.0, min(1.0, surfaces.throttle))
+        for set_throttle in throttle:
+            set_throttle(thr)
         self.last_surfaces = surfaces
         run = fdm.run
         for _ in range(n):
@@ -187,8 +212,10 @@ class JsbsimPlant:
 
     @property
     def truth(self) -> Truth:
-        fdm = self.fdm
-        get = fdm.get_property_value
+        nodes = self._get
+
+        def get(name: str) -> float:
+            return float(nodes[name]())
         pos = self.frame.to_ned(get("position/lat-geod-deg"), get("position/long-gc-deg"),
                                 get("position/h-sl-ft") * FT_M)
         alt = get("position/h-sl-ft") * FT_M  # geodetic: the tangent plane's down drops below it with distance
