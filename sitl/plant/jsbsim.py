@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from companion.errors import ConfigError
+from companion.errors import CompanionError, ConfigError
 from companion.geo import LocalFrame, euler_to_quat
 from sitl.atmosphere import G0_MPS2
 from sitl.plant.base import Surfaces, Truth, Vec3
@@ -159,8 +159,6 @@ class JsbsimPlant:
 
     def start_at_trim(self, airspeed_mps: float, heading_rad: float = 0.0) -> tuple[float, float]:
         """Re-initialise at the start point in JSBSim's full trim at this true airspeed; (pitch, throttle)."""
-        from companion.errors import CompanionError
-
         try:
             self._start(airspeed_mps, heading_rad, trim=True)
         except CompanionError:
