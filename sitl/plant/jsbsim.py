@@ -33,6 +33,7 @@ most that length (a 50 Hz loop: three steps of 1/150 s), so the plant's time is 
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 from companion.errors import CompanionError, ConfigError
@@ -100,6 +101,9 @@ class JsbsimPlant:
                  wind_ned_mps: Vec3 = (0.0, 0.0, 0.0)) -> None:
         jsbsim = _jsbsim()
         check_aircraft(aircraft)
+        # JSBSim prints its banner from the constructor, before set_debug_level can say no; JSBSIM_DEBUG (read by
+        # the constructor) silences it unless the user set it
+        os.environ.setdefault("JSBSIM_DEBUG", "0")
         self.aircraft = aircraft
         fdm = jsbsim.FGFDMExec(None)
         fdm.set_debug_level(0)
