@@ -81,3 +81,30 @@ def test_lqr_designs_stabilise_and_track(study: seed1.Study) -> None:
     assert seed_lqr.input_max[0] == pytest.approx(2.0 / 0.00362702)
     full_travel_qdot = abs(study.our.b_lon[2, 0]) * study.our.elevator_travel_rad
     assert seed_lqr.input_max[2] * 0.00264023 == pytest.approx(full_travel_qdot)
+
+
+def test_the_flight_controller_options_carry_the_study_gains(study: seed1.Study) -> None:
+    from sitl.fc import pitch_seed1
+
+    assert pitch_seed1.COMPENSATOR_SCALE_XB_MIA == pytest.approx(study.loops[3].gain_scale, rel=1e-3)
+    elevator_only = study.lqrs[2]
+    assert elevator_only.inputs == ("elevator",)
+    assert np.allclose(pitch_seed1.LQR_GAIN_XB_MIA, elevator_only.gain[0], rtol=1e-3)
+
+
+def test_the_discrete_compensator_follows_c_of_s() -> None:
+    """A unit pitch-error step held: the output is k (2661 + 5321/30 t - r (1 - exp(-30 t)) / 30)."""
+    from sitl.fc.pitch_seed1 import CompensatorPitch, PitchTrim
+    from sitl.plant import Truth
+
+    trim = PitchTrim(elevator=0.0, airspeed_mps=10.36, alpha_rad=0.018, elevator_travel_rad=1e6)
+    comp = CompensatorPitch(trim, scale=1.0)
+    truth = Truth(0.0, (0.0, 0.0, 0.0), 100.0, (10.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, (0.0, 0.0, 0.0),
+                  10.0, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0, 0.0))
+    dt, e = 0.01, 1e-3
+    outs = [comp.elevator(e, truth, dt) * 1e6 for _ in range(100)]
+    r = 30 * 2661 - 7982 - 5321 / 30
+    for k in (0, 9, 49, 99):
+        t = (k + 1) * dt
+        expect = e * (2661 + 5321 / 30 * t - r * (1 - math.exp(-30 * t)) / 30)
+        assert outs[k] == pytest.approx(expect, rel=1e-9)
