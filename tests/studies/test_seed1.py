@@ -86,7 +86,7 @@ def test_lqr_designs_stabilise_and_track(study: seed1.Study) -> None:
 def test_the_flight_controller_options_carry_the_study_gains(study: seed1.Study) -> None:
     from sitl.fc import pitch_seed1
 
-    assert pitch_seed1.COMPENSATOR_SCALE_XB_MIA == pytest.approx(study.loops[3].gain_scale, rel=1e-3)
+    assert pytest.approx(study.loops[3].gain_scale, rel=1e-3) == pitch_seed1.COMPENSATOR_SCALE_XB_MIA
     elevator_only = study.lqrs[2]
     assert elevator_only.inputs == ("elevator",)
     assert np.allclose(pitch_seed1.LQR_GAIN_XB_MIA, elevator_only.gain[0], rtol=1e-3)
