@@ -181,7 +181,7 @@ class LqrResult:
     inputs: tuple[str, ...]
     input_max: tuple[float, ...]
     state_max: tuple[float, ...]  # u, w, q, theta, integral of the pitch error
-    gain: Array  # u = -K [dx; integral of (theta - theta_ref)]
+    gain: Array  # u = -K [du, dw, q, theta - theta_ref, integral of (theta - theta_ref)]
     closed_poles: CArray
     step: StepMetrics
     peak_inputs: tuple[float, ...]  # the largest |input| during a unit pitch step
@@ -213,8 +213,10 @@ def lqr_pitch(name: str, a: Array, b: Array, inputs: tuple[str, ...], input_max:
     smax = tuple(BRYSON_STATE_MAX[k] for k in ("u", "w", "q", "theta", "int_theta_err"))
     k, _p, cl = lqr(aa, ba, bryson(smax), bryson(input_max))
     acl = aa - ba @ k
-    ref = np.zeros(n + 1)
-    ref[n] = -1.0  # the reference enters through the integrator
+    # the reference as the flight controller applies it (sitl/fc/pitch_seed1.py): u = -K [dx with theta - ref,
+    # integral of (theta - ref)], so it enters through K's theta column and the integrator
+    ref = (ba @ k[:, 3]).copy()
+    ref[n] -= 1.0
     c = np.zeros(n + 1)
     c[3] = 1.0
     t, y = step_ss(acl, ref, c, 0.0, t_end_s, dt_s)

@@ -73,10 +73,11 @@ def test_lqr_designs_stabilise_and_track(study: seed1.Study) -> None:
     for q in study.lqrs:
         assert np.all(q.closed_poles.real < -0.5), q.name
         assert q.step.final == pytest.approx(1.0, abs=0.01), q.name
-        assert q.step.overshoot_pct < 1.0
+        assert 5.0 < q.step.overshoot_pct < 15.0, q.name
+        assert q.step.rise_s == pytest.approx(0.30, abs=0.01), q.name
     seed_lqr = study.lqrs[0]
     assert seed_lqr.name == "seed (A, B)"
-    assert seed_lqr.step.rise_s == pytest.approx(1.650, abs=0.01)
+    assert seed_lqr.step.settling_s == pytest.approx(1.666, abs=0.01)
     # Bryson: the input maxima are the stated accelerations over each input's B entry
     assert seed_lqr.input_max[0] == pytest.approx(2.0 / 0.00362702)
     full_travel_qdot = abs(study.our.b_lon[2, 0]) * study.our.elevator_travel_rad
