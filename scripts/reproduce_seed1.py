@@ -133,6 +133,23 @@ def lqr_table(study: Study) -> str:
     return "\n".join(lines)
 
 
+def flight_table(study: Study) -> str:
+    lines = [
+        "## The pitch loops on the nonlinear 6-DOF (servo slew 6 rad/s, 100 Hz loop, throttle held)",
+        "",
+        "A pitch-demand step at t = 1 s from level trim at 10.36 m/s (sitl.fc.pitch_seed1's loops, no flight "
+        "controller around them).",
+        "",
+        "| loop | step (deg) | rise (s) | overshoot (%) | last s (deg) | limit cycle, std last 2 s (deg) "
+        "| elevator range (normalised) |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | --- |",
+    ]
+    for f in study.flights:
+        lines.append(f"| {f.name} | {f.step_deg:g} | {fmt(f.rise_s)} | {f.overshoot_pct:.1f} | {f.final_deg:.3f} | "
+                     f"{f.limit_cycle_deg:.3f} | {f.elevator_min:+.2f} .. {f.elevator_max:+.2f} |")
+    return "\n".join(lines)
+
+
 def plot(study: Study, out: Path) -> list[Path]:
     import matplotlib
 
@@ -183,6 +200,16 @@ def plot(study: Study, out: Path) -> list[Path]:
     ax.grid(True, lw=0.3)
     save(fig, "seed1-step.png")
 
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for f in study.flights:
+        ax.plot(f.t, f.pitch_deg, label=f.name)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("pitch - trim (deg)")
+    ax.set_title("3 deg pitch step on the nonlinear 6-DOF XB-MIA")
+    ax.legend()
+    ax.grid(True, lw=0.3)
+    save(fig, "seed1-6dof-step.png")
+
     unstable = [r for r in study.loops if not r.stable]
     if unstable:
         fig, ax = plt.subplots(figsize=(8, 4.5))
@@ -211,6 +238,8 @@ def main() -> int:
     print(loop_table(study))
     print()
     print(lqr_table(study))
+    print()
+    print(flight_table(study))
     print()
     print(seed1_gps.report(args.gps_runs, tail_fit=args.fit_gps))
     print()

@@ -14,8 +14,9 @@ and designs C(s) = (2661 s^2 + 7982 s + 5321) / (s^2 + 30 s) on elevator -> pitc
   compensator on both: the printed elevator -> pitch transfer function ("seed TF") and the one the printed (A, B)
   yields ("seed (A, B)");
 - the input units are not stated; the compensator is applied as printed, in the seed's units, on the seed's
-  models; on our model (elevator in radians, positive nose up as in the seed's TF) "as printed" and rescaled so
-  that its gain crossover is where it is on the seed's TF (the loop shape the seed designed);
+  models; on our model (elevator in radians, positive nose up as in the seed's TF) as printed, rescaled so that
+  its gain crossover is where it is on the seed's TF (the loop shape the seed designed), and rescaled so that its
+  phase margin is the seed's required 50 deg (the seed's design rule on our plant: the one flown);
 - the LQR weights are not given: Bryson's rule with the maxima in :data:`BRYSON_STATE_MAX` and
   :func:`input_maxima`, the inputs weighed by the accelerations they produce so that both models are treated
   alike; integral action on the pitch error gives the seed's "zero steady-state error to a step".
@@ -162,6 +163,22 @@ def crossover_scale(plant: Tf, w_radps: float, comp: Tf = COMPENSATOR) -> float:
     return 1.0 / abs(complex(freq_response(series(comp, plant), np.array([w_radps]))[0]))
 
 
+def phase_margin_scale(plant: Tf, pm_deg: float, comp: Tf = COMPENSATOR, lo: float = 1e-4, hi: float = 1.0) -> float:
+    """The gain k for which k C G has this phase margin (bisection in log k; the margin falls as k grows here)."""
+    def pm(k: float) -> float:
+        return margins(series(scaled(comp, k), plant)).phase_margin_deg
+
+    if not pm(lo) > pm_deg > pm(hi):
+        raise ValueError(f"phase margin {pm_deg} deg not bracketed by k in [{lo}, {hi}]")
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        if pm(mid) > pm_deg:
+            lo = mid
+        else:
+            hi = mid
+    return math.sqrt(lo * hi)
+
+
 def analyse_loop(name: str, plant: Tf, k: float = 1.0, comp: Tf = COMPENSATOR, t_end_s: float = 6.0,
                  dt_s: float = 0.001) -> LoopResult:
     c = scaled(comp, k)
@@ -237,6 +254,7 @@ class Study:
     plants: dict[str, Tf]
     loops: list[LoopResult]
     lqrs: list[LqrResult]
+    flights: list[PitchFlight]
 
 
 def run_study() -> Study:
@@ -251,7 +269,8 @@ def run_study() -> Study:
         seed_loop,
         analyse_loop("seed (A, B)", g_ab, t_end_s=60.0, dt_s=0.005),
         analyse_loop("ours, as printed", g_our),
-        analyse_loop("ours, rescaled", g_our, crossover_scale(g_our, wc)),
+        analyse_loop("ours, rescaled to the seed TF's crossover", g_our, crossover_scale(g_our, wc)),
+        analyse_loop("ours, rescaled to PM 50 deg (flown)", g_our, phase_margin_scale(g_our, CLAIMS.phase_margin_deg)),
     ]
     elevator_accel = abs(float(our.b_lon[2, 0])) * our.elevator_travel_rad  # q' at full travel
     seed_in = input_maxima(B_SEED, SEED_INPUTS, elevator_accel)
@@ -263,4 +282,71 @@ def run_study() -> Study:
     ]
     plants = {"seed TF": g_seed, "seed (A, B)": g_ab, "ours": g_our}
     our_eigs = np.asarray(np.linalg.eigvals(our.a_lon), dtype=np.complex128)
-    return Study(seed_eigenvalues(), our, our_eigs, plants, loops, lqrs)
+    flights = [
+        fly_pitch_step("seed1_compensator"),
+        fly_pitch_step("seed1_compensator", loops[3].gain_scale),
+        fly_pitch_step("seed1_lqr"),
+    ]
+    return Study(seed_eigenvalues(), our, our_eigs, plants, loops, lqrs, flights)
+
+
+# --- the loops on the nonlinear 6-DOF (servo slew, sampled), before the flight controller flies them -----------
+@dataclass(frozen=True, slots=True)
+class _PitchView:
+    pitch_rad: float
+    alpha_rad: float | None
+    airspeed_tas_mps: float
+    body_rates_frd_radps: tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class PitchFlight:
+    name: str
+    step_deg: float
+    rise_s: float
+    overshoot_pct: float
+    final_deg: float  # mean over the last second
+    limit_cycle_deg: float  # std of pitch over the last 2 s
+    elevator_min: float  # normalised
+    elevator_max: float
+    t: Array
+    pitch_deg: Array  # relative to trim
+
+
+def fly_pitch_step(name: str, scale: float | None = None, *, step_deg: float = 3.0, loop_hz: float = 100.0,
+                   duration_s: float = 6.0) -> PitchFlight:
+    """A pitch-demand step at t = 1 s on the nonlinear 6-DOF XB-MIA at the seed's trim, throttle held; ``name`` one
+    of sitl.fc.pitch_seed1's loops (``scale`` overrides the compensator's), the loop run at ``loop_hz``."""
+    from sitl.fc.pitch_seed1 import CompensatorPitch, LqrPitch, PitchTrim
+    from sitl.plant.six_dof import SurfaceControls
+
+    plant = SixDofPlant(load_six_dof_airframe("xb-mia-6dof"))
+    trim = plant.start_at_trim(TRIM_SPEED_MPS)
+    pt = PitchTrim(trim.elevator, TRIM_SPEED_MPS, trim.alpha_rad, plant.model.travel_rad[1])
+    ctl: CompensatorPitch | LqrPitch
+    if name == "seed1_compensator":
+        ctl = CompensatorPitch(pt) if scale is None else CompensatorPitch(pt, scale)
+    elif name == "seed1_lqr":
+        ctl = LqrPitch(pt)
+    else:
+        raise ValueError(name)
+    dt = 1.0 / loop_hz
+    theta0 = trim.pitch_rad
+    n = round(duration_s / dt)
+    t = np.arange(n, dtype=float) * dt
+    pitch = np.empty(n)
+    elev = np.empty(n)
+    for k in range(n):
+        tr = plant.truth
+        view = _PitchView(tr.pitch_rad, tr.alpha_rad, tr.tas_mps, tr.rates_frd_radps)
+        cmd = theta0 + (math.radians(step_deg) if t[k] >= 1.0 else 0.0)
+        elev[k] = ctl.elevator(cmd, view, dt)
+        pitch[k] = math.degrees(tr.pitch_rad - theta0)
+        plant.step(dt, SurfaceControls(0.0, float(elev[k]), 0.0, trim.throttle))
+    after = t >= 1.0
+    sm = step_metrics(t[after] - 1.0, pitch[after] / step_deg)
+    last1, last2 = t >= duration_s - 1.0, t >= duration_s - 2.0
+    peak = float(np.max(pitch[after]))
+    return PitchFlight(name if scale is None else f"{name} x{scale:.4g}", step_deg, sm.rise_s,
+                       max(0.0, (peak / step_deg - 1.0) * 100.0), float(np.mean(pitch[last1])),
+                       float(np.std(pitch[last2])), float(np.min(elev[after])), float(np.max(elev[after])), t, pitch)

@@ -2,8 +2,9 @@
 
 ``[autopilot] pitch_controller = "seed1_compensator"``: the seed's C(s) = (2661 s^2 + 7982 s + 5321) / (s^2 + 30 s)
 on the pitch error, elevator in radians (positive nose up), scaled by ``COMPENSATOR_SCALE_XB_MIA`` so that its
-gain crossover on our XB-MIA is where it is on the seed's own transfer function (47.6 rad/s; as printed it crosses
-at 231 rad/s with 8 deg of phase margin, beyond the 50 Hz loop's reach: studies/seed1.py, docs/seed1.md).
+phase margin on our XB-MIA is the seed's required 50 deg (crossover 28.7 rad/s). As printed it crosses at
+231 rad/s with 8 deg of margin, beyond a 50 Hz loop; scaled to cross where it does on the seed's own transfer
+function (47.6 rad/s, 34 deg) it limit-cycles against the servo's 6 rad/s slew (studies/seed1.py, docs/seed1.md).
 Written as C = k (2661 + 5321/30 / s - r / (s + 30)) with r = 30 2661 - 7982 - 5321/30, its integrator and lag
 are integrated exactly over each step with the error held; the integrator is frozen while the surface saturates.
 
@@ -19,17 +20,30 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 from companion.errors import ConfigError
-from sitl.plant import Truth
 
 PITCH_CONTROLLERS = ("default", "seed1_compensator", "seed1_lqr")
 
 COMPENSATOR_NUM = (2661.0, 7982.0, 5321.0)  # s^2, s, 1
 COMPENSATOR_DEN = (1.0, 30.0, 0.0)
-COMPENSATOR_SCALE_XB_MIA = 0.04911  # studies.seed1: crossover_scale(ours, 47.58 rad/s)
+COMPENSATOR_SCALE_XB_MIA = 0.021435  # studies.seed1: phase_margin_scale(ours, 50 deg)
 # u, w, q, theta - theta_cmd, integral of the pitch error -> elevator (rad), u_e = -K x
 LQR_GAIN_XB_MIA = (-0.030306, -0.065331, 0.48116, 3.3106, 3.4900)
+
+
+class PitchState(Protocol):
+    """What the pitch loops read of the aircraft (sitl.plant.Truth has it all)."""
+
+    @property
+    def pitch_rad(self) -> float: ...
+    @property
+    def alpha_rad(self) -> float | None: ...
+    @property
+    def airspeed_tas_mps(self) -> float: ...
+    @property
+    def body_rates_frd_radps(self) -> tuple[float, float, float]: ...
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,7 +73,7 @@ class CompensatorPitch:
         self.integral = 0.0
         self.lag = 0.0
 
-    def elevator(self, pitch_cmd_rad: float, truth: Truth, dt_s: float) -> float:
+    def elevator(self, pitch_cmd_rad: float, truth: PitchState, dt_s: float) -> float:
         e = pitch_cmd_rad - truth.pitch_rad
         a = math.exp(-self.pole * dt_s)
         lag = a * self.lag + (1.0 - a) / self.pole * e
@@ -85,7 +99,7 @@ class LqrPitch:
     def reset(self) -> None:
         self.integral = 0.0
 
-    def elevator(self, pitch_cmd_rad: float, truth: Truth, dt_s: float) -> float:
+    def elevator(self, pitch_cmd_rad: float, truth: PitchState, dt_s: float) -> float:
         alpha = truth.alpha_rad if truth.alpha_rad is not None else self.trim.alpha_rad
         v = truth.airspeed_tas_mps
         err = truth.pitch_rad - pitch_cmd_rad

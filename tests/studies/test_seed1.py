@@ -67,6 +67,10 @@ def test_our_model_at_the_seed_trim(study: seed1.Study) -> None:
     assert rescaled.margins.gain_crossover_radps == pytest.approx(study.loops[0].margins.gain_crossover_radps)
     assert rescaled.gain_scale == pytest.approx(0.04911, abs=1e-4)
     assert rescaled.margins.phase_margin_deg == pytest.approx(34.16, abs=0.05)
+    flown = study.loops[4]
+    assert flown.margins.phase_margin_deg == pytest.approx(50.0, abs=1e-6)
+    assert flown.margins.gain_crossover_radps == pytest.approx(28.69, abs=0.01)
+    assert flown.gain_scale == pytest.approx(0.021435, abs=1e-6)
 
 
 def test_lqr_designs_stabilise_and_track(study: seed1.Study) -> None:
@@ -87,7 +91,7 @@ def test_lqr_designs_stabilise_and_track(study: seed1.Study) -> None:
 def test_the_flight_controller_options_carry_the_study_gains(study: seed1.Study) -> None:
     from sitl.fc import pitch_seed1
 
-    assert pytest.approx(study.loops[3].gain_scale, rel=1e-3) == pitch_seed1.COMPENSATOR_SCALE_XB_MIA
+    assert pytest.approx(study.loops[4].gain_scale, rel=1e-4) == pitch_seed1.COMPENSATOR_SCALE_XB_MIA
     elevator_only = study.lqrs[2]
     assert elevator_only.inputs == ("elevator",)
     assert np.allclose(pitch_seed1.LQR_GAIN_XB_MIA, elevator_only.gain[0], rtol=1e-3)
@@ -109,3 +113,12 @@ def test_the_discrete_compensator_follows_c_of_s() -> None:
         t = (k + 1) * dt
         expect = e * (2661 + 5321 / 30 * t - r * (1 - math.exp(-30 * t)) / 30)
         assert outs[k] == pytest.approx(expect, rel=1e-9)
+
+
+def test_on_the_nonlinear_6dof_the_crossover_rescaled_compensator_limit_cycles(study: seed1.Study) -> None:
+    pm50, at_crossover, lqr = study.flights
+    assert at_crossover.limit_cycle_deg > 0.3 and at_crossover.elevator_min == -1.0  # bang-bang against the slew
+    for f in (pm50, lqr):
+        assert f.limit_cycle_deg < 0.05, f.name
+        assert f.final_deg == pytest.approx(f.step_deg, abs=0.1), f.name
+        assert f.rise_s < 0.6, f.name
