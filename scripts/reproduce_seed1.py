@@ -129,13 +129,14 @@ def lqr_table(study: Study) -> str:
         rows = "; ".join(
             f"{n}: [" + ", ".join(f"{v:.4g}" for v in q.gain[j]) + "]" for j, n in enumerate(q.inputs)
         )
-        lines.append(f"- K {q.name} (columns u, w, q, theta, ∫θ err): {rows}")
+        lines.append(f"- K {q.name} (columns u, w, q, theta, ∫θ err): {rows}; closed-loop poles without w's "
+                     f"column (no angle of attack measured): {fmt_roots(q.poles_without_w)}")
     return "\n".join(lines)
 
 
 def flight_table(study: Study) -> str:
     lines = [
-        "## The pitch loops on the nonlinear 6-DOF (servo slew 6 rad/s, 100 Hz loop, throttle held)",
+        "## The pitch loops on the nonlinear 6-DOF (servo slew 6 rad/s, 50 Hz loop, throttle held)",
         "",
         "A pitch-demand step at t = 1 s from level trim at 10.36 m/s (sitl.fc.pitch_seed1's loops, no flight "
         "controller around them).",

@@ -202,6 +202,7 @@ class LqrResult:
     closed_poles: CArray
     step: StepMetrics
     peak_inputs: tuple[float, ...]  # the largest |input| during a unit pitch step
+    poles_without_w: CArray  # closed-loop eigenvalues with w's column of K zeroed (no angle of attack measured)
     t: Array
     y: Array
 
@@ -242,7 +243,10 @@ def lqr_pitch(name: str, a: Array, b: Array, inputs: tuple[str, ...], input_max:
     for j in range(m):
         _, uj = step_ss(acl, ref, -k[j, :], 0.0, t_end_s, dt_s)
         peaks.append(float(np.max(np.abs(uj))))
-    return LqrResult(name, inputs, input_max, smax, k, cl, step_metrics(t, y), tuple(peaks), t, y)
+    k_no_w = k.copy()
+    k_no_w[:, 1] = 0.0
+    no_w = np.asarray(np.linalg.eigvals(aa - ba @ k_no_w), dtype=np.complex128)
+    return LqrResult(name, inputs, input_max, smax, k, cl, step_metrics(t, y), tuple(peaks), no_w, t, y)
 
 
 # --- the whole study ---------------------------------------------------------------------------------------------
@@ -286,6 +290,7 @@ def run_study() -> Study:
         fly_pitch_step("seed1_compensator"),
         fly_pitch_step("seed1_compensator", loops[3].gain_scale),
         fly_pitch_step("seed1_lqr"),
+        fly_pitch_step("seed1_lqr", with_alpha=True),
     ]
     return Study(seed_eigenvalues(), our, our_eigs, plants, loops, lqrs, flights)
 
@@ -313,10 +318,12 @@ class PitchFlight:
     pitch_deg: Array  # relative to trim
 
 
-def fly_pitch_step(name: str, scale: float | None = None, *, step_deg: float = 3.0, loop_hz: float = 100.0,
-                   duration_s: float = 6.0) -> PitchFlight:
+def fly_pitch_step(name: str, scale: float | None = None, *, step_deg: float = 3.0, loop_hz: float = 50.0,
+                   duration_s: float = 6.0, with_alpha: bool = False) -> PitchFlight:
     """A pitch-demand step at t = 1 s on the nonlinear 6-DOF XB-MIA at the seed's trim, throttle held; ``name`` one
-    of sitl.fc.pitch_seed1's loops (``scale`` overrides the compensator's), the loop run at ``loop_hz``."""
+    of sitl.fc.pitch_seed1's loops (``scale`` overrides the compensator's), the loop run at ``loop_hz`` (50 Hz, as
+    the flight controller's attitude loop), on the true pitch, rate and airspeed; the angle of attack only
+    ``with_alpha`` (a flight controller has none: the LQR then leaves w out)."""
     from sitl.fc.pitch_seed1 import CompensatorPitch, LqrPitch, PitchTrim
     from sitl.plant.six_dof import SurfaceControls
 
@@ -338,7 +345,7 @@ def fly_pitch_step(name: str, scale: float | None = None, *, step_deg: float = 3
     elev = np.empty(n)
     for k in range(n):
         tr = plant.truth
-        view = _PitchView(tr.pitch_rad, tr.alpha_rad, tr.tas_mps, tr.rates_frd_radps)
+        view = _PitchView(tr.pitch_rad, tr.alpha_rad if with_alpha else None, tr.tas_mps, tr.rates_frd_radps)
         cmd = theta0 + (math.radians(step_deg) if t[k] >= 1.0 else 0.0)
         elev[k] = ctl.elevator(cmd, view, dt)
         pitch[k] = math.degrees(tr.pitch_rad - theta0)
@@ -347,6 +354,7 @@ def fly_pitch_step(name: str, scale: float | None = None, *, step_deg: float = 3
     sm = step_metrics(t[after] - 1.0, pitch[after] / step_deg)
     last1, last2 = t >= duration_s - 1.0, t >= duration_s - 2.0
     peak = float(np.max(pitch[after]))
-    return PitchFlight(name if scale is None else f"{name} x{scale:.4g}", step_deg, sm.rise_s,
+    label = (name if scale is None else f"{name} x{scale:.4g}") + (" (with alpha)" if with_alpha else "")
+    return PitchFlight(label, step_deg, sm.rise_s,
                        max(0.0, (peak / step_deg - 1.0) * 100.0), float(np.mean(pitch[last1])),
                        float(np.std(pitch[last2])), float(np.min(elev[after])), float(np.max(elev[after])), t, pitch)

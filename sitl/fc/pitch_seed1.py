@@ -11,7 +11,9 @@ are integrated exactly over each step with the error held; the integrator is fro
 ``"seed1_lqr"``: the LQR designed by studies/seed1.py on our 6-DOF's linearisation at the seed's trim
 (10.36 m/s), elevator only, with integral action on the pitch error and Bryson weights; state feedback on the
 deviations of body u, w (from the true airspeed and angle of attack) from trim, the pitch rate q, the pitch error,
-and its integral. ``LQR_GAIN_XB_MIA`` is pinned here; tests/studies/test_seed1.py recomputes it from the model.
+and its integral. A flight controller has no angle of attack: then u comes from the airspeed alone and w is left
+out (the closed-loop poles move from -8.11 +- 6.93i, -1.89 +- 1.48i, -0.69 to -8.58 +- 7.70i, -1.67 +- 1.56i,
+-0.65: studies/seed1.py). ``LQR_GAIN_XB_MIA`` is pinned here; tests/studies/test_seed1.py recomputes it from the model.
 
 Both are set up with the trim (elevator, airspeed, alpha) and the elevator's travel, never the plant.
 """
@@ -100,12 +102,15 @@ class LqrPitch:
         self.integral = 0.0
 
     def elevator(self, pitch_cmd_rad: float, truth: PitchState, dt_s: float) -> float:
-        alpha = truth.alpha_rad if truth.alpha_rad is not None else self.trim.alpha_rad
         v = truth.airspeed_tas_mps
+        alpha = truth.alpha_rad
+        if alpha is None:  # no alpha vane (a flight controller's estimate): u from the airspeed, w left out
+            du, dw = v * math.cos(self.trim.alpha_rad) - self.u0, 0.0
+        else:
+            du, dw = v * math.cos(alpha) - self.u0, v * math.sin(alpha) - self.w0
         err = truth.pitch_rad - pitch_cmd_rad
         integral = self.integral + err * dt_s
-        x = (v * math.cos(alpha) - self.u0, v * math.sin(alpha) - self.w0, truth.body_rates_frd_radps[1], err,
-             integral)
+        x = (du, dw, truth.body_rates_frd_radps[1], err, integral)
         out_rad = -sum(k * xi for k, xi in zip(self.k, x, strict=True))
         cmd = self.trim.elevator + out_rad / self.trim.elevator_travel_rad
         if abs(cmd) < 1.0 or (cmd > 0) == (err > 0):

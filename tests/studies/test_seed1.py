@@ -76,6 +76,7 @@ def test_our_model_at_the_seed_trim(study: seed1.Study) -> None:
 def test_lqr_designs_stabilise_and_track(study: seed1.Study) -> None:
     for q in study.lqrs:
         assert np.all(q.closed_poles.real < -0.5), q.name
+        assert np.all(q.poles_without_w.real < -0.5), q.name
         assert q.step.final == pytest.approx(1.0, abs=0.01), q.name
         assert 5.0 < q.step.overshoot_pct < 15.0, q.name
         assert q.step.rise_s == pytest.approx(0.30, abs=0.01), q.name
@@ -116,9 +117,9 @@ def test_the_discrete_compensator_follows_c_of_s() -> None:
 
 
 def test_on_the_nonlinear_6dof_the_crossover_rescaled_compensator_limit_cycles(study: seed1.Study) -> None:
-    pm50, at_crossover, lqr = study.flights
+    pm50, at_crossover, lqr, lqr_alpha = study.flights
     assert at_crossover.limit_cycle_deg > 0.3 and at_crossover.elevator_min == -1.0  # bang-bang against the slew
-    for f in (pm50, lqr):
+    for f in (pm50, lqr, lqr_alpha):
         assert f.limit_cycle_deg < 0.05, f.name
         assert f.final_deg == pytest.approx(f.step_deg, abs=0.1), f.name
         assert f.rise_s < 0.6, f.name
