@@ -20,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # studies/ is not installed: it lives in the checkout
 
-from studies import seed1_gps
+from studies import seed1_flight, seed1_gps
 from studies.lincontrol import CArray, freq_response, series
 from studies.seed1 import (
     A_SEED,
@@ -151,6 +151,38 @@ def flight_table(study: Study) -> str:
     return "\n".join(lines)
 
 
+def plot_flights(flights: list[seed1_flight.Flown], out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    steps = sorted({f.step_m for f in flights}, reverse=True)
+    fig, axes = plt.subplots(3, len(steps), figsize=(6 * len(steps), 9), sharex=True, squeeze=False)
+    for col, step in enumerate(steps):
+        for f in (f for f in flights if f.step_m == step):
+            axes[0][col].plot(f.t, f.alt_m, label=f.controller)
+            line = axes[1][col].plot(f.t, f.pitch_deg, label=f"{f.controller} pitch")[0]
+            axes[1][col].plot(f.t, f.pitch_cmd_deg, "--", color=line.get_color(), lw=0.7,
+                              label=f"{f.controller} demand")
+            axes[2][col].plot(f.t, f.elevator, lw=0.7, label=f.controller)
+        axes[0][col].axhline(seed1_flight.START_ALT_M + step, color="k", lw=0.6)
+        axes[0][col].set_title(f"altitude step {step:+g} m (calm air)")
+        axes[0][col].set_ylabel("altitude AMSL (m)")
+        axes[1][col].set_ylabel("pitch (deg)")
+        axes[2][col].set_ylabel("elevator (normalised)")
+        axes[2][col].set_xlabel("time (s)")
+        for ax in (axes[0][col], axes[1][col], axes[2][col]):
+            ax.grid(True, lw=0.3)
+            ax.legend(fontsize=6)
+    fig.tight_layout()
+    path = out / "seed1-flown.png"
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def plot(study: Study, out: Path) -> list[Path]:
     import matplotlib
 
@@ -231,6 +263,7 @@ def main() -> int:
     parser.add_argument("--gps-runs", type=int, default=50, help="seeded walks per GPS configuration (default 50)")
     parser.add_argument("--fit-gps", action="store_true",
                         help="also re-fit the GPS model on both readings of table 3.4 (about 8 min)")
+    parser.add_argument("--no-flights", action="store_true", help="skip the flown altitude steps (about 15 s)")
     parser.add_argument("--no-plots", action="store_true")
     args = parser.parse_args()
     study = run_study()
@@ -242,6 +275,10 @@ def main() -> int:
     print()
     print(flight_table(study))
     print()
+    flights = [] if args.no_flights else seed1_flight.fly_all()
+    if flights:
+        print(seed1_flight.table(flights))
+        print()
     print(seed1_gps.report(args.gps_runs, tail_fit=args.fit_gps))
     print()
     if args.fit_gps:
@@ -252,6 +289,8 @@ def main() -> int:
     if not args.no_plots:
         try:
             paths = plot(study, args.out)
+            if flights:
+                paths.append(plot_flights(flights, args.out))
         except ImportError:
             print("matplotlib is not installed: pip install -e '.[plot]' for the plots", file=sys.stderr)
             return 0

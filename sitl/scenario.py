@@ -41,6 +41,9 @@ class AircraftSection:
 class AutopilotSection:
     profile: str = param("arduplane", choices=("arduplane", "px4"), doc="the emulated autopilot (sitl/fc/)")
     system_id: int = param(1, lo=1, hi=255)
+    pitch_controller: str = param("default", choices=("default", "seed1_compensator", "seed1_lqr"),
+                                  doc="the pitch loop: the profile's own, or seed 1's compensator or LQR "
+                                  "(sitl/fc/pitch_seed1.py, docs/seed1.md)")
 
 
 @dataclass(frozen=True, slots=True)

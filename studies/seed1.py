@@ -325,7 +325,7 @@ def fly_pitch_step(name: str, scale: float | None = None, *, step_deg: float = 3
     the flight controller's attitude loop), on the true pitch, rate and airspeed; the angle of attack only
     ``with_alpha`` (a flight controller has none: the LQR then leaves w out)."""
     from sitl.fc.pitch_seed1 import CompensatorPitch, LqrPitch, PitchTrim
-    from sitl.plant.six_dof import SurfaceControls
+    from sitl.plant import Surfaces
 
     plant = SixDofPlant(load_six_dof_airframe("xb-mia-6dof"))
     trim = plant.start_at_trim(TRIM_SPEED_MPS)
@@ -345,11 +345,12 @@ def fly_pitch_step(name: str, scale: float | None = None, *, step_deg: float = 3
     elev = np.empty(n)
     for k in range(n):
         tr = plant.truth
-        view = _PitchView(tr.pitch_rad, tr.alpha_rad if with_alpha else None, tr.tas_mps, tr.rates_frd_radps)
+        view = _PitchView(tr.pitch_rad, tr.alpha_rad if with_alpha else None, tr.airspeed_tas_mps,
+                          tr.body_rates_frd_radps)
         cmd = theta0 + (math.radians(step_deg) if t[k] >= 1.0 else 0.0)
         elev[k] = ctl.elevator(cmd, view, dt)
         pitch[k] = math.degrees(tr.pitch_rad - theta0)
-        plant.step(dt, SurfaceControls(0.0, float(elev[k]), 0.0, trim.throttle))
+        plant.step(dt, Surfaces(0.0, float(elev[k]), 0.0, trim.throttle), (0.0, 0.0, 0.0))
     after = t >= 1.0
     sm = step_metrics(t[after] - 1.0, pitch[after] / step_deg)
     last1, last2 = t >= duration_s - 1.0, t >= duration_s - 2.0

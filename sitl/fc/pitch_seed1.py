@@ -15,7 +15,9 @@ and its integral. A flight controller has no angle of attack: then u comes from 
 out (the closed-loop poles move from -8.11 +- 6.93i, -1.89 +- 1.48i, -0.69 to -8.58 +- 7.70i, -1.67 +- 1.56i,
 -0.65: studies/seed1.py). ``LQR_GAIN_XB_MIA`` is pinned here; tests/studies/test_seed1.py recomputes it from the model.
 
-Both are set up with the trim (elevator, airspeed, alpha) and the elevator's travel, never the plant.
+Both are set up with the trim (elevator, airspeed, alpha) and the elevator's travel, never the plant, and run at
+the attitude loop's rate on the flight controller's estimate (:class:`Seed1Attitude` wraps the profile's loop:
+roll and rudder stay its own; the simulation's set-up calls :func:`seed1_attitude`).
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from companion.errors import ConfigError
+from sitl.fc.attitude import AttitudeInput, AttitudeLoop
+from sitl.plant import Surfaces
 
 PITCH_CONTROLLERS = ("default", "seed1_compensator", "seed1_lqr")
 
@@ -127,3 +131,45 @@ def make_pitch_controller(name: str, trim: PitchTrim) -> CompensatorPitch | LqrP
     if name == "seed1_lqr":
         return LqrPitch(trim)
     raise ConfigError(f"pitch_controller = {name!r}: one of {', '.join(PITCH_CONTROLLERS)}")
+
+
+# --- the hook: an attitude loop whose pitch axis is one of these -------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class _FromEstimate:
+    """The flight controller's estimate as the pitch loops read it: no angle of attack."""
+
+    pitch_rad: float
+    alpha_rad: float | None
+    airspeed_tas_mps: float
+    body_rates_frd_radps: tuple[float, float, float]
+
+
+class Seed1Attitude:
+    """The profile's attitude loop for roll and rudder, a seed-1 loop for the elevator, at the same rate."""
+
+    def __init__(self, inner: AttitudeLoop, pitch: CompensatorPitch | LqrPitch) -> None:
+        self.inner = inner
+        self.pitch = pitch
+        self.rate_hz = inner.rate_hz
+
+    def surfaces(self, roll_cmd_rad: float, pitch_cmd_rad: float, rudder: float | None, throttle: float,
+                 att: AttitudeInput, dt_s: float) -> Surfaces:
+        s = self.inner.surfaces(roll_cmd_rad, pitch_cmd_rad, rudder, throttle, att, dt_s)
+        eas = att.airspeed_eas_mps if att.airspeed_eas_mps is not None else self.pitch.trim.airspeed_mps
+        view = _FromEstimate(att.pitch_rad, None, eas * att.eas2tas, att.rates_frd_radps)
+        return Surfaces(s.aileron, self.pitch.elevator(pitch_cmd_rad, view, dt_s), s.rudder, s.throttle)
+
+
+def seed1_attitude(name: str, inner: AttitudeLoop | None, plant: object) -> AttitudeLoop | None:
+    """Set-up: wrap the 6-DOF's attitude loop with the named pitch loop (``inner`` unchanged for "default")."""
+    from sitl.plant.six_dof import SixDofPlant
+
+    if name == "default":
+        return inner
+    if inner is None or not isinstance(plant, SixDofPlant) or plant.trim_result is None:
+        raise ConfigError(f"pitch_controller = {name!r} flies a trimmed 6-DOF airframe (xb-mia-6dof)")
+    tr = plant.trim_result
+    pitch = make_pitch_controller(name, PitchTrim(tr.elevator, tr.airspeed_mps, tr.alpha_rad,
+                                                  plant.model.travel_rad[1]))
+    assert pitch is not None
+    return Seed1Attitude(inner, pitch)

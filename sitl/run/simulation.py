@@ -50,6 +50,10 @@ class Simulation:
         authority = (SurfaceAuthority(math.radians(pm.roll_rate_full_dps), math.radians(pm.pitch_rate_full_dps))
                      if pm is not None else SurfaceAuthority())
         attitude: AttitudeLoop | None = ArduPlaneAttitude() if self.airframe.kind is PlantKind.SIX_DOF else None
+        if sc.autopilot.pitch_controller != "default":  # seed 1's pitch loops (docs/seed1.md)
+            from sitl.fc.pitch_seed1 import seed1_attitude
+
+            attitude = seed1_attitude(sc.autopilot.pitch_controller, attitude, self.plant)
         self.truth: Truth = self.plant.truth
         t0 = self.truth
         estimator = FcEstimator(self.frame, t0.roll_rad, t0.pitch_rad, t0.yaw_rad, t0.pos_ned_m, t0.vel_ned_mps,
