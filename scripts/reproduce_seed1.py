@@ -279,6 +279,8 @@ def main() -> int:
     if flights:
         print(seed1_flight.table(flights))
         print()
+        print(seed1_flight.own_hold_table([seed1_flight.own_hold(c) for c in seed1_flight.CONTROLLERS]))
+        print()
     print(seed1_gps.report(args.gps_runs, tail_fit=args.fit_gps))
     print()
     if args.fit_gps:

@@ -141,3 +141,41 @@ def table(flights: list[Flown]) -> str:
                      f"{f.alt_err_rms_settled_m:.3f} | {f.alt_overshoot_m:.2f} | {f.rise_s:.1f} | "
                      f"{f.elevator_std:.3f} | {100 * f.elevator_saturated:.0f} % |")
     return "\n".join(lines)
+
+
+@dataclass(frozen=True, slots=True)
+class OwnHold:
+    """The flight controller's own CRUISE hold (no companion): a smooth pitch demand, the estimate's noise only."""
+
+    controller: str
+    pitch_err_rms_deg: float
+    elevator_std: float
+    elevator_saturated: float
+
+
+def own_hold(controller: str, duration_s: float = 30.0, skip_s: float = 10.0) -> OwnHold:
+    from sitl.run.simulation import LOOP_HZ, Simulation
+
+    sim = Simulation(scenario(controller, 0.0))
+    elev, err = [], []
+    for k in range(round(duration_s * LOOP_HZ)):
+        sim.step()
+        if k >= skip_s * LOOP_HZ:
+            elev.append(sim.fc.last_surfaces.elevator)
+            err.append(math.degrees(sim.fc.demands.pitch_rad - sim.truth.pitch_rad))
+    e = np.array(elev)
+    return OwnHold(controller, float(np.sqrt(np.mean(np.square(err)))), float(np.std(e)),
+                   float(np.mean(np.abs(e) >= 0.999)))
+
+
+def own_hold_table(rows: list[OwnHold]) -> str:
+    lines = [
+        "The same loops under the flight controller's own CRUISE hold (no companion, 20 s after 10 s): a smooth "
+        "pitch demand, so only the estimate's noise drives the elevator.",
+        "",
+        "| pitch loop | pitch err rms (deg) | elevator std | elevator saturated |",
+        "| --- | ---: | ---: | ---: |",
+    ]
+    lines += [f"| {r.controller} | {r.pitch_err_rms_deg:.3f} | {r.elevator_std:.4f} | "
+              f"{100 * r.elevator_saturated:.0f} % |" for r in rows]
+    return "\n".join(lines)

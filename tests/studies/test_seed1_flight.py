@@ -50,3 +50,12 @@ def test_flown_altitude_step_each_loop() -> None:
     assert flown["seed1_compensator"].elevator_saturated > 0.3
     assert flown["seed1_lqr"].elevator_saturated < 0.1
     assert flown["default"].elevator_saturated < 0.05
+
+
+def test_without_the_companions_steps_the_compensator_does_not_chatter() -> None:
+    rows = {c: seed1_flight.own_hold(c) for c in seed1_flight.CONTROLLERS}
+    for c, r in rows.items():
+        assert r.elevator_saturated == 0.0, c
+        assert r.pitch_err_rms_deg < 0.3, c
+    # but it passes on 5 times the default loop's elevator noise (its high-frequency gain)
+    assert rows["seed1_compensator"].elevator_std > 3 * rows["default"].elevator_std
