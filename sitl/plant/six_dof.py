@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.errors import CompanionError, ConfigError
+from companion.geo import euler_to_quat, quat_to_euler
 from sitl.atmosphere import G0_MPS2, density
 from sitl.plant.aero import AeroModel, SixDofAirframe
 from sitl.plant.base import Surfaces, Truth
@@ -63,25 +64,9 @@ class TrimResult:
         return Surfaces(self.aileron, self.elevator, self.rudder, self.throttle)
 
 
-def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Quat:
-    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
-    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
-    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
-    return (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )
-
-
-def euler_from_quat(q: Quat) -> Vec3:
-    """(roll, pitch, yaw) in radians, yaw-pitch-roll order, from a body-to-NED quaternion."""
-    q0, q1, q2, q3 = q
-    roll = math.atan2(2 * (q0 * q1 + q2 * q3), 1 - 2 * (q1 * q1 + q2 * q2))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (q0 * q2 - q1 * q3))))
-    yaw = math.atan2(2 * (q0 * q3 + q1 * q2), 1 - 2 * (q2 * q2 + q3 * q3))
-    return roll, pitch, yaw
+# The quaternion <-> Euler conversions are companion.geo's (one convention for the whole project).
+quat_from_euler = euler_to_quat
+euler_from_quat = quat_to_euler
 
 
 def dcm_from_quat(q: Quat) -> tuple[Vec3, Vec3, Vec3]:
