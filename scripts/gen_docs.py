@@ -8,6 +8,7 @@ from pathlib import Path
 
 from companion.config import SECTIONS as DAEMON_SECTIONS
 from companion.params import document
+from sitl.faults import KINDS
 from sitl.plant.point_mass import Airframe
 from sitl.scenario import SECTIONS as SCENARIO_SECTIONS
 from sitl.scenario import SensorsSection
@@ -23,6 +24,8 @@ def daemon_tables() -> str:
 def scenario_tables() -> str:
     parts = [document(cls, name) for name, cls in SCENARIO_SECTIONS.items() if cls is not SensorsSection]
     parts += [document(type(getattr(SensorsSection(), s)), f"sensors.{s}") for s in ("gps", "imu", "airspeed", "baro")]
+    parts += [document(cls, "faults").replace("### [faults]", f'### [[faults]] kind = "{kind}"', 1)
+              for kind, cls in KINDS.items()]
     parts.append(document(Airframe, "airframe] (in sitl/aircraft/MODEL.toml) [airframe"))
     return "\n".join(parts)
 

@@ -1,8 +1,9 @@
 """Scenario files (TOML): what to fly, in what air, with which sensors, and what counts as a pass.
 
-Implemented so far: [scenario], [aircraft], [autopilot], [start], steady [wind], [sensors.*], [hold], [pass].
-[mission] and [[faults]] are part of the contract but not flown yet: a file that has them is refused by name, so
-nobody believes a mission or a fault was flown when it was not. docs/scenarios.md lists every key.
+Implemented so far: [scenario], [aircraft], [autopilot], [start], steady [wind], [sensors.*], [hold], [[faults]]
+(sitl/faults.py: one table per fault, its ``kind`` one of ``sitl.faults.KINDS``), [pass]. [mission] is part of the
+contract but not flown yet: a file that has it is refused by name, so nobody believes a mission was flown when it
+was not. docs/scenarios.md lists every key.
 """
 
 from __future__ import annotations
@@ -14,11 +15,11 @@ from typing import Any
 
 from companion.errors import ConfigError
 from companion.params import load_section, param
+from sitl.faults import KINDS, Fault
 from sitl.sensors import AirspeedParams, BaroParams, GpsParams, ImuParams
 
 NOT_YET = {
     "mission": "waypoint missions come with the mission-guidance issue; fly a [hold] for now",
-    "faults": "sensor and link faults come with the fault-injection issue",
 }
 
 
@@ -92,6 +93,7 @@ class Scenario:
     sensors: SensorsSection
     hold: HoldSection
     thresholds: dict[str, float]
+    faults: tuple[Fault, ...] = ()
 
     @property
     def hold_alt_m(self) -> float:
@@ -112,7 +114,7 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
     for key, why in NOT_YET.items():
         if key in data:
             raise ConfigError(f"{path}: [{key}] is not implemented yet ({why})")
-    known = set(SECTIONS) | {"pass"}
+    known = set(SECTIONS) | {"pass", "faults"}
     unknown = sorted(set(data) - known)
     if unknown:
         raise ConfigError(f"{path}: unknown section [{unknown[0]}]; known: {', '.join(sorted(known))}")
@@ -137,7 +139,32 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: pass.{key} = {value!r}: not a number")
         thresholds[key] = float(value)
-    return Scenario(path=path, thresholds=thresholds, **sections)
+    faults = parse_faults(data.get("faults", []), path, sections["autopilot"].profile, PROFILES[profile].modes)
+    return Scenario(path=path, thresholds=thresholds, faults=faults, **sections)
+
+
+def parse_faults(entries: Any, path: Path, profile: str, modes: Any) -> tuple[Fault, ...]:
+    """The ``[[faults]]`` array: each table's ``kind`` picks its class; its other keys are that kind's."""
+    if not isinstance(entries, list):
+        raise ConfigError(f"{path}: faults must be an array of tables ([[faults]]), not {entries!r}")
+    out = []
+    for n, entry in enumerate(entries):
+        where = f"faults[{n}]"
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{path}: {where} must be a table, not {entry!r}")
+        kind = entry.get("kind")
+        if kind not in KINDS:
+            raise ConfigError(f"{path}: {where}.kind = {kind!r}: unknown fault kind; known: {', '.join(KINDS)}")
+        if "at_s" not in entry:
+            raise ConfigError(f"{path}: {where}: at_s (when it starts) is required")
+        table = {k: v for k, v in entry.items() if k != "kind"}
+        fault = load_section(KINDS[kind], table, path, f"{where} ({kind})")
+        boot_mode = getattr(fault, "boot_mode", None)
+        if boot_mode is not None and boot_mode not in modes:
+            raise ConfigError(f"{path}: {where}.boot_mode = {boot_mode!r} is not a {profile} mode; known: "
+                              f"{', '.join(modes)}")
+        out.append(fault)
+    return tuple(out)
 
 
 def load_scenario(path: Path | str) -> Scenario:

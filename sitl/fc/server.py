@@ -28,6 +28,7 @@ class MavlinkServer:
         self._next_send: dict[str, float] = {}
         self._mode_names = self.p.mode_names
         self.outbox: list[Any] = []
+        self.boot_s = 0.0  # simulated time of the flight controller's last boot: its clock counts from there
         self._handlers: dict[str, Callable[[Any, float], None]] = {
             "SET_ATTITUDE_TARGET": self._set_attitude_target,
             "COMMAND_LONG": self._command,
@@ -118,7 +119,7 @@ class MavlinkServer:
             if t + 1e-9 >= nxt:
                 self._next_send[name] = max(nxt + 1.0 / hz, t + 0.5 / hz)
                 snapshot = snapshot or self.telemetry()
-                out.append(self._encoder(name)(snapshot, t))
+                out.append(self._encoder(name)(snapshot, t - self.boot_s))
         out.extend(self.outbox)
         self.outbox.clear()
         return out
@@ -127,7 +128,17 @@ class MavlinkServer:
         return self.p.encoders.get(name) or ENCODERS[name]
 
     def message(self, name: str, t: float) -> Any:
-        return self._encoder(name)(self.telemetry(), t)
+        return self._encoder(name)(self.telemetry(), t - self.boot_s)
+
+    def reboot(self, t: float, mode: str) -> None:
+        """Up again after a restart at t: the clock from 0, the default streams, nothing queued, ``mode``."""
+        self.boot_s = t
+        self.intervals_hz = dict(self.p.default_intervals_hz)
+        self._next_send.clear()
+        self.outbox.clear()
+        self.mav = mavlink.MAVLink(None, srcSystem=self.mav.srcSystem, srcComponent=self.mav.srcComponent)
+        self.mav.robust_parsing = True
+        self.fc.set_mode(mode, t)
 
     def timesync_request(self, ts1: int) -> Any:
         return mavlink.MAVLink_timesync_message(0, ts1)

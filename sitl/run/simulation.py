@@ -43,7 +43,7 @@ class Simulation:
         rng = np.random.default_rng(sc.scenario.seed)
         s = sc.sensors
         self.sensors = SensorSuite(s.gps, s.imu, s.airspeed, s.baro, self.frame, rng)
-        self.faults = faults or FaultSeam()
+        self.faults = faults if faults is not None else FaultSeam(sc.faults, sc.scenario.seed)
         profile = dataclasses.replace(PROFILES[sc.autopilot.profile], cruise_airspeed_mps=st.airspeed_mps)
         trim = FcTrim(*self.plant.trim(st.airspeed_mps))  # set-up only: the tuned autopilot's trim
         pm = self.airframe.point_mass
@@ -60,7 +60,12 @@ class Simulation:
         self.fc.imu_bias_est = ((ab, ab, ab), (gb, gb, gb))  # a converged estimator's (PX4 removes them)
         self.server = MavlinkServer(self.fc, self.frame, system_id=sc.autopilot.system_id)
         self.loop = 0
+        self.faults.tick(0.0, self)
         self.fresh = self._sense()  # the sensors that produced at the current loop
+
+    def reboot_fc(self, t: float, boot_mode: str | None) -> None:
+        """The flight controller up again after a restart (the fault seam's fc_reboot)."""
+        self.server.reboot(t, boot_mode or self.sc.start.mode)
 
     @property
     def time_s(self) -> float:
@@ -76,7 +81,7 @@ class Simulation:
         dt = 1.0 / LOOP_HZ
         fc = self.fc
         fc.control(self.time_s, dt)
-        wind = self.wind.at(self.time_s, self.truth.alt_msl_m)
+        wind = self.faults.wind(self.time_s, self.wind.at(self.time_s, self.truth.alt_msl_m))
         truth = self.truth
         if fc.attitude.rate_hz is not None:  # the loop's rate: one set of surfaces for the whole loop
             truth = self.plant.step(dt, fc.surfaces(), wind)
@@ -87,5 +92,6 @@ class Simulation:
                 fc.observe(truth)
         self.loop += 1
         self.truth = truth.stamped(self.time_s)  # no drift from summing floats
+        self.faults.tick(self.time_s, self)
         self.fresh = self._sense()
         return self.server.due_messages(self.time_s)
