@@ -2,7 +2,19 @@
 
 GPS position error is a first-order Gauss-Markov process (correlation time ``gps_tau_s``) plus a little white noise,
 as real receivers wander slowly rather than jump every fix (Rankin 1994; Groves 2013, section 9.4).
-All randomness comes from the one seeded generator passed in.
+
+The IMU (defaults: a MEMS part of the ICM-20602/BMI088 class after the flight controller's boot calibration):
+measured = clip(M (1 + k) (truth) + b_fixed + b_on + b_walk(t) + white), per sensor, where M is a small
+misalignment (cross-axis coupling, 1-sigma ``misalignment_sigma_rad`` per off-diagonal term), k a scale-factor error
+per axis, b_on a switch-on bias drawn once, b_walk a random walk (``*_bias_walk_*`` per root second: a bias that
+wanders as sqrt(t)) and clip the range. The pitot measures the differential pressure q = rho0 CAS^2 / 2 (times
+1 + ``position_error``) with white noise in Pa, and reports IAS = sqrt(2 q / rho0). The baro reads the ISA pressure at
+the true altitude plus white noise plus a slow random-walk drift (both in metres), and the air temperature plus
+its own offset and noise.
+
+All randomness comes from the one seeded generator passed in: the white noise from it, as before; the error terms
+added since (switch-on biases, scale, misalignment, walks, drifts) from a child generator spawned from it, so adding
+them left the white-noise draws of every seed unchanged.
 """
 
 from __future__ import annotations
@@ -15,7 +27,7 @@ import numpy as np
 
 from companion.geo import LocalFrame
 from companion.params import param
-from sitl.atmosphere import isa
+from sitl.atmosphere import RHO0_KGPM3, isa
 from sitl.plant import Truth
 
 
@@ -38,18 +50,38 @@ class ImuParams:
     accel_sigma_mps2: float = param(0.05, lo=0.0, hi=10.0, unit="m/s^2")
     gyro_bias_radps: float = param(0.0, lo=-0.5, hi=0.5, unit="rad/s", doc="on each axis")
     accel_bias_mps2: float = param(0.0, lo=-2.0, hi=2.0, unit="m/s^2", doc="on each axis")
+    gyro_bias_on_sigma_radps: float = param(0.0017, lo=0.0, hi=0.5, unit="rad/s",
+                                            doc="switch-on bias, each axis, 1 sigma (0.1 deg/s after calibration)")
+    accel_bias_on_sigma_mps2: float = param(0.03, lo=0.0, hi=2.0, unit="m/s^2", doc="switch-on bias (3 mg)")
+    gyro_bias_walk_radps_rts: float = param(2e-5, lo=0.0, hi=0.01, unit="rad/s/sqrt(s)",
+                                            doc="bias random walk: the bias's std grows as this x sqrt(t)")
+    accel_bias_walk_mps2_rts: float = param(3e-4, lo=0.0, hi=0.1, unit="m/s^2/sqrt(s)")
+    gyro_scale_sigma: float = param(0.003, lo=0.0, hi=0.1, doc="scale-factor error, each axis, 1 sigma")
+    accel_scale_sigma: float = param(0.003, lo=0.0, hi=0.1)
+    misalignment_sigma_rad: float = param(0.001, lo=0.0, hi=0.05, unit="rad",
+                                          doc="each off-diagonal term of the axes' misalignment, 1 sigma")
+    gyro_range_radps: float = param(34.9, lo=1.0, hi=100.0, unit="rad/s", doc="clipping (2000 deg/s)")
+    accel_range_mps2: float = param(156.9, lo=10.0, hi=1000.0, unit="m/s^2", doc="clipping (16 g)")
 
 
 @dataclass(frozen=True, slots=True)
 class AirspeedParams:
-    rate_hz: float = param(10.0, lo=1.0, hi=50.0, unit="Hz")
-    sigma_mps: float = param(0.3, lo=0.0, hi=10.0, unit="m/s")
+    rate_hz: float = param(10.0, lo=1.0, hi=50.0, unit="Hz", doc="10 Hz: seed 1's pitot")
+    sigma_mps: float = param(0.3, lo=0.0, hi=10.0, unit="m/s", doc="white noise on the reported airspeed")
+    sigma_pa: float = param(1.0, lo=0.0, hi=100.0, unit="Pa",
+                            doc="white noise on the differential pressure (an MS4525DO's ~1 Pa)")
+    position_error: float = param(0.0, lo=-0.5, hi=0.5,
+                                  doc="the pitot-static position error, as a fraction of the dynamic pressure")
 
 
 @dataclass(frozen=True, slots=True)
 class BaroParams:
     rate_hz: float = param(10.0, lo=1.0, hi=50.0, unit="Hz")
     sigma_m: float = param(0.3, lo=0.0, hi=20.0, unit="m")
+    drift_m_rts: float = param(0.05, lo=0.0, hi=5.0, unit="m/sqrt(s)",
+                               doc="random-walk drift of the baro altitude (about 1 m in 7 minutes)")
+    temp_offset_k: float = param(5.0, lo=-50.0, hi=50.0, unit="K", doc="the sensor's self-heating over the air")
+    temp_sigma_k: float = param(0.1, lo=0.0, hi=10.0, unit="K")
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,6 +124,18 @@ class SensorSuite:
         self.gps_p, self.imu_p, self.as_p, self.baro_p = gps, imu, airspeed, baro
         self.frame = frame
         self.rng = rng
+        err = rng.spawn(1)[0]  # the error terms' own stream: the white draws of a seed are what they were
+        self.err_rng = err
+        self.gyro_bias_on = err.normal(0.0, imu.gyro_bias_on_sigma_radps, 3)
+        self.accel_bias_on = err.normal(0.0, imu.accel_bias_on_sigma_mps2, 3)
+        self.gyro_walk = np.zeros(3)
+        self.accel_walk = np.zeros(3)
+        self.gyro_m = (np.eye(3) + _offdiag(err, imu.misalignment_sigma_rad)) * (1.0 + err.normal(
+            0.0, imu.gyro_scale_sigma, 3))[:, None]
+        self.accel_m = (np.eye(3) + _offdiag(err, imu.misalignment_sigma_rad)) * (1.0 + err.normal(
+            0.0, imu.accel_scale_sigma, 3))[:, None]
+        self.baro_drift_m = 0.0
+        self._last = {"imu": 0.0, "baro": 0.0}
         self._gps_err = np.zeros(3)
         self._history: collections.deque[tuple[float, float, float, float, tuple[float, float, float]]] = (
             collections.deque(maxlen=256)
@@ -124,20 +168,50 @@ class SensorSuite:
             self.gps = self._gps(t)
             fresh.add("gps")
         if self._due("airspeed", t, self.as_p.rate_hz):
-            self.airspeed_cas_mps = max(0.0, s.airspeed_cas_mps + self.rng.normal(0.0, self.as_p.sigma_mps))
+            self.airspeed_cas_mps = self._pitot(s.airspeed_cas_mps)
             fresh.add("airspeed")
         if self._due("baro", t, self.baro_p.rate_hz):
-            temp, p, _rho = isa(s.alt_msl_m + self.rng.normal(0.0, self.baro_p.sigma_m))
-            self.baro_pa, self.baro_temp_k = p, temp
+            b = self.baro_p
+            dt = t - self._last["baro"]
+            self._last["baro"] = t
+            self.baro_drift_m += b.drift_m_rts * math.sqrt(max(dt, 0.0)) * float(self.err_rng.standard_normal())
+            _temp, p, _rho = isa(s.alt_msl_m + self.rng.normal(0.0, b.sigma_m) + self.baro_drift_m)
+            self.baro_pa = p
+            self.baro_temp_k = isa(s.alt_msl_m)[0] + b.temp_offset_k + b.temp_sigma_k * float(
+                self.err_rng.standard_normal())
             fresh.add("baro")
         return fresh
 
+    @property
+    def imu_bias(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """(accel, gyro) biases now, FRD: fixed + switch-on + walk (what a converged estimator has learnt)."""
+        p = self.imu_p
+        a = p.accel_bias_mps2 + self.accel_bias_on + self.accel_walk
+        g = p.gyro_bias_radps + self.gyro_bias_on + self.gyro_walk
+        return (float(a[0]), float(a[1]), float(a[2])), (float(g[0]), float(g[1]), float(g[2]))
+
+    def _pitot(self, cas_mps: float) -> float:
+        p = self.as_p
+        q = 0.5 * RHO0_KGPM3 * cas_mps * cas_mps * (1.0 + p.position_error)
+        q += p.sigma_pa * float(self.err_rng.standard_normal())
+        ias = math.copysign(math.sqrt(2.0 * abs(q) / RHO0_KGPM3), q)
+        return max(0.0, ias + self.rng.normal(0.0, p.sigma_mps))
+
     def _imu(self, s: Truth) -> ImuReading:
         p = self.imu_p
-        specific = np.array(s.specific_force_frd_mps2)
-        rates = s.body_rates_frd_radps
-        accel = specific + p.accel_bias_mps2 + self.rng.normal(0.0, p.accel_sigma_mps2, 3)
-        gyro = np.array(rates) + p.gyro_bias_radps + self.rng.normal(0.0, p.gyro_sigma_radps, 3)
+        dt = s.time_s - self._last["imu"]
+        self._last["imu"] = s.time_s
+        root = math.sqrt(max(dt, 0.0))
+        self.gyro_walk += p.gyro_bias_walk_radps_rts * root * self.err_rng.standard_normal(3)
+        self.accel_walk += p.accel_bias_walk_mps2_rts * root * self.err_rng.standard_normal(3)
+        specific = self.accel_m @ np.array(s.specific_force_frd_mps2)
+        rates = self.gyro_m @ np.array(s.body_rates_frd_radps)
+        accel = (specific + p.accel_bias_mps2 + self.accel_bias_on + self.accel_walk
+                 + self.rng.normal(0.0, p.accel_sigma_mps2, 3))
+        gyro = (rates + p.gyro_bias_radps + self.gyro_bias_on + self.gyro_walk
+                + self.rng.normal(0.0, p.gyro_sigma_radps, 3))
+        accel = np.clip(accel, -p.accel_range_mps2, p.accel_range_mps2)
+        gyro = np.clip(gyro, -p.gyro_range_radps, p.gyro_range_radps)
         return ImuReading(s.time_s, (float(accel[0]), float(accel[1]), float(accel[2])),
                           (float(gyro[0]), float(gyro[1]), float(gyro[2])))
 
@@ -157,5 +231,13 @@ class SensorSuite:
         # the error against the truth *now*, as a user of the fix sees it (latency included)
         now_n, now_e = self._history[-1][1], self._history[-1][2]
         err_h = math.hypot(n + err[0] - now_n, e + err[1] - now_e)
+        # what it says of itself: the 1-sigma of its error model (Gauss-Markov and white) per axis
+        h_acc, v_acc = p.h_sigma_m * math.sqrt(1.0 + 0.05**2), p.v_sigma_m * math.sqrt(1.0 + 0.05**2)
         return GpsReading(t, lat, lon, alt, (float(v[0]), float(v[1]), float(v[2])), err_h, p.satellites, p.hdop,
-                          p.h_sigma_m, p.v_sigma_m, p.vel_sigma_mps)
+                          h_acc, v_acc, p.vel_sigma_mps)
+
+
+def _offdiag(rng: np.random.Generator, sigma: float) -> np.ndarray:
+    m = rng.normal(0.0, sigma, (3, 3))
+    np.fill_diagonal(m, 0.0)
+    return m

@@ -56,8 +56,7 @@ class Simulation:
                                 EstimatorTuning(gps_delay_s=s.gps.latency_s))  # configured with its GPS lag
         self.fc = FlightController(profile, self.truth, trim, authority, mode=st.mode, armed=st.armed,
                                    attitude=attitude, estimator=estimator)
-        ab, gb = s.imu.accel_bias_mps2, s.imu.gyro_bias_radps
-        self.fc.imu_bias_est = ((ab, ab, ab), (gb, gb, gb))  # a converged estimator's (PX4 removes them)
+        self.fc.imu_bias_est = self.sensors.imu_bias  # a converged estimator's, at switch-on (PX4 removes them)
         self.server = MavlinkServer(self.fc, self.frame, system_id=sc.autopilot.system_id)
         self.loop = 0
         self.faults.tick(0.0, self)

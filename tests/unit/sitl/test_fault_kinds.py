@@ -89,7 +89,7 @@ def test_gps_degraded_adds_its_sigma_and_reports_it() -> None:
     assert len(during) == 300
     assert float(np.std(during)) == pytest.approx(5.0, rel=0.15)
     accs = {m.h_acc for _, m in rx.of("GPS_RAW_INT", 1.0, 31.0)}
-    assert accs == {int(math.hypot(0.5, 5.0) * 1000)}
+    assert accs == {int(math.hypot(rx.clean[1.0].gps.h_acc_m, 5.0) * 1000)}
     assert {m.satellites_visible for _, m in rx.of("GPS_RAW_INT", 1.0, 31.0)} == {6}
     assert {m.h_acc for _, m in rx.of("GPS_RAW_INT", 31.0)} == {500}
     assert max(abs(d) for d in _north_offset_m(rx, 31.0, 32.0)) < 0.02

@@ -126,7 +126,8 @@ def test_raw_imu_and_airspeed_refused_with_result_4_others_accepted_at_any_rate(
 
 
 def test_gps_time_is_zero_and_highres_imu_has_the_biases_removed() -> None:
-    s = sim(accel_bias_mps2=0.5, gyro_bias_radps=0.02, accel_sigma_mps2=0.0, gyro_sigma_radps=0.0)
+    s = sim(accel_bias_mps2=0.5, gyro_bias_radps=0.02, accel_sigma_mps2=0.0, gyro_sigma_radps=0.0,
+            accel_bias_on_sigma_mps2=0.0, gyro_bias_on_sigma_radps=0.0)  # the biases the estimator knows
     out = fly(s, 2.0)
     gps = [m for m in out if m.get_type() == "GPS_RAW_INT"]
     assert gps and all(m.time_usec == 0 for m in gps)
