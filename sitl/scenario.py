@@ -17,6 +17,7 @@ from companion.errors import ConfigError
 from companion.params import load_section, param
 from sitl.faults import KINDS, Fault
 from sitl.sensors import AirspeedParams, BaroParams, GpsParams, ImuParams
+from sitl.turbulence import LEVELS
 
 NOT_YET = {
     "mission": "waypoint missions come with the mission-guidance issue; fly a [hold] for now",
@@ -62,7 +63,16 @@ class WindSection:
     north_mps: float = param(0.0, lo=-50.0, hi=50.0, unit="m/s", doc="velocity of the air (towards north)")
     east_mps: float = param(0.0, lo=-50.0, hi=50.0, unit="m/s")
     down_mps: float = param(0.0, lo=-10.0, hi=10.0, unit="m/s")
-    turbulence: str = param("none", choices=("none",), doc="light/moderate/severe come with the 6-DOF issue")
+    turbulence: str = param("none", choices=LEVELS,
+                            doc="Dryden, MIL-F-8785C low altitude (sitl/turbulence.py): W20 15/30/45 kt")
+    ground_alt_m: float | None = param(None, lo=-400.0, hi=10000.0, unit="m",
+                                       doc="AMSL, for the turbulence's scales and the shear; default: 100 m below "
+                                           "the start")
+    shear_exponent: float = param(0.0, lo=0.0, hi=1.0, doc="power-law shear W(h) = W(start) (h / h_start)^this "
+                                                          "(1/7 over open terrain; 0: none)")
+    gust_at_s: float | None = param(None, lo=0.0, hi=86400.0, unit="s", doc="a 1-cosine gust starts then")
+    gust_length_m: float = param(30.0, lo=1.0, hi=1000.0, unit="m", doc="half its length (d_m), flown at airspeed")
+    gust_down_mps: float = param(-3.0, lo=-30.0, hi=30.0, unit="m/s", doc="its peak (down positive: -3 = updraft)")
 
 
 @dataclass(frozen=True, slots=True)

@@ -26,6 +26,9 @@ from sitl.plant import Plant, Truth
 from sitl.plant.factory import PlantKind, build_plant, read_airframe
 from sitl.scenario import Scenario
 from sitl.sensors import SensorSuite
+from sitl.turbulence import Dryden, one_minus_cosine, shear_factor
+
+TURBULENCE_STREAM = 0x7B  # the turbulence's generator: seeded with (scenario seed, this)
 
 LOOP_HZ = 50.0
 SUBSTEPS = 2
@@ -37,6 +40,10 @@ class Simulation:
         st = sc.start
         self.frame = LocalFrame(st.lat_deg, st.lon_deg, st.alt_m)
         self.wind = SteadyWind(sc.wind.north_mps, sc.wind.east_mps, sc.wind.down_mps)
+        w = sc.wind
+        self.ground_alt_m = w.ground_alt_m if w.ground_alt_m is not None else st.alt_m - 100.0
+        self.turbulence = (Dryden(w.turbulence, np.random.default_rng([sc.scenario.seed, TURBULENCE_STREAM]))
+                           if w.turbulence != "none" else None)
         self.airframe = read_airframe(sc.aircraft.model)
         self.plant: Plant = build_plant(self.airframe, st.alt_m, st.airspeed_mps, math.radians(st.heading_deg),
                                         self.wind.at(0.0, st.alt_m))
@@ -62,6 +69,22 @@ class Simulation:
         self.faults.tick(0.0, self)
         self.fresh = self._sense()  # the sensors that produced at the current loop
 
+    def air(self, dt: float) -> tuple[float, float, float]:
+        """The wind this loop (NED, m/s): steady (or a fault's) times the shear, plus turbulence and the gust."""
+        s, w, t = self.truth, self.sc.wind, self.time_s
+        n, e, d = self.faults.wind(t, self.wind.at(t, s.alt_msl_m))
+        if w.shear_exponent:
+            k = shear_factor(s.alt_msl_m - self.ground_alt_m, self.sc.start.alt_m - self.ground_alt_m,
+                             w.shear_exponent)
+            n, e = n * k, e * k
+        if self.turbulence is not None:
+            gust = self.turbulence.step(dt, s.airspeed_tas_mps, s.alt_msl_m - self.ground_alt_m)
+            gn, ge, gd = _body_to_ned(s.roll_rad, s.pitch_rad, s.yaw_rad, gust)
+            n, e, d = n + gn, e + ge, d + gd
+        if w.gust_at_s is not None:
+            d += one_minus_cosine(t, w.gust_at_s, w.gust_length_m, w.gust_down_mps, s.airspeed_tas_mps)
+        return (n, e, d)
+
     def reboot_fc(self, t: float, boot_mode: str | None) -> None:
         """The flight controller up again after a restart (the fault seam's fc_reboot)."""
         self.server.reboot(t, boot_mode or self.sc.start.mode)
@@ -80,7 +103,7 @@ class Simulation:
         dt = 1.0 / LOOP_HZ
         fc = self.fc
         fc.control(self.time_s, dt)
-        wind = self.faults.wind(self.time_s, self.wind.at(self.time_s, self.truth.alt_msl_m))
+        wind = self.air(dt)
         truth = self.truth
         if fc.attitude.rate_hz is not None:  # the loop's rate: one set of surfaces for the whole loop
             truth = self.plant.step(dt, fc.surfaces(), wind)
@@ -94,3 +117,12 @@ class Simulation:
         self.faults.tick(self.time_s, self)
         self.fresh = self._sense()
         return self.server.due_messages(self.time_s)
+
+
+def _body_to_ned(roll: float, pitch: float, yaw: float, v: tuple[float, float, float]) -> tuple[float, float, float]:
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    x, y, z = v
+    return (cp * cy * x + (sr * sp * cy - cr * sy) * y + (cr * sp * cy + sr * sy) * z,
+            cp * sy * x + (sr * sp * sy + cr * cy) * y + (cr * sp * sy - sr * cy) * z,
+            -sp * x + sr * cp * y + cr * cp * z)

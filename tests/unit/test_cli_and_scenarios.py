@@ -27,7 +27,7 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
         ("[scenario]\nname='x'\n[[faults]]\nat_s=1\n", "faults[0].kind = None: unknown fault kind"),
         ("[scenario]\nname='x'\n[[faults]]\nat_s=1\nkind='baro_step'\nstep=3\n",
          "unknown key faults[0] (baro_step).step"),
-        ("[scenario]\nname='x'\n[wind]\nturbulence='severe'\n", "wind.turbulence = 'severe': not a known choice"),
+        ("[scenario]\nname='x'\n[wind]\nturbulence='wild'\n", "wind.turbulence = 'wild': not a known choice"),
         ("[scenario]\nname='x'\n[aircraft]\nmodel='jsbsim:c172p'\n", "JSBSim plants come with the JSBSim issue"),
         ("[scenario]\nname='x'\n[autopilot]\nprofile='px5'\n", "autopilot.profile = 'px5': not a known choice"),
         ("[scenario]\nname='x'\n[autopilot]\nprofile='px4'\n", "start.mode = 'CRUISE' is not a px4 mode"),
