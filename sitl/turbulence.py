@@ -16,7 +16,13 @@ discretised per step dt: u exactly (a first-order Gauss-Markov update), v and w 
 (semi-implicit Euler, the step a small fraction of L / V), driven by white noise of variance pi / dt (the spectra are
 one-sided in rad/s: sigma^2 = integral over 0..inf of Phi). u is along the aircraft's x axis, v along y, w along z
 (body axes, as the specification's "aircraft-carried" frame for a wind-aligned flight); the caller rotates them to
-NED. Angular gust rates are not modelled (the 6-DOF plant reads the wind as a velocity only).
+NED. The angular gusts (MIL-F-8785C, b the wingspan), given a span:
+
+    p_g = sigma_w sqrt(0.8 / (2 L_w V)) (pi / 4b)^(1/6) / (1 + (4b / pi V) s)   on white noise
+    q_g = (s / V) / (1 + (4b / pi V) s) w_g,    r_g = -(s / V) / (1 + (3b / pi V) s) v_g
+
+(q_g and r_g as (x - lowpass(x)) / (V T), p_g as a first-order Gauss-Markov update); the 6-DOF takes them as the
+body rates' air-relative offset.
 """
 
 from __future__ import annotations
@@ -57,7 +63,7 @@ def low_altitude_scales(level: str, height_agl_m: float) -> DrydenScales:
 class Dryden:
     """Body-axis gust velocities (u, v, w) in m/s, one :meth:`step` per loop, from its own seeded generator."""
 
-    def __init__(self, level: str, rng: np.random.Generator) -> None:
+    def __init__(self, level: str, rng: np.random.Generator, span_m: float | None = None) -> None:
         if level not in W20_KT:
             raise ValueError(f"turbulence level {level!r}: one of {', '.join(W20_KT)}")
         self.level = level
@@ -66,6 +72,11 @@ class Dryden:
         self._v = [0.0, 0.0]  # the second-order filters' states (z, dz/dt)
         self._w = [0.0, 0.0]
         self.gust_frd_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.span_m = span_m
+        self.p_g = 0.0
+        self._w_low = 0.0  # w_g and v_g through the rate filters' low passes
+        self._v_low = 0.0
+        self.rates_frd_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def step(self, dt_s: float, airspeed_mps: float, height_agl_m: float) -> tuple[float, float, float]:
         sc = low_altitude_scales(self.level, height_agl_m)
@@ -76,6 +87,16 @@ class Dryden:
         v = _second_order(self._v, dt_s, sc.length_v_m / v_air, sc.sigma_v_mps, float(n[1]))
         w = _second_order(self._w, dt_s, sc.length_w_m / v_air, sc.sigma_w_mps, float(n[2]))
         self.gust_frd_mps = (self.u, v, w)
+        if self.span_m is not None:
+            b = self.span_m
+            tp, tq, tr = 4 * b / (math.pi * v_air), 4 * b / (math.pi * v_air), 3 * b / (math.pi * v_air)
+            k = sc.sigma_w_mps * math.sqrt(0.8 / (2 * sc.length_w_m * v_air)) * (math.pi / (4 * b)) ** (1 / 6)
+            sigma_p = k * math.sqrt(math.pi / (2 * tp))  # the stationary std of the lag on noise of intensity pi
+            ap = math.exp(-dt_s / tp)
+            self.p_g = ap * self.p_g + sigma_p * math.sqrt(1.0 - ap * ap) * float(self.rng.standard_normal())
+            self._w_low += (1.0 - math.exp(-dt_s / tq)) * (w - self._w_low)
+            self._v_low += (1.0 - math.exp(-dt_s / tr)) * (v - self._v_low)
+            self.rates_frd_radps = (self.p_g, (w - self._w_low) / (v_air * tq), -(v - self._v_low) / (v_air * tr))
         return self.gust_frd_mps
 
 

@@ -102,6 +102,9 @@ class SixDofModel:
         self.aero_model = AeroModel(airframe)
         self.aero_on = aero
         self.thrust_on = thrust
+        # turbulence's angular gust (p_g, q_g, r_g), held by the caller over a step: the aerodynamic moments see
+        # the body rates relative to the air, p - p_g (optional; zero unless a turbulence model sets it)
+        self.gust_rates_frd_radps: Vec3 = (0.0, 0.0, 0.0)
         self.mass_kg = airframe.mass.mass_kg
         inertia = np.array(airframe.mass.tensor(), dtype=float)
         if np.any(np.linalg.eigvalsh(inertia) <= 0.0):
@@ -127,8 +130,9 @@ class SixDofModel:
         wbz = 2 * (q1 * q3 + q0 * q2) * wn + 2 * (q2 * q3 - q0 * q1) * we + (q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3) * wd
         ur, vr, wr = x[U] - wbx, x[V] - wby, x[W] - wbz
         if self.aero_on:
+            pg, qg, rg = self.gust_rates_frd_radps
             fx, fy, fz, mx, my, mz, va, alpha, beta = self.aero_model.forces_moments(
-                rho, ur, vr, wr, x[P], x[Q], x[R], surf_rad[0], surf_rad[1], surf_rad[2]
+                rho, ur, vr, wr, x[P] - pg, x[Q] - qg, x[R] - rg, surf_rad[0], surf_rad[1], surf_rad[2]
             )
         else:
             va = math.sqrt(ur * ur + vr * vr + wr * wr)

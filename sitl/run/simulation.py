@@ -24,6 +24,7 @@ from sitl.fc.attitude import ArduPlaneAttitude, AttitudeLoop, SurfaceAuthority
 from sitl.fc.estimator import EstimatorTuning, FcEstimator
 from sitl.plant import Plant, Truth
 from sitl.plant.factory import PlantKind, build_plant, read_airframe
+from sitl.plant.six_dof import SixDofPlant
 from sitl.scenario import Scenario
 from sitl.sensors import SensorSuite
 from sitl.turbulence import Dryden, one_minus_cosine, shear_factor
@@ -42,9 +43,10 @@ class Simulation:
         self.wind = SteadyWind(sc.wind.north_mps, sc.wind.east_mps, sc.wind.down_mps)
         w = sc.wind
         self.ground_alt_m = w.ground_alt_m if w.ground_alt_m is not None else st.alt_m - 100.0
-        self.turbulence = (Dryden(w.turbulence, np.random.default_rng([sc.scenario.seed, TURBULENCE_STREAM]))
-                           if w.turbulence != "none" else None)
         self.airframe = read_airframe(sc.aircraft.model)
+        span = self.airframe.six_dof.geometry.span_m if self.airframe.six_dof is not None else None
+        self.turbulence = (Dryden(w.turbulence, np.random.default_rng([sc.scenario.seed, TURBULENCE_STREAM]), span)
+                           if w.turbulence != "none" else None)
         self.plant: Plant = build_plant(self.airframe, st.alt_m, st.airspeed_mps, math.radians(st.heading_deg),
                                         self.wind.at(0.0, st.alt_m))
         rng = np.random.default_rng(sc.scenario.seed)
@@ -80,6 +82,8 @@ class Simulation:
         if self.turbulence is not None:
             gust = self.turbulence.step(dt, s.airspeed_tas_mps, s.alt_msl_m - self.ground_alt_m)
             gn, ge, gd = _body_to_ned(s.roll_rad, s.pitch_rad, s.yaw_rad, gust)
+            if isinstance(self.plant, SixDofPlant):  # the angular gust: the 6-DOF's optional input
+                self.plant.model.gust_rates_frd_radps = self.turbulence.rates_frd_radps
             n, e, d = n + gn, e + ge, d + gd
         if w.gust_at_s is not None:
             d += one_minus_cosine(t, w.gust_at_s, w.gust_length_m, w.gust_down_mps, s.airspeed_tas_mps)

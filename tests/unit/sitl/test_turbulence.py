@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from sitl.plant.six_dof import SixDofPlant
 from sitl.run import LOOP_HZ, Simulation
 from sitl.scenario import parse_scenario
 from sitl.turbulence import Dryden, low_altitude_scales, one_minus_cosine, shear_factor
@@ -96,3 +97,29 @@ def test_a_gust_arrives_at_its_time() -> None:
     assert float(np.abs(w[t < 4.99, 2]).max()) == 0.0
     assert float(w[:, 2].min()) == pytest.approx(-3.0, abs=0.1)
     assert 5.0 < float(t[np.argmin(w[:, 2])]) < 8.0
+
+
+def test_angular_gusts_have_the_spec_std_and_reach_the_moments() -> None:
+    b, dt, n = 2.0, 0.02, 30000
+    d = Dryden("moderate", np.random.default_rng(5), span_m=b)
+    rates = []
+    for _ in range(n):
+        d.step(dt, V, H)
+        rates.append(d.rates_frd_radps)
+    r = np.array(rates)
+    sc = low_altitude_scales("moderate", H)
+    tp = 4 * b / (math.pi * V)
+    k = sc.sigma_w_mps * math.sqrt(0.8 / (2 * sc.length_w_m * V)) * (math.pi / (4 * b)) ** (1 / 6)
+    sigma_p = k * math.sqrt(math.pi / (2 * tp))
+    print(f"angular gusts over {n * dt:.0f} s: std p/q/r {r.std(axis=0)} rad/s (p spec {sigma_p:.4f})")
+    assert float(r[:, 0].std()) == pytest.approx(sigma_p, rel=0.10)
+    assert 0.001 < float(r[:, 1].std()) < 0.5 and 0.001 < float(r[:, 2].std()) < 0.5
+    sim = Simulation(parse_scenario({"scenario": {"name": "t"}, "aircraft": {"model": "xb-mia-6dof"}},
+                                    Path("t.toml"), frozenset()))
+    assert isinstance(sim.plant, SixDofPlant)
+    model, x = sim.plant.model, sim.plant.x
+    calm = model.loads(x, (0.0, 0.0, 0.0), 0.5, (0.0, 0.0, 0.0), 1.1)
+    model.gust_rates_frd_radps = (0.5, 0.0, 0.0)
+    gusty = model.loads(x, (0.0, 0.0, 0.0), 0.5, (0.0, 0.0, 0.0), 1.1)
+    assert gusty[3] - calm[3] > 0.1  # roll damping acts on p - p_g: a positive p_g rolls the aircraft right
+    assert gusty[4] == pytest.approx(calm[4], abs=1e-9)
