@@ -1,8 +1,9 @@
 """Scenario files (TOML): what to fly, in what air, with which sensors, and what counts as a pass.
 
-Implemented so far: [scenario], [aircraft], [autopilot], [start], steady [wind], [sensors.*], [hold], [pass].
-[mission] and [[faults]] are part of the contract but not flown yet: a file that has them is refused by name, so
-nobody believes a mission or a fault was flown when it was not. docs/scenarios.md lists every key.
+Implemented so far: [scenario], [aircraft], [autopilot], [start], steady [wind], [sensors.*], [hold], [[faults]]
+(sitl/faults.py: one table per fault, its ``kind`` one of ``sitl.faults.KINDS``), [pass]. [mission] is part of the
+contract but not flown yet: a file that has it is refused by name, so nobody believes a mission was flown when it
+was not. docs/scenarios.md lists every key.
 """
 
 from __future__ import annotations
@@ -15,11 +16,12 @@ from typing import Any
 
 from companion.errors import ConfigError
 from companion.params import load_section, param
+from sitl.faults import KINDS, Fault
 from sitl.sensors import AirspeedParams, BaroParams, GpsParams, ImuParams
+from sitl.turbulence import LEVELS
 
 NOT_YET = {
     "mission": "waypoint missions come with the mission-guidance issue; fly a [hold] for now",
-    "faults": "sensor and link faults come with the fault-injection issue",
 }
 
 
@@ -66,7 +68,16 @@ class WindSection:
     north_mps: float = param(0.0, lo=-50.0, hi=50.0, unit="m/s", doc="velocity of the air (towards north)")
     east_mps: float = param(0.0, lo=-50.0, hi=50.0, unit="m/s")
     down_mps: float = param(0.0, lo=-10.0, hi=10.0, unit="m/s")
-    turbulence: str = param("none", choices=("none",), doc="light/moderate/severe come with the 6-DOF issue")
+    turbulence: str = param("none", choices=LEVELS,
+                            doc="Dryden, MIL-F-8785C low altitude (sitl/turbulence.py): W20 15/30/45 kt")
+    ground_alt_m: float | None = param(None, lo=-400.0, hi=10000.0, unit="m",
+                                       doc="AMSL, for the turbulence's scales and the shear; default: 100 m below "
+                                           "the start")
+    shear_exponent: float = param(0.0, lo=0.0, hi=1.0, doc="power-law shear W(h) = W(start) (h / h_start)^this "
+                                                          "(1/7 over open terrain; 0: none)")
+    gust_at_s: float | None = param(None, lo=0.0, hi=86400.0, unit="s", doc="a 1-cosine gust starts then")
+    gust_length_m: float = param(30.0, lo=1.0, hi=1000.0, unit="m", doc="half its length (d_m), flown at airspeed")
+    gust_down_mps: float = param(-3.0, lo=-30.0, hi=30.0, unit="m/s", doc="its peak (down positive: -3 = updraft)")
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,6 +108,7 @@ class Scenario:
     sensors: SensorsSection
     hold: HoldSection
     thresholds: dict[str, float]
+    faults: tuple[Fault, ...] = ()
 
     @property
     def hold_alt_m(self) -> float:
@@ -117,7 +129,7 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
     for key, why in NOT_YET.items():
         if key in data:
             raise ConfigError(f"{path}: [{key}] is not implemented yet ({why})")
-    known = set(SECTIONS) | {"pass"}
+    known = set(SECTIONS) | {"pass", "faults"}
     unknown = sorted(set(data) - known)
     if unknown:
         raise ConfigError(f"{path}: unknown section [{unknown[0]}]; known: {', '.join(sorted(known))}")
@@ -149,7 +161,32 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
     if meta.duration_s <= meta.settle_s:
         raise ConfigError(f"{path}: scenario.duration_s = {meta.duration_s:g} is not longer than scenario.settle_s = "
                           f"{meta.settle_s:g}: nothing would be measured")
-    return Scenario(path=path, thresholds=thresholds, **sections)
+    faults = parse_faults(data.get("faults", []), path, sections["autopilot"].profile, PROFILES[profile].modes)
+    return Scenario(path=path, thresholds=thresholds, faults=faults, **sections)
+
+
+def parse_faults(entries: Any, path: Path, profile: str, modes: Any) -> tuple[Fault, ...]:
+    """The ``[[faults]]`` array: each table's ``kind`` picks its class; its other keys are that kind's."""
+    if not isinstance(entries, list):
+        raise ConfigError(f"{path}: faults must be an array of tables ([[faults]]), not {entries!r}")
+    out = []
+    for n, entry in enumerate(entries):
+        where = f"faults[{n}]"
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{path}: {where} must be a table, not {entry!r}")
+        kind = entry.get("kind")
+        if kind not in KINDS:
+            raise ConfigError(f"{path}: {where}.kind = {kind!r}: unknown fault kind; known: {', '.join(KINDS)}")
+        if "at_s" not in entry:
+            raise ConfigError(f"{path}: {where}: at_s (when it starts) is required")
+        table = {k: v for k, v in entry.items() if k != "kind"}
+        fault = load_section(KINDS[kind], table, path, f"{where} ({kind})")
+        boot_mode = getattr(fault, "boot_mode", None)
+        if boot_mode is not None and boot_mode not in modes:
+            raise ConfigError(f"{path}: {where}.boot_mode = {boot_mode!r} is not a {profile} mode; known: "
+                              f"{', '.join(modes)}")
+        out.append(fault)
+    return tuple(out)
 
 
 def load_scenario(path: Path | str) -> Scenario:
