@@ -67,7 +67,7 @@ def test_metrics_count_stale_setpoints_as_misses_and_measure_the_longest_gap() -
 
 
 def test_in_process_flight_has_no_gap_and_no_stale_setpoint(tmp_path: Path) -> None:
-    m = Runner(short(settle_s=10.0), tmp_path, in_process=True).run()
+    m = Runner(short(duration_s=40.0, settle_s=25.0), tmp_path, in_process=True).run()  # the turn to east done
     c = m["control"]
     assert m["pass"], m["failures"]
     assert c["setpoints_stale"] == 0 and m["link"]["stale_setpoints"] == 0 and m["link"]["missed_deadlines"] == 0
