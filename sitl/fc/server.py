@@ -7,6 +7,7 @@ firmware reads them (the mask of SET_ATTITUDE_TARGET, which rates it denies) is 
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -15,6 +16,24 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from companion.geo import LocalFrame, quat_to_euler
 from sitl.fc.controller import FlightController
 from sitl.fc.encoders import ENCODERS, Telemetry
+from sitl.fc.mission import MissionItem, MissionProtocol
+from sitl.fc.params import APPLY, PARAMS, ParamProtocol
+
+MISSION_MESSAGES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT",
+                    "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "MISSION_ACK",
+                    "MISSION_WRITE_PARTIAL_LIST", "MISSION_REQUEST_PARTIAL_LIST")
+PARAM_MESSAGES = ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET")
+MISSION_CURRENT_HZ = 1.0
+CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+# flight_sw_version: major << 24 | minor << 16 | patch << 8 | type (255 = official release, 64 = beta)
+SW_VERSION = {mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA: (4 << 24 | 7 << 16 | 0 << 8 | 0),
+              mavlink.MAV_AUTOPILOT_PX4: (1 << 24 | 16 << 16 | 0 << 8 | 0)}
+
+
+def _first_mode(modes: dict[str, int], names: tuple[str, ...]) -> str | None:
+    return next((n for n in names if n in modes), None)
 
 
 class MavlinkServer:
@@ -32,11 +51,31 @@ class MavlinkServer:
             "SET_ATTITUDE_TARGET": self._set_attitude_target,
             "COMMAND_LONG": self._command,
             "SET_MODE": self._set_mode_message,
+            "COMMAND_INT": self._command,
         }
+        ardupilot = self.p.autopilot_type == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+        self.mission = MissionProtocol(home_in_list=ardupilot, request_int=not ardupilot,
+                                       home=MissionItem(mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL,
+                                                        x=round(frame.lat_deg * 1e7), y=round(frame.lon_deg * 1e7),
+                                                        z=frame.alt_m))
+        self.params = ParamProtocol(PARAMS[self.p.name](self.p), bytewise=not ardupilot, on_set=self._param_set)
+        if "TRIM_THROTTLE" in self.params:
+            self.params.set("TRIM_THROTTLE", fc.trim.throttle * 100.0)  # what the trim at set-up found
+        for name in MISSION_MESSAGES:
+            self._handlers[name] = self._mission_message
+        for name in PARAM_MESSAGES:
+            self._handlers[name] = self._param_message
+        self._next_mission_current = 0.0
         self._commands: dict[int, Callable[[Any, float], int]] = {
             mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
             mavlink.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
             mavlink.MAV_CMD_DO_SET_MODE: self._do_set_mode,
+            mavlink.MAV_CMD_DO_SET_HOME: self._do_set_home,
+            mavlink.MAV_CMD_REQUEST_MESSAGE: self._request_message,
+            mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._request_capabilities,
+            mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: self._do_set_mission_current,
+            mavlink.MAV_CMD_MISSION_START: self._mission_start,
+            mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._return_to_launch,
         }
 
     # -- what comes in ------------------------------------------------------------------------------------------
@@ -50,6 +89,86 @@ class MavlinkServer:
         handler = self._commands.get(cmd)
         result = handler(msg, t) if handler is not None else mavlink.MAV_RESULT_UNSUPPORTED
         self.outbox.append(mavlink.MAVLink_command_ack_message(cmd, result))
+
+    # -- missions, parameters, home, version ------------------------------------------------------------------
+    def _mission_message(self, msg: Any, t: float) -> None:
+        self.outbox.extend(self.mission.handle(msg, t))
+
+    def _param_message(self, msg: Any, t: float) -> None:
+        self.outbox.extend(self.params.handle(msg, t))
+
+    def _param_set(self, name: str, value: float) -> None:
+        apply = APPLY.get(name)
+        if apply is not None:
+            self.fc.p = apply(self.fc.p, value)
+            self.p = self.fc.p
+            self.fc.own_target = dataclasses.replace(self.fc.own_target, airspeed_mps=self.p.cruise_airspeed_mps)
+
+    def _do_set_home(self, msg: Any, _t: float) -> int:
+        if msg.param1 >= 0.5:  # here
+            s = self.fc.estimate or self.fc.truth
+            lat, lon, alt = self.frame.to_geodetic(s.north_m, s.east_m, s.down_m)
+        elif msg.get_type() == "COMMAND_INT":
+            lat, lon, alt = msg.x / 1e7, msg.y / 1e7, float(msg.z)
+        else:
+            lat, lon, alt = float(msg.param5), float(msg.param6), float(msg.param7)
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0) or (lat == 0.0 and lon == 0.0):
+            return int(mavlink.MAV_RESULT_DENIED)
+        self.mission.set_home(MissionItem(mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_GLOBAL,
+                                          x=round(lat * 1e7), y=round(lon * 1e7), z=alt))
+        self.outbox.append(self.home_position())
+        return int(mavlink.MAV_RESULT_ACCEPTED)
+
+    def home_position(self) -> Any:
+        h = self.mission.home
+        n, e, d = self.frame.to_ned(h.lat_deg, h.lon_deg, h.z)
+        return mavlink.MAVLink_home_position_message(h.x, h.y, round(h.z * 1000), n, e, d, (1.0, 0.0, 0.0, 0.0),
+                                                     0.0, 0.0, 0.0, 0)
+
+    def autopilot_version(self) -> Any:
+        caps = CAPABILITIES | (mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE if self.params.bytewise
+                               else mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
+        return mavlink.MAVLink_autopilot_version_message(
+            caps, SW_VERSION.get(self.p.autopilot_type, 0), 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
+            0x5117_0000 + self.mav.srcSystem)
+
+    def _request_message(self, msg: Any, t: float) -> int:
+        msg_id = int(msg.param1)
+        if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            self.outbox.append(self.autopilot_version())
+        elif msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
+            self.outbox.append(self.home_position())
+        elif msg_id == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
+            self.outbox.append(self.mission.current_message())
+        else:
+            name = mavlink.mavlink_map[msg_id].msgname if msg_id in mavlink.mavlink_map else ""
+            if name not in self.p.available:
+                return self.p.refused_result
+            self.outbox.append(self.message(name, t))
+        return int(mavlink.MAV_RESULT_ACCEPTED)
+
+    def _request_capabilities(self, _msg: Any, _t: float) -> int:
+        self.outbox.append(self.autopilot_version())
+        return int(mavlink.MAV_RESULT_ACCEPTED)
+
+    def _do_set_mission_current(self, msg: Any, _t: float) -> int:
+        if not self.mission.set_current(int(msg.param1)):
+            return int(mavlink.MAV_RESULT_DENIED)
+        return int(mavlink.MAV_RESULT_ACCEPTED)
+
+    def _mission_start(self, msg: Any, t: float) -> int:
+        auto = _first_mode(self.p.modes, ("AUTO", "AUTO.MISSION"))
+        if not self.mission.mission_items or auto is None:
+            return int(mavlink.MAV_RESULT_DENIED)
+        if msg.param1 >= 1:
+            self.mission.set_current(int(msg.param1))
+        return int(mavlink.MAV_RESULT_ACCEPTED if self._set_mode(self.p.modes[auto], t) else mavlink.MAV_RESULT_DENIED)
+
+    def _return_to_launch(self, _msg: Any, t: float) -> int:
+        rtl = _first_mode(self.p.modes, ("RTL", "AUTO.RTL"))
+        if rtl is None:
+            return int(mavlink.MAV_RESULT_UNSUPPORTED)
+        return int(mavlink.MAV_RESULT_ACCEPTED if self._set_mode(self.p.modes[rtl], t) else mavlink.MAV_RESULT_DENIED)
 
     def _set_message_interval(self, msg: Any, _t: float) -> int:
         stats = self.fc.stats
@@ -119,6 +238,10 @@ class MavlinkServer:
                 self._next_send[name] = max(nxt + 1.0 / hz, t + 0.5 / hz)
                 snapshot = snapshot or self.telemetry()
                 out.append(self._encoder(name)(snapshot, t))
+        out.extend(self.mission.tick(t))
+        if self.mission.current_changed or (self.mission.mission_items and t + 1e-9 >= self._next_mission_current):
+            self._next_mission_current = t + 1.0 / MISSION_CURRENT_HZ  # a change restarts the 1 Hz
+            out.append(self.mission.current_message())
         out.extend(self.outbox)
         self.outbox.clear()
         return out
