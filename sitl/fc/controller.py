@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from sitl.atmosphere import RHO0_KGPM3, density
 from sitl.fc.attitude import AttitudeController, AttitudeInput, AttitudeLoop, SurfaceAuthority, slew
 from sitl.fc.estimator import FcEstimate, FcEstimator
-from sitl.fc.navigation import NavTarget, own_demands
+from sitl.fc.navigation import MissionNavigator, NavTarget, own_demands
 from sitl.fc.profile import FcProfile
 from sitl.plant import Surfaces, Truth
 from sitl.sensors import SensorReadings
@@ -86,6 +86,7 @@ class FlightController:
         self.imu_bias_est: tuple[tuple[float, float, float], tuple[float, float, float]] = ((0.0,) * 3, (0.0,) * 3)
         self._stream_since_s: float | None = None  # start of the current setpoint stream (any mode)
         self._last_setpoint_s: float | None = None
+        self.navigator: MissionNavigator | None = None  # AUTO and RTL (the server gives it the mission)
         if mode in profile.orbit_entry_modes:
             self.orbit_center = (truth.north_m, truth.east_m)
 
@@ -172,8 +173,15 @@ class FlightController:
             self.own_target = self._here_target()
             self.axes.clear()
         self._was_commanded = bool(live)
-        roll, pitch, thr_own = own_demands(self.p, self.mode, self.truth, self.own_target, self.orbit_center,
+        nav = self.navigator.step(self.mode, self.truth, t) if self.navigator is not None else None
+        if nav is not None and nav.mode is not None and nav.mode != self.mode:
+            self.set_mode(nav.mode, t)
+            nav = self.navigator.step(self.mode, self.truth, t) if self.navigator is not None else None
+        target = self.own_target if nav is None else NavTarget(self.truth.yaw_rad, nav.alt_msl_m, nav.airspeed_mps)
+        roll, pitch, thr_own = own_demands(self.p, self.mode, self.truth, target, self.orbit_center,
                                            self.trim.pitch_rad, self.trim.throttle)
+        if nav is not None:
+            roll = max(-self.p.nav.bank_max_rad, min(self.p.nav.bank_max_rad, nav.roll_rad))
         roll = live["roll"].value if "roll" in live else roll
         pitch = live["pitch"].value if "pitch" in live else pitch
         thr_target = live["throttle"].value if "throttle" in live else thr_own

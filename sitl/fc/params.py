@@ -78,7 +78,7 @@ def arduplane_params(p: FcProfile) -> list[Param]:
         Param("LIM_PITCH_MAX", INT16, round(math.degrees(p.pitch_max_rad) * 100)),
         Param("LIM_PITCH_MIN", INT16, round(math.degrees(p.pitch_min_rad) * 100)),
         Param("WP_RADIUS", INT16, 90), Param("WP_LOITER_RAD", INT16, round(p.nav.loiter_radius_m)),
-        Param("RTL_RADIUS", INT16, 0), Param("ALT_HOLD_RTL", INT32, 10000),
+        Param("RTL_RADIUS", INT16, 0), Param("ALT_HOLD_RTL", INT32, -1),
         Param("NAVL1_PERIOD", REAL32, 17.0), Param("NAVL1_DAMPING", REAL32, 0.75),
     ]
 
@@ -104,16 +104,18 @@ def px4_params(p: FcProfile) -> list[Param]:
 PARAMS: dict[str, Callable[[FcProfile], list[Param]]] = {"arduplane": arduplane_params, "px4": px4_params}
 
 
-def _nav(p: FcProfile, **kw: float) -> FcProfile:
-    return dataclasses.replace(p, nav=dataclasses.replace(p.nav, **kw))
+def _loiter(p: FcProfile, radius_m: float) -> FcProfile:
+    """WP_LOITER_RAD / NAV_LOITER_RAD: the radius, its sign the direction (< 0 counter-clockwise)."""
+    nav = dataclasses.replace(p.nav, loiter_radius_m=max(abs(radius_m), 1.0), loiter_clockwise=radius_m >= 0)
+    return dataclasses.replace(p, nav=nav)
 
 
 # name -> (profile, stored value) -> the profile the emulator flies from then on
 APPLY: dict[str, Callable[[FcProfile, float], FcProfile]] = {
     "TRIM_ARSPD_CM": lambda p, v: dataclasses.replace(p, cruise_airspeed_mps=v / 100.0),
     "FW_AIRSPD_TRIM": lambda p, v: dataclasses.replace(p, cruise_airspeed_mps=v),
-    "WP_LOITER_RAD": lambda p, v: _nav(p, loiter_radius_m=max(abs(v), 1.0)),
-    "NAV_LOITER_RAD": lambda p, v: _nav(p, loiter_radius_m=max(abs(v), 1.0)),
+    "WP_LOITER_RAD": _loiter,
+    "NAV_LOITER_RAD": _loiter,
     "GUID_TIMEOUT": lambda p, v: dataclasses.replace(p, guided_timeout_s=max(v, 0.1)),
     "COM_OF_LOSS_T": lambda p, v: dataclasses.replace(p, guided_timeout_s=max(v, 0.1)),
     "LIM_ROLL_CD": lambda p, v: dataclasses.replace(p, roll_limit_rad=math.radians(v / 100.0)),

@@ -31,6 +31,7 @@ class NavTuning:
     """The autopilot's own navigation (its loiter, heading hold and altitude/speed holds)."""
 
     loiter_radius_m: float = 60.0
+    loiter_clockwise: bool = True  # ArduPlane: WP_LOITER_RAD < 0 circles counter-clockwise
     bank_max_rad: float = math.radians(30.0)
     heading_gain: float = 1.2  # rad of bank per rad of heading error
     course_gain: float = 1.5  # rad of bank per rad of course error (orbit following)

@@ -17,6 +17,7 @@ from companion.geo import LocalFrame, quat_to_euler
 from sitl.fc.controller import FlightController
 from sitl.fc.encoders import ENCODERS, Telemetry
 from sitl.fc.mission import MissionItem, MissionProtocol
+from sitl.fc.navigation import L1Tuning, MissionNavigator
 from sitl.fc.params import APPLY, PARAMS, ParamProtocol
 
 MISSION_MESSAGES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT",
@@ -24,6 +25,8 @@ MISSION_MESSAGES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSIO
                     "MISSION_WRITE_PARTIAL_LIST", "MISSION_REQUEST_PARTIAL_LIST")
 PARAM_MESSAGES = ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET")
 MISSION_CURRENT_HZ = 1.0
+L1_PARAMS = {"NAVL1_PERIOD": "period_s", "NAVL1_DAMPING": "damping", "WP_RADIUS": "wp_radius_m",
+             "NPFG_PERIOD": "period_s", "NPFG_DAMPING": "damping", "NAV_ACC_RAD": "wp_radius_m"}
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
@@ -59,6 +62,9 @@ class MavlinkServer:
                                                         x=round(frame.lat_deg * 1e7), y=round(frame.lon_deg * 1e7),
                                                         z=frame.alt_m))
         self.params = ParamProtocol(PARAMS[self.p.name](self.p), bytewise=not ardupilot, on_set=self._param_set)
+        tuning = L1Tuning(**{field: self.params.get(n) for n, field in L1_PARAMS.items() if n in self.params})
+        self.navigator = MissionNavigator(self.p, self.mission, self._to_ne, tuning)
+        fc.navigator = self.navigator
         if "TRIM_THROTTLE" in self.params:
             self.params.set("TRIM_THROTTLE", fc.trim.throttle * 100.0)  # what the trim at set-up found
         for name in MISSION_MESSAGES:
@@ -97,11 +103,18 @@ class MavlinkServer:
     def _param_message(self, msg: Any, t: float) -> None:
         self.outbox.extend(self.params.handle(msg, t))
 
+    def _to_ne(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+        n, e, _ = self.frame.to_ned(lat_deg, lon_deg, self.frame.alt_m)
+        return n, e
+
     def _param_set(self, name: str, value: float) -> None:
         apply = APPLY.get(name)
+        if name in L1_PARAMS:
+            self.navigator.tuning = dataclasses.replace(self.navigator.tuning, **{L1_PARAMS[name]: value})
         if apply is not None:
             self.fc.p = apply(self.fc.p, value)
             self.p = self.fc.p
+            self.navigator.p = self.p
             self.fc.own_target = dataclasses.replace(self.fc.own_target, airspeed_mps=self.p.cruise_airspeed_mps)
 
     def _do_set_home(self, msg: Any, _t: float) -> int:
