@@ -1,8 +1,9 @@
 """Scenario files (TOML): what to fly, in what air, with which sensors, and what counts as a pass.
 
-Implemented so far: [scenario], [aircraft], [autopilot], [start], steady [wind], [sensors.*], [hold], [pass].
-[mission] and [[faults]] are part of the contract but not flown yet: a file that has them is refused by name, so
-nobody believes a mission or a fault was flown when it was not. docs/scenarios.md lists every key.
+Implemented so far: [scenario], [aircraft], [autopilot], [start], steady [wind], [sensors.*], [hold], [mission]
+(loaded into the emulated flight controller at start, flown by it in AUTO), [pass]. [[faults]] is part of the
+contract but not flown yet: a file that has it is refused by name, so nobody believes a fault was flown when it was
+not. docs/scenarios.md lists every key.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from companion.params import load_section, param
 from sitl.sensors import AirspeedParams, BaroParams, GpsParams, ImuParams
 
 NOT_YET = {
-    "mission": "waypoint missions come with the mission-guidance issue; fly a [hold] for now",
     "faults": "sensor and link faults come with the fault-injection issue",
 }
 
@@ -41,6 +41,19 @@ class AircraftSection:
 class AutopilotSection:
     profile: str = param("arduplane", choices=("arduplane", "px4"), doc="the emulated autopilot (sitl/fc/)")
     system_id: int = param(1, lo=1, hi=255)
+    guided_timeout_s: float | None = param(None, lo=0.1, hi=60.0, unit="s",
+                                           doc="setpoint lapse: ArduPlane GUID_TIMEOUT (then its own loiter), PX4 "
+                                           "COM_OF_LOSS_T (then the offboard-loss action); default: the profile's "
+                                           "(3 s, 1 s)")
+    offboard_loss_action: str = param("hold", choices=("hold", "return"),
+                                      doc="PX4 COM_OBL_RC_ACT: AUTO.LOITER where it is, or AUTO.RTL; ArduPlane has "
+                                      "no mode change")
+    loiter_radius_m: float | None = param(None, lo=-1000.0, hi=1000.0, unit="m",
+                                          doc="WP_LOITER_RAD / NAV_LOITER_RAD (LOITER, RTL, hold); < 0 circles "
+                                          "counter-clockwise; default: the profile's 60 m")
+    stream_rate_hz: float | None = param(None, lo=0.1, hi=50.0, unit="Hz",
+                                         doc="the rate of every stream sent unasked (as SRx_* on ArduPlane, the "
+                                         "MAV_x_MODE table on PX4), HEARTBEAT staying 1 Hz; default: the profile's")
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,9 +63,10 @@ class StartSection:
     alt_m: float = param(684.0, lo=-400.0, hi=10000.0, unit="m", doc="AMSL; the aircraft starts in the air")
     airspeed_mps: float = param(12.0, lo=5.0, hi=100.0, unit="m/s")
     heading_deg: float = param(0.0, lo=-360.0, hi=360.0, unit="deg")
-    mode: str = param("CRUISE", choices=("CRUISE", "LOITER", "FBWA", "GUIDED", "POSCTL", "AUTO.LOITER", "STABILIZED"),
-                      doc="the autopilot's mode at start: CRUISE, LOITER, FBWA, GUIDED (arduplane); POSCTL, "
-                      "AUTO.LOITER, STABILIZED (px4)")
+    mode: str = param("CRUISE", choices=("CRUISE", "LOITER", "FBWA", "GUIDED", "AUTO", "RTL", "POSCTL", "AUTO.LOITER",
+                                         "STABILIZED", "AUTO.MISSION", "AUTO.RTL"),
+                      doc="the autopilot's mode at start: CRUISE, LOITER, FBWA, GUIDED, AUTO, RTL (arduplane); "
+                      "POSCTL, AUTO.LOITER, STABILIZED, AUTO.MISSION, AUTO.RTL (px4)")
     armed: bool = param(True)
 
 
@@ -82,6 +96,19 @@ class HoldSection:
 
 
 @dataclass(frozen=True, slots=True)
+class MissionSection:
+    """A mission loaded into the emulated flight controller at start, as a ground station would upload it: the
+    companion downloads it as in the field; the flight controller flies it in AUTO (start.mode = "AUTO" /
+    "AUTO.MISSION", or a mode change)."""
+
+    waypoints: tuple[tuple[float, float, float], ...] = param(
+        (), doc="[[lat_deg, lon_deg, alt_m AMSL], ...], uploaded as NAV_WAYPOINTs (MAV_FRAME_GLOBAL)")
+    file: str | None = param(None, doc="a QGC .plan or QGC WPL 110 file instead (relative to the scenario file); "
+                                       "its home entry is not uploaded")
+    loop: bool = param(False, doc="after the last item start again at the first (else ArduPlane RTLs and PX4 holds)")
+
+
+@dataclass(frozen=True, slots=True)
 class Scenario:
     path: Path
     scenario: ScenarioMeta
@@ -92,6 +119,7 @@ class Scenario:
     sensors: SensorsSection
     hold: HoldSection
     thresholds: dict[str, float]
+    mission: MissionSection = field(default_factory=MissionSection)
 
     @property
     def hold_alt_m(self) -> float:
@@ -104,7 +132,7 @@ class Scenario:
 
 SECTIONS: dict[str, type[Any]] = {
     "scenario": ScenarioMeta, "aircraft": AircraftSection, "autopilot": AutopilotSection, "start": StartSection,
-    "wind": WindSection, "sensors": SensorsSection, "hold": HoldSection,
+    "wind": WindSection, "sensors": SensorsSection, "hold": HoldSection, "mission": MissionSection,
 }
 
 
@@ -130,6 +158,7 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
         read_airframe(sections["aircraft"].model)  # the file's kind picks the plant; a malformed file stops here
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from exc
+    _check_mission(sections["mission"], path)
     thresholds = {}
     for key, value in data.get("pass", {}).items():
         if key not in metric_keys:
@@ -138,6 +167,32 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
             raise ConfigError(f"{path}: pass.{key} = {value!r}: not a number")
         thresholds[key] = float(value)
     return Scenario(path=path, thresholds=thresholds, **sections)
+
+
+def _check_mission(m: MissionSection, path: Path) -> None:
+    if m.file is not None and m.waypoints:
+        raise ConfigError(f"{path}: [mission] takes waypoints or file, not both")
+    for k, wp in enumerate(m.waypoints):
+        if (len(wp) != 3 or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in wp)
+                or not (-90.0 <= wp[0] <= 90.0 and -180.0 <= wp[1] <= 180.0)):
+            raise ConfigError(f"{path}: mission.waypoints[{k}] = {list(wp)!r}: expected [lat_deg, lon_deg, alt_m]")
+    if m.file is not None:
+        try:
+            mission_items(m, path)  # a missing or malformed file stops here
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: mission.file: {exc}") from exc
+
+
+def mission_items(m: MissionSection, path: Path) -> list[Any]:
+    """The scenario's mission as flight-controller items (sitl.fc.mission.MissionItem), home excluded."""
+    from sitl.fc.mission import waypoint
+    from sitl.fc.mission_files import read_mission_file
+
+    if m.file is not None:
+        return list(read_mission_file(path.parent / m.file))
+    import pymavlink.dialects.v20.ardupilotmega as mavlink
+
+    return [waypoint(float(lat), float(lon), float(alt), mavlink.MAV_FRAME_GLOBAL) for lat, lon, alt in m.waypoints]
 
 
 def load_scenario(path: Path | str) -> Scenario:

@@ -22,9 +22,10 @@ from sitl.faults import FaultSeam
 from sitl.fc import PROFILES, FcTrim, FlightController, MavlinkServer
 from sitl.fc.attitude import ArduPlaneAttitude, AttitudeLoop, SurfaceAuthority
 from sitl.fc.estimator import EstimatorTuning, FcEstimator
+from sitl.fc.setup import configured_profile
 from sitl.plant import Plant, Truth
 from sitl.plant.factory import PlantKind, build_plant, read_airframe
-from sitl.scenario import Scenario
+from sitl.scenario import Scenario, mission_items
 from sitl.sensors import SensorSuite
 
 LOOP_HZ = 50.0
@@ -44,7 +45,8 @@ class Simulation:
         s = sc.sensors
         self.sensors = SensorSuite(s.gps, s.imu, s.airspeed, s.baro, self.frame, rng)
         self.faults = faults or FaultSeam()
-        profile = dataclasses.replace(PROFILES[sc.autopilot.profile], cruise_airspeed_mps=st.airspeed_mps)
+        profile = configured_profile(dataclasses.replace(PROFILES[sc.autopilot.profile],
+                                                         cruise_airspeed_mps=st.airspeed_mps), sc.autopilot)
         trim = FcTrim(*self.plant.trim(st.airspeed_mps))  # set-up only: the tuned autopilot's trim
         pm = self.airframe.point_mass
         authority = (SurfaceAuthority(math.radians(pm.roll_rate_full_dps), math.radians(pm.pitch_rate_full_dps))
@@ -59,6 +61,10 @@ class Simulation:
         ab, gb = s.imu.accel_bias_mps2, s.imu.gyro_bias_radps
         self.fc.imu_bias_est = ((ab, ab, ab), (gb, gb, gb))  # a converged estimator's (PX4 removes them)
         self.server = MavlinkServer(self.fc, self.frame, system_id=sc.autopilot.system_id)
+        self.server.navigator.loop = sc.mission.loop
+        items = mission_items(sc.mission, sc.path)
+        if items:
+            self.server.mission.load(items)  # as a ground station would have uploaded it
         self.loop = 0
         self.fresh = self._sense()  # the sensors that produced at the current loop
 

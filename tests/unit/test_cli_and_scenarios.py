@@ -23,7 +23,9 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("[scenario]\nname='x'\n[mission]\nwaypoints=[]\n", "[mission] is not implemented yet"),
+        ("[scenario]\nname='x'\n[mission]\nwaypoints=[[1, 2]]\n", "mission.waypoints[0] = [1, 2]: expected"),
+        ("[scenario]\nname='x'\n[mission]\nfile='none.plan'\n", "cannot read the mission"),
+        ("[scenario]\nname='x'\n[mission]\nfile='a.plan'\nwaypoints=[[1, 2, 3]]\n", "waypoints or file, not both"),
         ("[scenario]\nname='x'\n[[faults]]\nat_s=1\n", "[faults] is not implemented yet"),
         ("[scenario]\nname='x'\n[wind]\nturbulence='severe'\n", "wind.turbulence = 'severe': not a known choice"),
         ("[scenario]\nname='x'\n[aircraft]\nmodel='jsbsim:c172p'\n", "JSBSim plants come with the JSBSim issue"),
