@@ -1,4 +1,4 @@
-"""``sitl run SCENARIO.toml --out DIR [--realtime] [--companion HOST:PORT | --in-process]``."""
+"""``sitl run SCENARIO.toml --out DIR [--realtime] [--companion HOST:PORT | --in-process] [--gcs-port PORT]``."""
 
 from __future__ import annotations
 
@@ -22,6 +22,10 @@ def _run(args: argparse.Namespace) -> int:
     out = check_writable_dir(args.out, "--out")
     if args.companion:
         _check_companion(args.companion)
+    if args.gcs_port is not None:
+        from companion.mavlink.transport import check_port
+
+        check_port(args.gcs_port, f"--gcs-port {args.gcs_port}")
     from sitl.run import Runner, summary_text
     from sitl.scenario import load_scenario
 
@@ -29,7 +33,7 @@ def _run(args: argparse.Namespace) -> int:
     print(f"sitl: flying {scenario.scenario.name} ({scenario.scenario.duration_s:.0f} s simulated) -> {out}/",
           flush=True)
     runner = Runner(scenario, out, realtime=args.realtime, companion=args.companion, in_process=args.in_process,
-                    progress=sys.stdout)
+                    progress=sys.stdout, gcs_port=args.gcs_port)
     metrics = runner.run()
     print(summary_text(metrics), flush=True)
     print(f"sitl: wrote {out / 'metrics.json'}, {out / 'truth.csv'}", flush=True)
@@ -47,6 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="fly against a daemon already listening there (udpin) instead of starting one")
     run.add_argument("--in-process", action="store_true",
                      help="run the companion's service in this process on a memory link (no sockets; fast)")
+    run.add_argument("--gcs-port", type=int, metavar="PORT",
+                     help="also serve a ground station listening at 127.0.0.1:PORT (udpin), paced to the wall clock")
     run.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     run.set_defaults(func=_run)
     return parser

@@ -72,6 +72,9 @@ class MavlinkServer:
         for name in PARAM_MESSAGES:
             self._handlers[name] = self._param_message
         self._next_mission_current = 0.0
+        self._peer_link: dict[tuple[int, int], int] = {}
+        self._answers: dict[int, list[Any]] = {}
+        self.last_streams: list[Any] = []
         self._commands: dict[int, Callable[[Any, float], int]] = {
             mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_message_interval,
             mavlink.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
@@ -85,10 +88,22 @@ class MavlinkServer:
         }
 
     # -- what comes in ------------------------------------------------------------------------------------------
-    def handle(self, msg: Any, t: float) -> None:
+    def handle(self, msg: Any, t: float, link: int = 0) -> None:
+        """One message from ``link`` (0: the companion's port, 1: the ground station's); its answers go back
+        there (:meth:`answers`); link 0's go out with :meth:`due_messages`."""
+        self._peer_link[(msg.get_srcSystem(), msg.get_srcComponent())] = link
         handler = self._handlers.get(msg.get_type())
-        if handler is not None:
-            handler(msg, t)
+        if handler is None:
+            return
+        n = len(self.outbox)
+        handler(msg, t)
+        if link != 0:
+            self._answers.setdefault(link, []).extend(self.outbox[n:])
+            del self.outbox[n:]
+
+    def answers(self, link: int) -> list[Any]:
+        """What is waiting to go to ``link`` (not 0): its answers and its mission retries."""
+        return self._answers.pop(link, [])
 
     def _command(self, msg: Any, t: float) -> None:
         cmd = msg.command
@@ -251,10 +266,17 @@ class MavlinkServer:
                 self._next_send[name] = max(nxt + 1.0 / hz, t + 0.5 / hz)
                 snapshot = snapshot or self.telemetry()
                 out.append(self._encoder(name)(snapshot, t))
-        out.extend(self.mission.tick(t))
+        upload = self.mission.upload
+        retry_link = self._peer_link.get(upload.peer, 0) if upload is not None else 0
+        retries = self.mission.tick(t)
+        if retry_link != 0:
+            self._answers.setdefault(retry_link, []).extend(retries)
+        else:
+            out.extend(retries)
         if self.mission.current_changed or (self.mission.mission_items and t + 1e-9 >= self._next_mission_current):
             self._next_mission_current = t + 1.0 / MISSION_CURRENT_HZ  # a change restarts the 1 Hz
             out.append(self.mission.current_message())
+        self.last_streams = list(out)  # what a second port (a ground station) is sent too
         out.extend(self.outbox)
         self.outbox.clear()
         return out

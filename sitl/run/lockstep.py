@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from companion.geo import wrap_pi
+from sitl.run.gcs import GCS_LINK, GcsPort
 from sitl.run.metrics import MetricsRecorder
 from sitl.run.outputs import TruthWriter, write_metrics
 from sitl.run.port import DaemonPort, InProcessDaemonPort, SitlError, UdpDaemonPort
@@ -36,7 +37,7 @@ __all__ = ["DEADLINE_S", "Runner", "SitlError"]
 
 class Runner:
     def __init__(self, sc: Scenario, out_dir: Path, *, realtime: bool = False, companion: str | None = None,
-                 in_process: bool = False, progress: TextIO | None = None) -> None:
+                 in_process: bool = False, progress: TextIO | None = None, gcs_port: int | None = None) -> None:
         if in_process and (companion or realtime):
             raise SitlError("--in-process runs the companion in this process, in lockstep: "
                             "it takes neither --companion nor --realtime")
@@ -48,6 +49,8 @@ class Runner:
         self.metrics = MetricsRecorder(settle_s=sc.scenario.settle_s)
         self.port: DaemonPort = (InProcessDaemonPort(sc, out_dir, lambda: self.sim.time_s) if in_process
                                  else UdpDaemonPort(sc, out_dir, companion))
+        # a ground station's port: it is sent the streams and answered; the flight is then paced to the wall clock
+        self.gcs = GcsPort(gcs_port, system_id=sc.autopilot.system_id) if gcs_port is not None else None
         self._att_sent_wall: dict[int, float] = {}
         self._timesync_answered = 0
         self.missed_deadlines = 0
@@ -133,6 +136,8 @@ class Runner:
             flight_wall_s = time.monotonic() - flight_wall0
         finally:
             code = self.port.stop()
+            if self.gcs is not None:
+                self.gcs.close()
             for sig, handler in old_handlers.items():
                 signal.signal(sig, handler)
         return self._write_results(flight_wall_s, startup_s, code)
@@ -158,6 +163,10 @@ class Runner:
                         del self._att_sent_wall[key]
                 ts1 = sim.loop
                 self._send([*msgs, sim.server.timesync_request(ts1)])
+                if self.gcs is not None:
+                    self.gcs.serve(sim.server, t)
+                    self.gcs.send([*sim.server.last_streams, *sim.server.answers(GCS_LINK)])
+                    time.sleep(max(0.0, wall0 + t - time.monotonic()))  # a ground station lives in real time
                 if lockstep:
                     if not self._receive(DEADLINE_S, until_ts1=ts1):
                         self.missed_deadlines += 1
