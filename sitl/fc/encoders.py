@@ -53,7 +53,8 @@ def sys_status(_x: Telemetry, _t: float) -> Any:
     bits = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
             | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
             | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
-            | mavlink.MAV_SYS_STATUS_AHRS)
+            | mavlink.MAV_SYS_STATUS_AHRS
+            | mavlink.MAV_SYS_STATUS_PREARM_CHECK)  # pre-arm checks pass (MAVSDK: health.is_armable)
     return mavlink.MAVLink_sys_status_message(bits, bits, bits, 300, 12600, 500, 80, 0, 0, 0, 0, 0, 0)
 
 

@@ -48,7 +48,7 @@ def check_common(steps: dict[str, dict[str, Any]], mission_offset: int) -> None:
     assert ok(steps, "armed") is True
     health = ok(steps, "health")
     for key in ("is_gyrometer_calibration_ok", "is_accelerometer_calibration_ok", "is_local_position_ok",
-                "is_global_position_ok", "is_home_position_ok"):
+                "is_global_position_ok", "is_home_position_ok", "is_armable"):
         assert health[key] is True, health
     assert ok(steps, "mission_upload") == "1"  # MissionRaw Result.SUCCESS
     got = ok(steps, "mission_download")
