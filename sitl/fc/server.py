@@ -55,6 +55,7 @@ class MavlinkServer:
             "COMMAND_LONG": self._command,
             "SET_MODE": self._set_mode_message,
             "COMMAND_INT": self._command,
+            "TIMESYNC": self._timesync,
         }
         ardupilot = self.p.autopilot_type == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
         self.mission = MissionProtocol(home_in_list=ardupilot, request_int=not ardupilot,
@@ -110,6 +111,12 @@ class MavlinkServer:
         handler = self._commands.get(cmd)
         result = handler(msg, t) if handler is not None else mavlink.MAV_RESULT_UNSUPPORTED
         self.outbox.append(mavlink.MAVLink_command_ack_message(cmd, result))
+
+    def _timesync(self, msg: Any, t: float) -> None:
+        """A TIMESYNC request (tc1 = 0) answered with the FC's boot time in ns (a ground station's; the lockstep
+        runner handles the companion's link itself)."""
+        if msg.tc1 == 0:
+            self.outbox.append(mavlink.MAVLink_timesync_message(round(t * 1e9), msg.ts1))
 
     # -- missions, parameters, home, version ------------------------------------------------------------------
     def _mission_message(self, msg: Any, t: float) -> None:

@@ -208,3 +208,17 @@ def test_autopilot_version_home_and_command_int() -> None:
     assert mode[0].result == mavlink.MAV_RESULT_ACCEPTED and s.fc.mode == "LOITER"
     bad = send(s, mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 0, 0, 0, 0))
     assert bad[0].result == mavlink.MAV_RESULT_DENIED  # 0, 0 is no home
+
+
+def test_timesync_request_is_answered_with_boot_time_and_answers_go_to_the_asking_link() -> None:
+    s = sim()
+    for _ in range(25):
+        s.step()
+    req = mavlink.MAVLink_timesync_message(0, 123456789)
+    for m in s.server.parse(bytes(req.pack(GCS))):
+        s.server.handle(m, s.time_s, link=1)
+    assert [m.get_type() for m in s.server.outbox] == []  # nothing for the companion's link
+    got = s.server.answers(1)
+    assert [(m.tc1, m.ts1) for m in got] == [(500_000_000, 123456789)]
+    assert s.server.answers(1) == []
+    assert send(s, mavlink.MAVLink_timesync_message(7, 8)) == []  # an answer, not a request
