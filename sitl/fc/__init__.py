@@ -1,8 +1,9 @@
 """The emulated flight controller: a MAVLink server (``server.py``, ``encoders.py``) in front of the flight
 controller itself (``controller.py``: modes, arming, GUIDED setpoints and their lapse, throttle slew), its inner
 attitude loop (``attitude.py``: attitude demands to surfaces; ArduPlane's roll and pitch controllers for a 6-DOF), its
-own estimate (``estimator.py``: attitude and position from the sensors), its own navigation modes (``navigation.py``),
-and a profile (``profile.py``; ``arduplane.py`` and ``px4.py``).
+own estimate (``estimator.py``: attitude and position from the sensors), its own navigation modes (``navigation.py``:
+LOITER, RTL, AUTO on the stored mission), the ground-station protocols (``mission.py``, ``mission_files.py``,
+``params.py``), and a profile (``profile.py``; ``arduplane.py`` and ``px4.py``).
 
 The flight controller reads only the sensor readings (its estimate), the plant's :class:`sitl.plant.Truth` (for its
 own navigation, until that runs on the estimate too), and the trim it was configured with at set-up (as a tuned
