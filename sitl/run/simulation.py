@@ -22,10 +22,11 @@ from sitl.faults import FaultSeam
 from sitl.fc import PROFILES, FcTrim, FlightController, MavlinkServer
 from sitl.fc.attitude import AttitudeLoop, SurfaceAuthority
 from sitl.fc.estimator import EstimatorTuning, FcEstimator
+from sitl.fc.setup import configured_profile
 from sitl.plant import Plant, Truth
 from sitl.plant.factory import attitude_loop, build_plant, read_airframe
 from sitl.plant.six_dof import SixDofPlant
-from sitl.scenario import Scenario
+from sitl.scenario import Scenario, mission_items
 from sitl.sensors import SensorSuite
 from sitl.turbulence import Dryden, one_minus_cosine, shear_factor
 
@@ -53,7 +54,8 @@ class Simulation:
         s = sc.sensors
         self.sensors = SensorSuite(s.gps, s.imu, s.airspeed, s.baro, self.frame, rng)
         self.faults = faults if faults is not None else FaultSeam(sc.faults, sc.scenario.seed)
-        profile = dataclasses.replace(PROFILES[sc.autopilot.profile], cruise_airspeed_mps=st.airspeed_mps)
+        profile = configured_profile(dataclasses.replace(PROFILES[sc.autopilot.profile],
+                                                         cruise_airspeed_mps=st.airspeed_mps), sc.autopilot)
         trim = FcTrim(*self.plant.trim(st.airspeed_mps))  # set-up only: the tuned autopilot's trim
         pm = self.airframe.point_mass
         authority = (SurfaceAuthority(math.radians(pm.roll_rate_full_dps), math.radians(pm.pitch_rate_full_dps))
@@ -71,6 +73,10 @@ class Simulation:
                                    attitude=attitude, estimator=estimator)
         self.fc.imu_bias_est = self.sensors.imu_bias  # a converged estimator's, at switch-on (PX4 removes them)
         self.server = MavlinkServer(self.fc, self.frame, system_id=sc.autopilot.system_id)
+        self.server.navigator.loop = sc.mission.loop
+        items = mission_items(sc.mission, sc.path)
+        if items:
+            self.server.mission.load(items)  # as a ground station would have uploaded it
         self.loop = 0
         self.faults.tick(0.0, self)
         self.fresh = self._sense()  # the sensors that produced at the current loop

@@ -23,7 +23,9 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("[scenario]\nname='x'\n[mission]\nwaypoints=[]\n", "[mission] is not implemented yet"),
+        ("[scenario]\nname='x'\n[mission]\nwaypoints=[[1, 2]]\n", "mission.waypoints[0] = [1, 2]: expected"),
+        ("[scenario]\nname='x'\n[mission]\nfile='none.plan'\n", "cannot read the mission"),
+        ("[scenario]\nname='x'\n[mission]\nfile='a.plan'\nwaypoints=[[1, 2, 3]]\n", "waypoints or file, not both"),
         ("[scenario]\nname='x'\n[[faults]]\nat_s=1\n", "faults[0].kind = None: unknown fault kind"),
         ("[scenario]\nname='x'\n[[faults]]\nat_s=1\nkind='baro_step'\nstep=3\n",
          "unknown key faults[0] (baro_step).step"),
