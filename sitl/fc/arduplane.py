@@ -57,6 +57,10 @@ ARDUPLANE = ArduPlaneProfile(
         "SCALED_PRESSURE", "VFR_HUD", "GLOBAL_POSITION_INT", "SERVO_OUTPUT_RAW", "ATTITUDE",
     ),
     throttle_slew_per_s=1.0,  # THR_SLEWRATE 100 %/s
+    # the texts ArduPlane 4.7 sent in arduplane-sitl-guided-attitude.tlog (AP_Arming, AP_Vehicle)
+    armed_text="Throttle armed",
+    disarmed_text="Throttle disarmed",
+    boot_text="ArduPilot Ready",
     # its own height hold gentle enough not to porpoise a 6-DOF at 22 m/s (the default gains limit-cycle there,
     # as the skeleton's do: ArduPlane's TECS does not)
     nav=NavTuning(alt_to_pitch=0.01, climb_to_pitch=0.03),

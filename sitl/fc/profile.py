@@ -68,6 +68,11 @@ class FcProfile:
     proof_of_life_hz: float = 0.0
     proof_of_life_s: float = 1.0
     guided_refusal_text: str = ""  # the STATUSTEXT that comes with the refusal
+    # STATUSTEXT the firmware sends on its own (severity 6, INFO), "" = none. Mode changes have none: real ArduPlane
+    # 4.7 sent no STATUSTEXT for any of its mode changes in ../shared/data/arduplane-sitl-guided-attitude.tlog.
+    armed_text: str = ""
+    disarmed_text: str = ""
+    boot_text: str = ""  # after a (re)boot, once it is up
     encoders: Mapping[str, Callable[[Any, float], Any]] = field(default_factory=dict)  # per-message overrides
     refused_result: int = 3  # the COMMAND_ACK result for a stream it cannot send (MAV_RESULT_UNSUPPORTED)
 

@@ -229,8 +229,15 @@ class MavlinkServer:
         return int(mavlink.MAV_RESULT_ACCEPTED)
 
     def _arm_disarm(self, msg: Any, _t: float) -> int:
-        self.fc.set_armed(msg.param1 >= 0.5)
+        armed = msg.param1 >= 0.5
+        if armed != self.fc.armed:
+            self._statustext(mavlink.MAV_SEVERITY_INFO, self.p.armed_text if armed else self.p.disarmed_text)
+        self.fc.set_armed(armed)
         return int(mavlink.MAV_RESULT_ACCEPTED)
+
+    def _statustext(self, severity: int, text: str) -> None:
+        if text:
+            self.outbox.append(mavlink.MAVLink_statustext_message(severity, text.encode()[:50]))
 
     def _do_set_mode(self, msg: Any, t: float) -> int:
         number = self.p.mode_from_command(msg.param2, msg.param3)
@@ -244,9 +251,7 @@ class MavlinkServer:
         if name is None:
             return False
         if not self.fc.request_mode(name, t):
-            if self.p.guided_refusal_text:
-                self.outbox.append(mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_CRITICAL,
-                                                                      self.p.guided_refusal_text.encode()))
+            self._statustext(mavlink.MAV_SEVERITY_CRITICAL, self.p.guided_refusal_text)
             return False
         return True
 
@@ -304,6 +309,7 @@ class MavlinkServer:
         self.mav = mavlink.MAVLink(None, srcSystem=self.mav.srcSystem, srcComponent=self.mav.srcComponent)
         self.mav.robust_parsing = True
         self.fc.set_mode(mode, t)
+        self._statustext(mavlink.MAV_SEVERITY_INFO, self.p.boot_text)
 
     def timesync_request(self, ts1: int) -> Any:
         return mavlink.MAVLink_timesync_message(0, ts1)
