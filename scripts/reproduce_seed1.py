@@ -161,7 +161,7 @@ def plot_flights(flights: list[seed1_flight.Flown], out: Path) -> Path:
     steps = sorted({f.step_m for f in flights}, reverse=True)
     fig, axes = plt.subplots(3, len(steps), figsize=(6 * len(steps), 9), sharex=True, squeeze=False)
     for col, step in enumerate(steps):
-        for f in (f for f in flights if f.step_m == step):
+        for f in (f for f in flights if f.step_m == step and f.turbulence == "none"):
             axes[0][col].plot(f.t, f.alt_m, label=f.controller)
             line = axes[1][col].plot(f.t, f.pitch_deg, label=f"{f.controller} pitch")[0]
             axes[1][col].plot(f.t, f.pitch_cmd_deg, "--", color=line.get_color(), lw=0.7,

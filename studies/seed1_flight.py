@@ -6,8 +6,8 @@ Each run starts level at the seed's trim speed (10.36 m/s), heading north, in th
 takes GUIDED and holds the start heading, the stepped altitude and the start airspeed. Measured from the moment
 the companion engages: the pitch tracking error (the flight controller's pitch demand, i.e. the companion's
 setpoint, against the true pitch) and the altitude error against the held altitude (the whole flight, and after
-the scenario's settle time). Calm air only: the simulator has no turbulence yet (``[wind] turbulence`` accepts
-"none").
+the scenario's settle time). In calm air and in light turbulence (``[wind] turbulence = "light"``: Dryden,
+MIL-F-8785C low-altitude scales, sitl/turbulence.py).
 """
 
 from __future__ import annotations
@@ -27,13 +27,15 @@ from sitl.scenario import Scenario, parse_scenario
 CONTROLLERS = ("default", "seed1_compensator", "seed1_lqr")
 START_ALT_M = 684.0
 STEPS_M = (10.0, -10.0)
+AIRS = ("none", "light")  # [wind] turbulence
 
 
 def scenario(controller: str, step_m: float, *, duration_s: float = 60.0, seed: int = 1,
-             airspeed_mps: float = 10.36) -> Scenario:
+             airspeed_mps: float = 10.36, turbulence: str = "none") -> Scenario:
     data: dict[str, Any] = {
-        "scenario": {"name": f"seed1-{controller}-{step_m:+g}m", "duration_s": duration_s, "seed": seed,
-                     "settle_s": 20.0},
+        "scenario": {"name": f"seed1-{controller}-{step_m:+g}m-{turbulence}", "duration_s": duration_s,
+                     "seed": seed, "settle_s": 20.0},
+        "wind": {"turbulence": turbulence},
         "aircraft": {"model": "xb-mia-6dof"},
         "autopilot": {"profile": "arduplane", "pitch_controller": controller},
         "start": {"alt_m": START_ALT_M, "airspeed_mps": airspeed_mps, "heading_deg": 0.0, "mode": "CRUISE"},
@@ -61,6 +63,7 @@ class _Recorder(Runner):
 class Flown:
     controller: str
     step_m: float
+    turbulence: str
     engaged_at_s: float | None
     pitch_err_rms_deg: float
     pitch_err_max_deg: float
@@ -107,7 +110,8 @@ def fly(controller: str, step_m: float, **kw: Any) -> Flown:
     over = float(np.max(progress[on]) - 1.0) * abs(step_m) if on.any() else math.nan
     elev = rows[:, 4]
     return Flown(
-        controller=controller, step_m=step_m, engaged_at_s=engaged, pitch_err_rms_deg=rms(err_pitch[on]),
+        controller=controller, step_m=step_m, turbulence=str(sc.wind.turbulence), engaged_at_s=engaged,
+        pitch_err_rms_deg=rms(err_pitch[on]),
         pitch_err_max_deg=float(np.max(np.abs(err_pitch[on]))) if on.any() else math.nan,
         pitch_err_rms_settled_deg=rms(err_pitch[settled]), alt_err_rms_m=rms(alt_err[on]),
         alt_err_rms_settled_m=rms(alt_err[settled]), alt_overshoot_m=max(0.0, over), rise_s=rise,
@@ -117,26 +121,26 @@ def fly(controller: str, step_m: float, **kw: Any) -> Flown:
         pitch_cmd_deg=np.degrees(rows[:, 1]), elevator=elev)
 
 
-def fly_all(steps: tuple[float, ...] = STEPS_M, **kw: Any) -> list[Flown]:
-    return [fly(c, s, **kw) for c in CONTROLLERS for s in steps]
+def fly_all(steps: tuple[float, ...] = STEPS_M, airs: tuple[str, ...] = AIRS, **kw: Any) -> list[Flown]:
+    return [fly(c, s, turbulence=a, **kw) for a in airs for c in CONTROLLERS for s in steps]
 
 
 def table(flights: list[Flown]) -> str:
     lines = [
-        "## Flown: the companion's altitude steps, XB-MIA 6-DOF, emulated ArduPlane, calm air",
+        "## Flown: the companion's altitude steps, XB-MIA 6-DOF, emulated ArduPlane, calm air and light turbulence",
         "",
         "From the companion's engagement: pitch tracking (FC pitch demand minus true pitch), altitude error against "
         "the held altitude (all of it, and after the 20 s settle), overshoot beyond the held altitude, 10-90 % "
-        "rise of the altitude step, elevator activity after settling. Calm air only: no turbulence model yet.",
+        "rise of the altitude step, elevator activity after settling.",
         "",
-        "| pitch loop | step (m) | engaged (s) | pitch err rms (deg) | pitch err max (deg) "
+        "| air | pitch loop | step (m) | engaged (s) | pitch err rms (deg) | pitch err max (deg) "
         "| pitch err rms settled (deg) | alt err rms (m) | alt err rms settled (m) | overshoot (m) | rise (s) "
         "| elevator std settled | elevator saturated |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for f in flights:
         eng = "never" if f.engaged_at_s is None else f"{f.engaged_at_s:.1f}"
-        lines.append(f"| {f.controller} | {f.step_m:+g} | {eng} | {f.pitch_err_rms_deg:.2f} | "
+        lines.append(f"| {f.turbulence} | {f.controller} | {f.step_m:+g} | {eng} | {f.pitch_err_rms_deg:.2f} | "
                      f"{f.pitch_err_max_deg:.2f} | {f.pitch_err_rms_settled_deg:.2f} | {f.alt_err_rms_m:.2f} | "
                      f"{f.alt_err_rms_settled_m:.3f} | {f.alt_overshoot_m:.2f} | {f.rise_s:.1f} | "
                      f"{f.elevator_std:.3f} | {100 * f.elevator_saturated:.0f} % |")

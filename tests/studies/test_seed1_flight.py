@@ -56,6 +56,9 @@ def test_without_the_companions_steps_the_compensator_does_not_chatter() -> None
     rows = {c: seed1_flight.own_hold(c) for c in seed1_flight.CONTROLLERS}
     for c, r in rows.items():
         assert r.elevator_saturated == 0.0, c
-        assert r.pitch_err_rms_deg < 0.3, c
+        # a smooth demand is tracked to within half a degree by all three: what is left is mostly the FC's own
+        # attitude estimate against the truth, with the MEMS-grade IMU defaults (switch-on bias, random walk, scale
+        # factor): 0.38-0.41 deg measured (0.12-0.14 deg with the white-noise-only IMU this study was first run on)
+        assert r.pitch_err_rms_deg < 0.5, c
     # but it passes on 5 times the default loop's elevator noise (its high-frequency gain)
     assert rows["seed1_compensator"].elevator_std > 3 * rows["default"].elevator_std
