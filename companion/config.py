@@ -112,6 +112,31 @@ class LogConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class RecordConfig:
+    """The flight log (MCAP; see docs/logs.md)."""
+
+    dir: str = param("", doc="folder for the flight logs; empty = do not record")
+    armed_only: bool = param(False, doc="record only while the flight controller is armed (a file per arming)")
+    chunk_bytes: int = param(128 * 1024, lo=16 * 1024, hi=4 * 1024 * 1024, unit="B",
+                             doc="uncompressed chunk size: a chunk is written when it is this full")
+    chunk_s: float = param(0.5, lo=0.05, hi=1.0, unit="s", doc="and at least this often: the most a crash loses")
+    fsync: bool = param(True, doc="fsync each closed chunk (data survives a power cut too)")
+    rotate_bytes: int = param(64 * 1024 * 1024, lo=1024 * 1024, hi=2**40, unit="B", doc="start a new file past this")
+    rotate_s: float = param(600.0, lo=10.0, hi=86400.0, unit="s", doc="and after this long")
+    max_total_bytes: int = param(4 * 1024**3, lo=0, hi=2**50, unit="B",
+                                 doc="delete the oldest logs beyond this total (0 = no limit)")
+    max_files: int = param(500, lo=0, hi=1_000_000, doc="delete the oldest logs beyond this many (0 = no limit)")
+    min_free_bytes: int = param(256 * 1024 * 1024, lo=0, hi=2**50, unit="B",
+                                doc="free-space floor: delete the oldest logs to keep it, else stop recording")
+    queue_size: int = param(20_000, lo=100, hi=10_000_000,
+                            doc="records waiting for the writer thread; more are dropped (and counted)")
+    raw: bool = param(True, doc="record every MAVLink frame in and out (needed for replay)")
+    foxglove_hz: float = param(10.0, lo=0.5, hi=100.0, unit="Hz",
+                               doc="rate of the Foxglove views of our estimate (/tf, /foxglove/pose, "
+                               "/foxglove/estimate); /nav/estimate keeps every estimate")
+
+
+@dataclass(frozen=True, slots=True)
 class CompanionConfig:
     link: LinkConfig = field(default_factory=LinkConfig)
     streams: StreamConfig = field(default_factory=StreamConfig)
@@ -120,6 +145,7 @@ class CompanionConfig:
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     gps: GpsConfig = field(default_factory=GpsConfig)
     log: LogConfig = field(default_factory=LogConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
 
 
 SECTIONS: dict[str, type[Any]] = {
@@ -130,6 +156,7 @@ SECTIONS: dict[str, type[Any]] = {
     "tracker": TrackerConfig,
     "gps": GpsConfig,
     "log": LogConfig,
+    "record": RecordConfig,
 }
 
 

@@ -138,7 +138,14 @@ class CompanionService:
         self.link.services.append(self.timesync)
         self.decoder = Decoder()
         self.core = build_core(config)
+        if sink is None and config.record.dir:
+            from companion.recorder import Recorder
+
+            sink = Recorder(config.record, config=config, clock=clock)
         self.sink: StepSink = sink if sink is not None else NullSink()
+        attach = getattr(self.sink, "attach", None)  # a recorder taps the link's frames and state
+        if attach is not None:
+            attach(self.link)
         self.stats = ServiceStats()
         self._clock = clock
         self._fault_logged_s: dict[str, float] = {}

@@ -76,6 +76,10 @@ class Link:
         self.counters: collections.Counter[str] = collections.Counter()
         self.state_changes: collections.deque[tuple[float, LinkState]] = collections.deque(maxlen=STATE_HISTORY)
         self._poll_wall_s = 0.0
+        # Taps (the flight recorder): every frame received ("in", before it is handled) and sent ("out", once
+        # written), exactly as on the wire, and every state change. Called in line; they must be cheap and not raise.
+        self.frame_taps: list[Callable[[str, bytes], None]] = []
+        self.state_taps: list[Callable[[str], None]] = []
 
     # -- transport ----------------------------------------------------------------------------------------------
     def _ensure_open(self, now: float) -> bool:
@@ -109,11 +113,14 @@ class Link:
     def send(self, msg: Any) -> None:
         if not self.is_open:
             return
+        frame = msg.pack(self._codec)
         try:
-            self.transport.write(msg.pack(self._codec))
+            self.transport.write(frame)
         except LinkError as exc:
             self._transport_failed(exc, self._clock())
             return
+        for tap in self.frame_taps:
+            tap("out", frame)
         self.counters["sent_" + msg.get_type()] += 1
 
     def poll(self, timeout_s: float, handle: Callable[[Any], None] | None = None) -> list[Any]:
@@ -137,7 +144,10 @@ class Link:
         self.counters["bad_frames"] = self._framer.bad_frames
         self.counters["skipped_bytes"] = self._framer.skipped_bytes
         self.counters["unknown_messages"] = self._framer.unknown_ids
+        taps = self.frame_taps
         for msg in messages:
+            for tap in taps:
+                tap("in", msg.get_msgbuf())
             if handle is None:
                 self.observe(msg)
             else:
@@ -203,6 +213,8 @@ class Link:
             log.info("link %s -> %s", self.state.value, state.value)
             self.state = state
             self.state_changes.append((now, state))
+            for tap in self.state_taps:
+                tap(state.value)
 
     def close(self) -> None:
         if self.is_open:

@@ -1,0 +1,255 @@
+"""Our MCAP layout: which topic carries what, and the writer every producer shares (daemon, replay, convert, SITL).
+
+Every record carries both clocks: the flight controller's time (``time_us`` in the payload, and ``publish_time`` =
+``time_us * 1000`` ns) and the local monotonic clock (``log_time``, ns, never going back within a file). Typed
+channels are JSON (``message_encoding = "json"``) with a JSON Schema (``encoding = "jsonschema"``) generated from
+the dataclass and named after it. The raw channels ``/mavlink/in`` and ``/mavlink/out`` hold every MAVLink frame
+received and sent, one frame per message, exactly the bytes on the wire (``message_encoding = "mavlink"``, no
+schema): a replay feeds ``/mavlink/in`` through the daemon's own framer and decoder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Callable, Iterable
+from typing import IO, Any
+
+from mcap.writer import CompressionType, Writer
+
+from companion.logs import foxglove as fg
+from companion.logs.schema import dumps, schema_bytes, schema_name, to_jsonable
+from companion.types import (
+    AirData,
+    AttitudeSetpoint,
+    BaroSample,
+    EngageEvent,
+    EngageState,
+    FcAttitude,
+    FcHealth,
+    FcPosition,
+    FcReboot,
+    FcStatus,
+    GpsFix,
+    ImuSample,
+    ModeRequest,
+    NavState,
+    Sample,
+    StepResult,
+    TrackEstimate,
+)
+
+LAYOUT_VERSION = "1"
+PROFILE = "companion-nav"
+RAW_IN, RAW_OUT = "/mavlink/in", "/mavlink/out"
+RAW_ENCODING = "mavlink"
+
+SAMPLE_TOPICS: dict[type, str] = {
+    ImuSample: "/samples/imu",
+    GpsFix: "/samples/gps",
+    AirData: "/samples/air_data",
+    BaroSample: "/samples/baro",
+    FcStatus: "/fc/status",
+    FcHealth: "/fc/health",
+    FcAttitude: "/fc/attitude",
+    FcPosition: "/fc/position",
+    FcReboot: "/fc/reboot",
+}
+NAV, SETPOINT, MODE_REQUEST, ENGAGEMENT, TRACK, DIAGNOSTICS = (
+    "/nav/estimate", "/guidance/setpoint", "/guidance/mode_request", "/engagement", "/nav/track", "/diagnostics")
+LINK, RECORDER = "/link", "/recorder"
+FG_GPS, FG_NAV, FG_FC, FG_TF, FG_POSE, FG_LOG = (
+    "/foxglove/gps", "/foxglove/estimate", "/foxglove/fc_estimate", "/tf", "/foxglove/pose", "/log")
+TRUTH, FG_TRUTH = "/truth/state", "/foxglove/truth"
+# The channels a replay reproduces from the core's outputs, compared by `companion log replay --compare`.
+OUTPUT_TOPICS = (NAV, SETPOINT, MODE_REQUEST, ENGAGEMENT, TRACK, DIAGNOSTICS)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Diagnostics:
+    """The estimator's and guidance's internals at one step, keyed ``nav.NAME`` and ``guidance.NAME``."""
+
+    time_us: int
+    values: dict[str, float]
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class LinkStatus:
+    """The link's state (disconnected, connected, streaming) when it changed."""
+
+    time_us: int
+    state: str
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class RecorderStatus:
+    """What the recorder kept and lost so far (written at each file's end and whenever it drops records)."""
+
+    time_us: int
+    records: int
+    dropped: int
+    file_index: int
+    reason: str
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class TruthState:
+    """The simulator's true state of the aircraft (SITL only)."""
+
+    time_us: int
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    vel_ned_mps: tuple[float, float, float]
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    airspeed_tas_mps: float | None = None
+    wind_ned_mps: tuple[float, float, float] | None = None
+
+
+TOPIC_TYPES: dict[str, type] = {
+    **{topic: cls for cls, topic in SAMPLE_TOPICS.items()},
+    NAV: NavState, SETPOINT: AttitudeSetpoint, MODE_REQUEST: ModeRequest, ENGAGEMENT: EngageEvent,
+    TRACK: TrackEstimate, DIAGNOSTICS: Diagnostics, LINK: LinkStatus, RECORDER: RecorderStatus,
+    FG_GPS: fg.LocationFix, FG_NAV: fg.LocationFix, FG_FC: fg.LocationFix, FG_TF: fg.FrameTransform,
+    FG_POSE: fg.PoseInFrame, FG_LOG: fg.Log, TRUTH: TruthState, FG_TRUTH: fg.LocationFix,
+}
+FOXGLOVE_TOPICS = tuple(t for t, cls in TOPIC_TYPES.items() if schema_name(cls).startswith("foxglove."))
+
+_ENGAGE_LEVEL = {EngageState.CONTROLLING: fg.LOG_INFO, EngageState.WAITING: fg.LOG_WARNING,
+                 EngageState.STANDBY: fg.LOG_INFO}
+
+
+def sample_records(sample: Sample) -> list[tuple[str, Any]]:
+    """The (topic, value) records one input sample makes: its typed channel, and a Foxglove one for positions."""
+    out: list[tuple[str, Any]] = [(SAMPLE_TOPICS[type(sample)], sample)]
+    if isinstance(sample, GpsFix) and sample.has_3d_fix:
+        out.append((FG_GPS, fg.location_fix(sample.time_us, "gps", sample.lat_deg, sample.lon_deg, sample.alt_msl_m,
+                                            sample.h_acc_m, sample.v_acc_m)))
+    elif isinstance(sample, FcPosition):
+        out.append((FG_FC, fg.location_fix(sample.time_us, "fc", sample.lat_deg, sample.lon_deg, sample.alt_msl_m)))
+    elif isinstance(sample, FcReboot):
+        out.append((FG_LOG, log_line(sample.time_us, fg.LOG_WARNING,
+                                     f"flight controller rebooted (clock {sample.previous_time_us} -> "
+                                     f"{sample.time_us} us)", "decoder")))
+    return out
+
+
+def nav_records(nav: NavState, foxglove: bool = True) -> list[tuple[str, Any]]:
+    """The estimate, and (with ``foxglove``) its LocationFix, FrameTransform map -> base_link and PoseInFrame."""
+    if not foxglove:
+        return [(NAV, nav)]
+    pose = fg.enu_flu_pose(nav.pos_ned_m, nav.roll_rad, nav.pitch_rad, nav.yaw_rad)
+    t = fg.fc_time(nav.time_us)
+    return [
+        (NAV, nav),
+        (FG_NAV, fg.location_fix(nav.time_us, "base_link", nav.lat_deg, nav.lon_deg, nav.alt_msl_m)),
+        (FG_TF, fg.FrameTransform(t, "map", "base_link", pose.position, pose.orientation)),
+        (FG_POSE, fg.PoseInFrame(t, "map", pose)),
+    ]
+
+
+def result_records(result: StepResult, foxglove_nav: bool = True) -> list[tuple[str, Any]]:
+    """The (topic, value) records of one step's outputs (nothing for an empty step); ``foxglove_nav`` false leaves
+    out the Foxglove views of the estimate (the recorder thins them to ``[record] foxglove_hz``)."""
+    out: list[tuple[str, Any]] = []
+    if result.nav is not None:
+        out += nav_records(result.nav, foxglove_nav)
+    if result.setpoint is not None:
+        out.append((SETPOINT, result.setpoint))
+    if result.mode_request is not None:
+        out.append((MODE_REQUEST, result.mode_request))
+        out.append((FG_LOG, log_line(result.time_us, fg.LOG_INFO, f"mode request: {result.mode_request.reason}",
+                                     "engage")))
+    for event in result.events:
+        out.append((ENGAGEMENT, event))
+        out.append((FG_LOG, log_line(event.time_us, _ENGAGE_LEVEL[event.state],
+                                     f"{event.state.value}: {event.reason}", "engage")))
+    if result.track is not None:
+        out.append((TRACK, result.track))
+    if result.diagnostics:
+        out.append((DIAGNOSTICS, Diagnostics(result.time_us, dict(result.diagnostics))))
+    return out
+
+
+def log_line(time_us: int, level: int, message: str, name: str) -> fg.Log:
+    return fg.Log(fg.fc_time(time_us), level, message, name, "", 0)
+
+
+class LogWriter:
+    """An MCAP writer in our layout: channels made on first use, both clocks on every record, log_time kept in
+    order, chunks closed by size (``chunk_bytes``) and on demand (:meth:`close_chunk`, which the recorder calls on a
+    timer so that data is on disk within a second)."""
+
+    def __init__(self, stream: IO[bytes], chunk_bytes: int = 128 * 1024, metadata: dict[str, str] | None = None,
+                 compression: CompressionType = CompressionType.ZSTD) -> None:
+        self.stream = stream
+        self._writer = Writer(stream, chunk_size=chunk_bytes, compression=compression)
+        self._writer.start(profile=PROFILE, library=f"companion-nav layout {LAYOUT_VERSION}")
+        self._schemas: dict[type, int] = {}
+        self._channels: dict[str, int] = {}
+        self._last_log_ns = 0
+        self.records = 0
+        self.pending = 0  # records in the open chunk
+        if metadata:
+            self._writer.add_metadata("companion", metadata)
+
+    def _channel(self, topic: str, cls: type | None) -> int:
+        cid = self._channels.get(topic)
+        if cid is not None:
+            return cid
+        if cls is None:
+            cid = self._writer.register_channel(topic, RAW_ENCODING, 0, {"direction": topic.rsplit("/", 1)[-1]})
+        else:
+            sid = self._schemas.get(cls)
+            if sid is None:
+                sid = self._schemas[cls] = self._writer.register_schema(schema_name(cls), "jsonschema",
+                                                                        schema_bytes(cls))
+            cid = self._writer.register_channel(topic, "json", sid)
+        self._channels[topic] = cid
+        return cid
+
+    def _log_ns(self, log_ns: int) -> int:
+        log_ns = max(log_ns, self._last_log_ns)
+        self._last_log_ns = log_ns
+        return log_ns
+
+    def write(self, topic: str, value: Any, log_ns: int, time_us: int | None = None) -> None:
+        """One typed record; ``publish_time`` is the value's ``time_us`` (or ``time_us``) in ns."""
+        cid = self._channel(topic, type(value))
+        data = to_jsonable(value)
+        t_us = data.get("time_us") if time_us is None else time_us
+        if t_us is None:
+            ts = data.get("timestamp")
+            t_us = 0 if ts is None else ts["sec"] * 1_000_000 + ts["nsec"] // 1000
+        self._writer.add_message(cid, self._log_ns(log_ns), dumps(data), max(int(t_us), 0) * 1000, 0)
+        self.records += 1
+        self.pending += 1
+
+    def write_many(self, records: Iterable[tuple[str, Any]], log_ns: int) -> None:
+        for topic, value in records:
+            self.write(topic, value, log_ns)
+
+    def write_raw(self, topic: str, frame: bytes, log_ns: int, fc_time_us: int) -> None:
+        cid = self._channel(topic, None)
+        self._writer.add_message(cid, self._log_ns(log_ns), bytes(frame), max(fc_time_us, 0) * 1000, 0)
+        self.records += 1
+        self.pending += 1
+
+    def close_chunk(self) -> None:
+        """Close the open chunk (if it holds anything) and flush it to the file."""
+        flush: Callable[[], None] = self._writer.flush  # untyped in mcap
+        flush()
+        self.pending = 0
+
+    def finish(self) -> None:
+        finish: Callable[[], None] = self._writer.finish  # untyped in mcap
+        finish()
+        self.pending = 0
+        self.stream.flush()
+
+
+def metadata_for(config: Any) -> dict[str, str]:
+    """The metadata record at each file's start: the configuration the core ran with (for replay)."""
+    return {"layout": LAYOUT_VERSION, "config": json.dumps(to_jsonable(config), separators=(",", ":"))}

@@ -1,0 +1,161 @@
+"""Reading our MCAP files, complete or not, and recovering the leftovers of a crash.
+
+:func:`scan` reads records in file order with the ``mcap`` package's stream reader (CRCs checked) and stops
+quietly at the first record it cannot read, so a file without footer (a killed writer) yields everything up to its
+last complete chunk; :class:`ScanReport` says how far it got and what was lost. :func:`recover` rewrites such a file
+as a valid one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import struct
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from mcap.exceptions import McapError
+from mcap.records import Channel, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import Writer
+
+from companion.errors import CompanionError
+
+
+class LogError(CompanionError):
+    """A log file that cannot be read at all (not MCAP, missing)."""
+
+
+@dataclasses.dataclass
+class ScanReport:
+    path: str
+    file_bytes: int = 0
+    read_bytes: int = 0  # up to the end of the last complete record
+    complete: bool = False  # the footer was read
+    error: str = ""  # why reading stopped early
+    messages: int = 0
+    first_log_ns: int | None = None
+    last_log_ns: int | None = None
+    schemas: dict[str, bytes] = dataclasses.field(default_factory=dict)  # name -> schema data, as read
+
+    @property
+    def lost_bytes(self) -> int:
+        return 0 if self.complete else self.file_bytes - self.read_bytes
+
+    def lost_text(self) -> str:
+        if self.complete:
+            return "complete (footer present)"
+        return (f"truncated: {self.lost_bytes} bytes after the last complete record were unreadable "
+                f"({self.error or 'end of file'}); the data before them is intact")
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Record:
+    topic: str
+    schema_name: str
+    encoding: str
+    log_ns: int
+    publish_ns: int
+    data: bytes
+
+    def json(self) -> Any:
+        return json.loads(self.data)
+
+
+def scan(path: Path | str, report: ScanReport | None = None,
+         progress: Callable[[float], None] | None = None) -> Iterator[Record]:
+    """Every message record of the file in order; ``report`` is filled as reading goes (final at the end)."""
+    rep = report if report is not None else ScanReport(str(path))
+    try:
+        f = open(path, "rb")  # noqa: SIM115 (closed in finally: a generator)
+    except OSError as exc:
+        raise LogError(f"{path}: {exc.strerror or exc}") from exc
+    try:
+        rep.file_bytes = os.fstat(f.fileno()).st_size
+        reader = StreamReader(f, validate_crcs=True)
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, tuple[str, str, str]] = {}
+        last_progress = 0
+        records = reader.records
+        while True:
+            try:
+                rec = next(records)
+            except StopIteration:
+                break
+            except (McapError, ValueError, struct.error, EOFError, KeyError, MemoryError, RuntimeError) as exc:
+                if rep.read_bytes == 0 and f.tell() <= 8:
+                    raise LogError(f"{path}: not an MCAP file ({exc})") from exc
+                rep.error = f"{type(exc).__name__}: {exc}"
+                break
+            if isinstance(rec, Message):
+                ch = channels.get(rec.channel_id)
+                if ch is None:
+                    continue
+                rep.messages += 1
+                if rep.first_log_ns is None:
+                    rep.first_log_ns = rec.log_time
+                rep.last_log_ns = rec.log_time
+                yield Record(ch[0], ch[1], ch[2], rec.log_time, rec.publish_time, rec.data)
+                continue
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec
+                rep.schemas[rec.name] = rec.data
+            elif isinstance(rec, Channel):
+                sch = schemas.get(rec.schema_id)
+                channels[rec.id] = (rec.topic, sch.name if sch else "", rec.message_encoding)
+            elif isinstance(rec, Footer):
+                rep.complete = True
+            rep.read_bytes = f.tell()
+            if progress is not None and rep.file_bytes and f.tell() - last_progress > 1 << 20:
+                last_progress = f.tell()
+                progress(f.tell() / rep.file_bytes)
+        if not rep.complete and not rep.error:
+            rep.error = "no footer"
+        if rep.complete:
+            rep.read_bytes = rep.file_bytes
+    finally:
+        f.close()
+
+
+def read_metadata(path: Path | str) -> dict[str, str]:
+    """The first ``companion`` metadata record (the configuration the file was recorded with), or {}."""
+    try:
+        with open(path, "rb") as f:
+            for rec in StreamReader(f).records:
+                if isinstance(rec, Metadata) and rec.name == "companion":
+                    return dict(rec.metadata)
+                if isinstance(rec, Message):
+                    break
+    except (McapError, ValueError, struct.error, EOFError, OSError):
+        return {}
+    return {}
+
+
+def recover(src: Path | str, dst: Path | str) -> ScanReport:
+    """Rewrite what is readable of ``src`` (for instance a file without footer) as a valid MCAP file ``dst``."""
+    rep = ScanReport(str(src))
+    meta = read_metadata(src)
+    with open(dst, "wb") as out:
+        writer = Writer(out)
+        writer.start(profile="companion-nav", library="companion-nav recover")
+        if meta:
+            writer.add_metadata("companion", meta)
+        schema_ids: dict[tuple[str, str], int] = {}
+        channel_ids: dict[str, int] = {}
+        for r in scan(src, rep):
+            cid = channel_ids.get(r.topic)
+            if cid is None:
+                sid = 0
+                if r.schema_name:
+                    key = (r.schema_name, r.encoding)
+                    sid = schema_ids.get(key, 0)
+                    if not sid:
+                        sid = schema_ids[key] = writer.register_schema(r.schema_name, "jsonschema",
+                                                                       rep.schemas.get(r.schema_name, b"{}"))
+                cid = channel_ids[r.topic] = writer.register_channel(r.topic, r.encoding, sid)
+            writer.add_message(cid, r.log_ns, r.data, r.publish_ns)
+        finish: Callable[[], None] = writer.finish  # untyped in mcap
+        finish()
+    return rep

@@ -1,0 +1,377 @@
+"""The flight recorder: a :class:`~companion.sink.StepSink` that writes MCAP files without ever blocking the loop.
+
+The control loop only appends to a bounded queue (``record``, ``on_frame``, ``on_link_state``: a clock read, a
+length check and an append; when the queue is full the record is dropped and counted). A writer thread drains it
+every ``POLL_S``, turns samples and step results into records of our layout (:mod:`companion.logs.layout`) and
+writes them through the ``mcap`` package's writer.
+
+Crash safety: a chunk is closed when it holds ``chunk_bytes`` or is ``chunk_s`` old (real time), then flushed (and
+fsynced), so a killed process loses at most the open chunk. The file being written is ``NAME.mcap.part``; it gets
+its summary and footer and loses the ``.part`` on rotation (``rotate_bytes``, ``rotate_s``), on disarm (with
+``armed_only``) and on :meth:`close` (the daemon's stop path, SIGTERM/SIGINT included). At start every
+``*.mcap.part`` left in the folder by a crash is recovered: what is readable is rewritten as a valid ``NAME.mcap``
+and what was lost is logged.
+
+Disk care: before each file and at each chunk the oldest finished logs are deleted beyond ``max_files`` and
+``max_total_bytes`` and to keep ``min_free_bytes`` free; when the floor cannot be kept, or a write fails (a full
+disk), recording stops with one logged error and the file is cut back to its last complete chunk. Control goes on.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import dataclasses
+import logging
+import os
+import shutil
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO, Any
+
+from companion.config import CompanionConfig, RecordConfig
+from companion.logs import foxglove as fg
+from companion.logs.layout import (
+    FG_LOG,
+    LINK,
+    RAW_IN,
+    RAW_OUT,
+    RECORDER,
+    LinkStatus,
+    LogWriter,
+    RecorderStatus,
+    log_line,
+    metadata_for,
+    result_records,
+    sample_records,
+)
+from companion.logs.mcapio import LogError, recover
+from companion.types import FcStatus, Sample, StepResult
+
+log = logging.getLogger(__name__)
+
+POLL_S = 0.05  # the writer thread wakes this often
+DROP_REPORT_S = 1.0  # at most one drop report (a /recorder record and a /log line) per this long
+PART = ".part"
+_SAMPLE, _FRAME, _LINK = 0, 1, 2
+
+
+def disk_free_bytes(path: Path) -> int:
+    return shutil.disk_usage(path).free
+
+
+@dataclasses.dataclass
+class Recovered:
+    name: str
+    messages: int
+    lost_bytes: int
+    note: str
+
+
+class Recorder:
+    """Records every (sample, step result) pair, the raw frames and the link state into rotating MCAP files."""
+
+    def __init__(
+        self,
+        cfg: RecordConfig,
+        *,
+        config: CompanionConfig | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        disk_free: Callable[[Path], int] = disk_free_bytes,
+        opener: Callable[[Path], IO[bytes]] | None = None,
+        prefix: str = "companion",
+    ) -> None:
+        if not cfg.dir:
+            raise ValueError("Recorder needs [record] dir")
+        self.cfg = cfg
+        self.dir = Path(cfg.dir)
+        self._clock = clock
+        self._disk_free = disk_free
+        self._open = opener or (lambda p: open(p, "xb"))  # noqa: SIM115 (the writer thread closes it)
+        self._prefix = prefix
+        self._metadata = metadata_for(config) if config is not None else {"layout": "1"}
+        self._queue: collections.deque[tuple[Any, ...]] = collections.deque()
+        self._max_queue = cfg.queue_size
+        self._stop = threading.Event()
+        # counters (the caller's thread writes `dropped`, the writer thread the rest)
+        self.dropped = 0
+        self.records = 0
+        self.skipped_disarmed = 0
+        self.lost_after_failure = 0
+        self.files_finished: list[str] = []
+        self.recovered: list[Recovered] = []
+        self.failed: str | None = None
+        # writer-thread state
+        self._file: IO[bytes] | None = None
+        self._lw: LogWriter | None = None
+        self._path: Path | None = None
+        self._file_index = 0
+        self._opened_at_s = 0.0
+        self._chunk_started = 0.0
+        self._good_pos = 0
+        self._fc_time_us = 0
+        self._armed = False
+        self._fg_time_us = -(10**15)
+        self._fg_period_us = round(1e6 / cfg.foxglove_hz) - 1000  # a little slack for jitter
+        self._dropped_reported = 0
+        self._drop_report_at = 0.0
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self._recover_leftovers()
+        self._thread = threading.Thread(target=self._run, name="recorder", daemon=True)
+        self._thread.start()
+
+    # -- the caller's side: never blocks, never raises ----------------------------------------------------------
+    def record(self, sample: Sample, result: StepResult) -> None:
+        if len(self._queue) >= self._max_queue:
+            self.dropped += 1
+            return
+        self._queue.append((_SAMPLE, int(self._clock() * 1e9), sample, result))
+
+    def on_frame(self, direction: str, frame: bytes) -> None:
+        """A link tap: one MAVLink frame received (``"in"``) or sent (``"out"``), exactly as on the wire."""
+        if not self.cfg.raw:
+            return
+        if len(self._queue) >= self._max_queue:
+            self.dropped += 1
+            return
+        self._queue.append((_FRAME, int(self._clock() * 1e9), RAW_IN if direction == "in" else RAW_OUT,
+                            bytes(frame)))
+
+    def on_link_state(self, state: str) -> None:
+        if len(self._queue) >= self._max_queue:
+            self.dropped += 1
+            return
+        self._queue.append((_LINK, int(self._clock() * 1e9), state))
+
+    def attach(self, link: Any) -> None:
+        """Tap a :class:`companion.mavlink.link.Link`'s frames (both ways) and state changes."""
+        link.frame_taps.append(self.on_frame)
+        link.state_taps.append(self.on_link_state)
+
+    def close(self) -> None:
+        """Write what is queued, finish the file (summary and footer) and stop the writer thread."""
+        self._stop.set()
+        self._thread.join(timeout=30.0)
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "dir": str(self.dir),
+            "current": None if self._path is None else self._path.name,
+            "files": list(self.files_finished[-20:]),
+            "records": self.records,
+            "dropped": self.dropped,
+            "skipped_disarmed": self.skipped_disarmed,
+            "failed": self.failed,
+            "lost_after_failure": self.lost_after_failure,
+            "recovered": [dataclasses.asdict(r) for r in self.recovered],
+        }
+
+    # -- the writer thread --------------------------------------------------------------------------------------
+    def _run(self) -> None:
+        if not self.cfg.armed_only:
+            self._guard(self._open_file)
+        while True:
+            stopping = self._stop.wait(POLL_S)
+            self._guard(self._drain)
+            self._guard(self._tick)
+            if stopping:
+                break
+        self._guard(self._drain)
+        self._guard(lambda: self._finish_file("recorder closed"))
+
+    def _guard(self, fn: Callable[[], None]) -> None:
+        try:
+            fn()
+        except OSError as exc:
+            self._fail(f"write failed: {exc}")
+        except Exception as exc:  # a recorder bug must not take the daemon down
+            log.exception("recorder: %s", exc)
+            self._fail(f"recorder error: {type(exc).__name__}: {exc}")
+
+    def _drain(self) -> None:
+        q = self._queue
+        while q:
+            item = q.popleft()
+            kind = item[0]
+            if kind == _SAMPLE:
+                self._on_sample(item[1], item[2], item[3])
+                continue
+            lw = self._lw
+            if lw is None:
+                if self.failed is not None:
+                    self.lost_after_failure += 1
+                continue
+            if kind == _FRAME:
+                lw.write_raw(item[2], item[3], item[1], self._fc_time_us)
+            else:
+                lw.write(LINK, LinkStatus(self._fc_time_us, item[2]), item[1])
+                lw.write(FG_LOG, log_line(self._fc_time_us, fg.LOG_INFO, f"link {item[2]}", "link"), item[1])
+            self.records += 1
+
+    def _on_sample(self, log_ns: int, sample: Sample, result: StepResult) -> None:
+        self._fc_time_us = sample.time_us
+        if isinstance(sample, FcStatus) and sample.armed != self._armed:
+            self._armed = sample.armed
+            if self.cfg.armed_only and self.failed is None:
+                if sample.armed:
+                    self._open_file()
+                else:
+                    self._write_sample(log_ns, sample, result)
+                    self._finish_file("disarmed")
+                    return
+        if self._lw is None:
+            if self.failed is not None:
+                self.lost_after_failure += 1
+            else:
+                self.skipped_disarmed += 1
+            return
+        self._write_sample(log_ns, sample, result)
+
+    def _write_sample(self, log_ns: int, sample: Sample, result: StepResult) -> None:
+        lw = self._lw
+        if lw is None:
+            return
+        lw.write_many(sample_records(sample), log_ns)
+        foxglove = False
+        if result.nav is not None:
+            t = result.nav.time_us
+            if t < self._fg_time_us or t - self._fg_time_us >= self._fg_period_us:
+                foxglove, self._fg_time_us = True, t
+        lw.write_many(result_records(result, foxglove), log_ns)
+        self.records += 1
+
+    def _tick(self) -> None:
+        lw, f = self._lw, self._file
+        if lw is None or f is None:
+            return
+        now = time.monotonic()
+        if now - self._drop_report_at >= DROP_REPORT_S:
+            self._report_drops(lw, now)
+        if now - self._chunk_started >= self.cfg.chunk_s:
+            self._chunk_started = now
+            lw.close_chunk()
+            if self.cfg.fsync:
+                os.fsync(f.fileno())
+            self._good_pos = f.tell()
+            self._keep_floor()
+        if self._lw is not None and (f.tell() >= self.cfg.rotate_bytes
+                                     or self._clock() - self._opened_at_s >= self.cfg.rotate_s):
+            self._finish_file("rotation")
+            self._open_file()
+
+    def _report_drops(self, lw: LogWriter, now: float) -> None:
+        if self.dropped <= self._dropped_reported:
+            return
+        self._drop_report_at = now
+        new = self.dropped - self._dropped_reported
+        self._dropped_reported = self.dropped
+        log_ns = int(self._clock() * 1e9)
+        lw.write(RECORDER, RecorderStatus(self._fc_time_us, self.records, self.dropped, self._file_index,
+                                          "queue full"), log_ns)
+        lw.write(FG_LOG, log_line(self._fc_time_us, fg.LOG_WARNING, f"recorder dropped {new} records "
+                                  f"(queue full; {self.dropped} in all)", "recorder"), log_ns)
+        log.warning("recorder: queue full, dropped %d records (%d in all)", new, self.dropped)
+
+    # -- files --------------------------------------------------------------------------------------------------
+    def _new_path(self) -> Path:
+        stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+        while True:
+            self._file_index += 1
+            path = self.dir / f"{self._prefix}-{stamp}-{self._file_index:03d}.mcap{PART}"
+            if not path.exists() and not path.with_suffix("").exists():
+                return path
+
+    def _open_file(self) -> None:
+        if self.failed is not None or self._lw is not None:
+            return
+        self._make_room()
+        if self.failed is not None:
+            return
+        path = self._new_path()
+        f = self._open(path)
+        self._file, self._path = f, path
+        self._lw = LogWriter(f, self.cfg.chunk_bytes, self._metadata)
+        self._lw.close_chunk()
+        self._good_pos = f.tell()
+        self._opened_at_s = self._clock()
+        self._chunk_started = time.monotonic()
+        log.info("recording to %s", path.with_suffix(""))
+
+    def _finish_file(self, reason: str) -> None:
+        lw, f, path = self._lw, self._file, self._path
+        if lw is None or f is None or path is None:
+            return
+        self._report_drops(lw, time.monotonic())
+        lw.write(RECORDER, RecorderStatus(self._fc_time_us, self.records, self.dropped, self._file_index, reason),
+                 int(self._clock() * 1e9))
+        lw.finish()
+        if self.cfg.fsync:
+            os.fsync(f.fileno())
+        f.close()
+        self._lw = self._file = self._path = None
+        final = path.with_suffix("")  # drop ".part"
+        os.replace(path, final)
+        self.files_finished.append(final.name)
+        log.info("flight log %s finished (%s)", final.name, reason)
+
+    def _fail(self, reason: str) -> None:
+        if self.failed is not None:
+            return
+        self.failed = reason
+        log.error("recording stopped: %s; control goes on (the file is cut back to its last complete chunk)",
+                  reason)
+        f, path, good = self._file, self._path, self._good_pos
+        self._lw = self._file = None
+        if f is not None:
+            with contextlib.suppress(OSError, ValueError):
+                f.close()
+        if path is not None:
+            with contextlib.suppress(OSError):
+                os.truncate(path, good)
+
+    def _logs(self) -> list[Path]:
+        return sorted(p for p in self.dir.glob(f"{self._prefix}-*.mcap") if p.is_file())
+
+    def _make_room(self) -> None:
+        """Delete the oldest finished logs beyond the count and size limits and to keep the free-space floor."""
+        cfg = self.cfg
+        logs = self._logs()
+        sizes = {p: p.stat().st_size for p in logs}
+        total = sum(sizes.values())
+        free = self._disk_free(self.dir)
+        while logs and ((cfg.max_files and len(logs) + 1 > cfg.max_files)
+                        or (cfg.max_total_bytes and total + cfg.rotate_bytes > cfg.max_total_bytes)
+                        or (cfg.min_free_bytes and free < cfg.min_free_bytes)):
+            oldest = logs.pop(0)
+            with contextlib.suppress(OSError):
+                oldest.unlink()
+                log.info("deleted the oldest flight log %s (%d bytes) to make room", oldest.name, sizes[oldest])
+            total -= sizes[oldest]
+            free += sizes[oldest]
+        if cfg.min_free_bytes and free < cfg.min_free_bytes:
+            self._fail(f"{free} bytes free in {self.dir}, below the floor of {cfg.min_free_bytes}")
+
+    def _keep_floor(self) -> None:
+        if self.cfg.min_free_bytes and self._disk_free(self.dir) < self.cfg.min_free_bytes:
+            self._make_room()
+
+    def _recover_leftovers(self) -> None:
+        for part in sorted(self.dir.glob(f"*.mcap{PART}")):
+            final = part.with_suffix("")
+            if final.exists():
+                final = final.with_name(final.stem + "-recovered.mcap")
+            try:
+                rep = recover(part, final)
+            except (LogError, OSError, ValueError) as exc:
+                log.error("could not recover %s: %s", part.name, exc)
+                with contextlib.suppress(OSError):
+                    final.unlink()
+                    part.rename(part.with_name(part.name + ".bad"))
+                continue
+            part.unlink()
+            note = (f"{rep.messages} messages recovered; lost the {rep.lost_bytes} bytes after the last complete "
+                    f"chunk ({rep.error or 'no footer'})")
+            self.recovered.append(Recovered(final.name, rep.messages, rep.lost_bytes, note))
+            log.warning("recovered the crash leftover %s -> %s: %s", part.name, final.name, note)

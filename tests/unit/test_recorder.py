@@ -1,0 +1,336 @@
+"""The flight recorder: channels, schemas, both clocks, drops, rotation, armed-only, disk care, crash recovery."""
+
+from __future__ import annotations
+
+import errno
+import io
+import json
+import logging
+import math
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import numpy as np
+import pytest
+from _flight import flight_config, start_flight
+from mcap.reader import make_reader
+
+from companion.config import RecordConfig
+from companion.logs import foxglove as fg
+from companion.logs import layout
+from companion.logs.mcapio import ScanReport, scan
+from companion.logs.schema import dataclass_schema
+from companion.recorder import Recorder
+from companion.types import (
+    Autopilot,
+    EngageEvent,
+    EngageState,
+    FcStatus,
+    GpsFix,
+    ImuSample,
+    NavState,
+    StepResult,
+)
+
+
+def euler_ned_frd(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), \
+        math.sin(yaw)
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    return rz @ ry @ rx
+
+
+def quat_matrix(q: fg.Quaternion) -> np.ndarray:
+    x, y, z, w = q.x, q.y, q.z, q.w
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def test_enu_flu_pose_is_the_ned_frd_pose_seen_from_enu() -> None:
+    T = np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1]])  # NED -> ENU
+    F = np.diag([1, -1, -1])  # FLU -> FRD
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        roll, pitch, yaw = rng.uniform(-math.pi, math.pi), rng.uniform(-1.5, 1.5), rng.uniform(-math.pi, math.pi)
+        pose = fg.enu_flu_pose((1.0, 2.0, -3.0), roll, pitch, yaw)
+        expected = T @ euler_ned_frd(roll, pitch, yaw) @ F
+        assert np.max(np.abs(quat_matrix(pose.orientation) - expected)) < 1e-12
+        q = pose.orientation
+        assert abs(q.x**2 + q.y**2 + q.z**2 + q.w**2 - 1.0) < 1e-12
+        assert (pose.position.x, pose.position.y, pose.position.z) == (2.0, 1.0, 3.0)
+    # flying north, wings level: the nose (FLU x) points along ENU y, a 90 degree turn about up
+    q = fg.enu_flu_pose((0.0, 0.0, 0.0), 0.0, 0.0, 0.0).orientation
+    assert (q.x, q.y) == (0.0, 0.0) and q.z == pytest.approx(math.sqrt(0.5), abs=1e-15)
+    assert q.w == pytest.approx(math.sqrt(0.5), abs=1e-15)
+    # flying east, nose 10 degrees up: FLU pitch is negative about y
+    q = fg.enu_flu_pose((0.0, 0.0, 0.0), 0.0, math.radians(10.0), math.pi / 2).orientation
+    assert (q.x, q.z) == (0.0, 0.0) and q.y == pytest.approx(-math.sin(math.radians(5.0)), abs=1e-15)
+
+
+def test_schemas_are_generated_from_the_dataclasses() -> None:
+    s = dataclass_schema(GpsFix)
+    assert s["title"] == "companion.GpsFix"
+    assert s["properties"]["lat_deg"] == {"type": "number"}
+    assert s["properties"]["satellites"] == {"anyOf": [{"type": "integer"}, {"type": "null"}]}
+    assert "hdop" not in s["required"] and "lat_deg" in s["required"]
+    nav = dataclass_schema(NavState)
+    assert nav["properties"]["pos_ned_m"]["minItems"] == 3 == nav["properties"]["pos_ned_m"]["maxItems"]
+    assert nav["properties"]["origin"]["properties"]["datum"] == {"type": "string", "enum": ["amsl", "ellipsoid"]}
+    assert dataclass_schema(fg.LocationFix)["title"] == "foxglove.LocationFix"
+
+
+def read_all(path: Path) -> tuple[dict[str, list[Any]], dict[str, str], Any]:
+    """topic -> [(log_time, publish_time, data)], topic -> schema name, summary: with the mcap package's reader."""
+    out: dict[str, list[Any]] = {}
+    names: dict[str, str] = {}
+    validators: dict[int, Any] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            out.setdefault(channel.topic, []).append((message.log_time, message.publish_time, message.data))
+            names[channel.topic] = schema.name if schema else ""
+            if schema is not None:
+                v = validators.get(schema.id)
+                if v is None:
+                    v = validators[schema.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
+                v.validate(json.loads(message.data))
+    return out, names, summary
+
+
+@pytest.fixture(scope="module")
+def flight_log(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any], dict[str, Any]]:
+    d = tmp_path_factory.mktemp("rec")
+    flight = start_flight(flight_config(d))
+    flight.fly(60.0)
+    flight.service.sink.close()
+    rec = flight.service.sink.summary()  # type: ignore[attr-defined]
+    (path,) = sorted(d.glob("*.mcap"))
+    return path, flight.service.summary(), rec
+
+
+def test_a_recorded_flight_reads_with_the_mcap_reader(flight_log: tuple[Path, dict[str, Any], dict[str, Any]],
+                                                       shared_data: Path) -> None:
+    path, service, rec = flight_log
+    data, names, summary = read_all(path)
+    assert rec["dropped"] == 0 and rec["failed"] is None and rec["records"] > 5000
+    for cls, topic in layout.SAMPLE_TOPICS.items():
+        if topic in data:
+            assert names[topic] == f"companion.{cls.__name__}"
+    assert {"/samples/imu", "/samples/gps", "/fc/attitude", "/fc/status", "/nav/estimate", "/guidance/setpoint",
+            "/engagement", "/mavlink/in", "/mavlink/out", "/link", "/tf", "/foxglove/pose", "/foxglove/gps",
+            "/foxglove/estimate", "/foxglove/fc_estimate", "/log", "/recorder"} <= set(data)
+    assert names["/tf"] == "foxglove.FrameTransform" and names["/foxglove/pose"] == "foxglove.PoseInFrame"
+    assert names["/foxglove/gps"] == "foxglove.LocationFix" and names["/log"] == "foxglove.Log"
+    assert names["/mavlink/in"] == ""
+    # every setpoint the daemon sent is recorded, as a typed record and as the frame that went out
+    assert len(data["/guidance/setpoint"]) == service["setpoints_sent"] > 1000
+    out_ids = [frame[7] | frame[8] << 8 | frame[9] << 16 for _, _, frame in data["/mavlink/out"]]
+    assert out_ids.count(82) == service["setpoints_sent"]
+    # both clocks: publish_time is the FC time of the payload, log_time the (simulated) local clock, in order
+    for _, pub, raw in data["/nav/estimate"]:
+        assert pub == json.loads(raw)["time_us"] * 1000
+    all_log = sorted(t for recs in data.values() for t, _, _ in recs)
+    assert all_log[0] >= 100 * 10**9 and all_log[-1] <= 161 * 10**9
+    with open(path, "rb") as f:
+        times = [m.log_time for _, _, m in make_reader(f).iter_messages(log_time_order=False)]
+    assert times == sorted(times)
+    assert summary.statistics.message_count == sum(len(v) for v in data.values())
+    # the Foxglove views of the estimate are thinned to about foxglove_hz = 10 (from 25 Hz estimates)
+    assert 0.3 * len(data["/nav/estimate"]) <= len(data["/tf"]) <= 0.4 * len(data["/nav/estimate"])
+    # every Foxglove-typed record validates against the schemas Foxglove publishes
+    folder = shared_data / "foxglove-jsonschema"
+    schemas = {n: jsonschema.Draft7Validator(json.loads((folder / f"{n}.json").read_text()))
+               for n in ("LocationFix", "FrameTransform", "PoseInFrame", "Log")}
+    checked = 0
+    for topic in layout.FOXGLOVE_TOPICS:
+        for _, _, raw in data.get(topic, []):
+            schemas[names[topic].removeprefix("foxglove.")].validate(json.loads(raw))
+            checked += 1
+    assert checked > 1000
+    engaged = [json.loads(r)["state"] for _, _, r in data["/engagement"]]
+    assert "controlling" in engaged
+
+
+def sample_result(t_us: int) -> tuple[ImuSample, StepResult]:
+    return ImuSample(t_us, (0.0, 0.0, -9.8), (0.0, 0.0, 0.0)), StepResult(t_us)
+
+
+def test_a_full_queue_drops_and_counts_and_says_so(tmp_path: Path) -> None:
+    rec = Recorder(RecordConfig(dir=str(tmp_path), queue_size=100, fsync=False))
+    t0 = time.perf_counter()
+    for k in range(20_000):
+        rec.record(*sample_result(k * 1000))
+    caller_s = time.perf_counter() - t0
+    rec.close()
+    s = rec.summary()
+    assert s["dropped"] > 10_000 and s["records"] + s["dropped"] == 20_000
+    assert caller_s < 1.0  # never waits for the writer
+    data, _, _ = read_all(next(tmp_path.glob("*.mcap")))
+    assert len(data["/samples/imu"]) == s["records"]
+    status = json.loads(data["/recorder"][-1][2])
+    assert status["dropped"] == s["dropped"]
+    assert any("dropped" in json.loads(r)["message"] for _, _, r in data["/log"])
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_rotation_by_time_and_size_leaves_only_complete_files(tmp_path: Path) -> None:
+    clock = Clock()
+    rec = Recorder(RecordConfig(dir=str(tmp_path), rotate_s=10.0, rotate_bytes=1024 * 1024, fsync=False,
+                                chunk_s=0.05), clock=clock)
+    for k in range(300):
+        clock.t = k * 0.1  # 30 s of records: three files by time
+        rec.record(*sample_result(k * 100_000))
+        if k % 50 == 0:
+            time.sleep(0.12)
+    rec.close()
+    files = sorted(tmp_path.glob("*.mcap"))
+    assert 3 <= len(files) <= 4 and not list(tmp_path.glob("*.part"))
+    total = 0
+    for p in files:
+        data, _, summary = read_all(p)
+        assert summary is not None
+        total += len(data.get("/samples/imu", []))
+    assert total == 300
+
+
+def test_armed_only_records_a_file_per_arming(tmp_path: Path) -> None:
+    rec = Recorder(RecordConfig(dir=str(tmp_path), armed_only=True, fsync=False))
+
+    def status(t_us: int, armed: bool) -> None:
+        rec.record(FcStatus(t_us, Autopilot.ARDUPILOT, "GUIDED", 15, armed, True, 4), StepResult(t_us))
+
+    status(0, False)
+    rec.record(*sample_result(1000))
+    time.sleep(0.15)
+    assert not list(tmp_path.iterdir())
+    status(2000, True)
+    for k in range(10):
+        rec.record(*sample_result(3000 + k))
+    status(4000, False)
+    rec.record(*sample_result(5000))
+    status(6000, True)
+    rec.record(*sample_result(7000))
+    rec.close()
+    files = sorted(tmp_path.glob("*.mcap"))
+    assert len(files) == 2
+    first, _, _ = read_all(files[0])
+    assert len(first["/samples/imu"]) == 10 and len(first["/fc/status"]) == 2
+    assert rec.summary()["skipped_disarmed"] == 3
+
+
+class FullDisk(io.BufferedWriter):
+    """A file on a disk with ``room`` bytes left: writes beyond fail with ENOSPC."""
+
+    def __init__(self, path: Path, room: int) -> None:
+        super().__init__(io.FileIO(path, "w"))
+        self.room = room
+
+    def write(self, b: Any) -> int:
+        if self.tell() + len(b) > self.room:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return super().write(b)
+
+
+def test_a_full_disk_stops_recording_once_and_control_goes_on(tmp_path: Path,
+                                                               caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.INFO)
+    cfg = flight_config(tmp_path, chunk_s=0.05, fsync=False, min_free_bytes=0)
+    opened: list[FullDisk] = []
+
+    def opener(path: Path) -> FullDisk:
+        opened.append(FullDisk(path, 150_000))
+        return opened[-1]
+
+    rec = Recorder(cfg.record, config=cfg, opener=opener)
+    flight = start_flight(cfg, sink=rec)
+    for _ in range(30):
+        flight.fly(1.0)
+        time.sleep(0.06)  # the writer closes a chunk
+    sent = flight.service.summary()["setpoints_sent"]
+    flight.fly(10.0)
+    assert flight.service.summary()["setpoints_sent"] >= sent + 240  # control went on at 25 Hz
+    rec.close()
+    s = rec.summary()
+    assert s["failed"] and "No space left" in s["failed"] and s["lost_after_failure"] > 0
+    errors = [r for r in caplog.records if r.levelno >= logging.ERROR and r.name == "companion.recorder"]
+    assert len(errors) == 1
+    assert flight.service.summary()["faults"] == {}
+    # what reached the disk before it filled is intact: cut back to the last complete chunk, then recovered
+    (part,) = tmp_path.glob("*.mcap.part")
+    assert part.stat().st_size <= 150_000
+    rep = ScanReport(str(part))
+    n = sum(1 for _ in scan(part, rep))
+    assert n > 1000 and rep.lost_bytes == 0 and not rep.complete
+    Recorder(RecordConfig(dir=str(tmp_path), fsync=False)).close()
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_crash_leftovers_are_recovered_at_start(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.INFO)
+    live, crashed = tmp_path / "live", tmp_path / "crashed"
+    rec = Recorder(RecordConfig(dir=str(live), chunk_s=0.1, fsync=False))
+    for k in range(2000):
+        rec.record(*sample_result(k * 1000))
+    time.sleep(0.5)  # the writer has closed the chunk
+    for k in range(2000, 2100):
+        rec.record(*sample_result(k * 1000))
+    time.sleep(0.02)
+    shutil.copytree(live, crashed)  # what a SIGKILL would leave now: a .part without footer
+    rec.close()
+    (part,) = crashed.glob("*.part")
+    rep = ScanReport(str(part))
+    assert sum(1 for _ in scan(part, rep)) >= 2000 and not rep.complete and rep.error
+    again = Recorder(RecordConfig(dir=str(crashed), fsync=False))
+    again.close()
+    (info,) = again.summary()["recovered"]
+    assert info["messages"] >= 2000
+    recovered = crashed / info["name"]
+    data, _, summary = read_all(recovered)
+    assert len(data["/samples/imu"]) >= 2000 and summary.statistics.message_count == info["messages"]
+    assert any("recovered the crash leftover" in r.getMessage() for r in caplog.records)
+
+
+def test_disk_care_deletes_the_oldest_logs_first(tmp_path: Path) -> None:
+    for k in range(5):
+        (tmp_path / f"companion-2026010{k}T000000Z-001.mcap").write_bytes(b"x" * 1000)
+    free = {"bytes": 10_000}
+    rec = Recorder(RecordConfig(dir=str(tmp_path), max_files=3, min_free_bytes=0, fsync=False),
+                   disk_free=lambda _p: free["bytes"])
+    rec.close()
+    names = sorted(p.name for p in tmp_path.glob("*.mcap"))
+    assert names[:2] == ["companion-20260103T000000Z-001.mcap", "companion-20260104T000000Z-001.mcap"]
+    assert len(names) == 3
+    # below the free-space floor with nothing left to delete: recording stops, once
+    for p in tmp_path.glob("*.mcap"):
+        p.unlink()
+    rec = Recorder(RecordConfig(dir=str(tmp_path), min_free_bytes=1_000_000, fsync=False),
+                   disk_free=lambda _p: free["bytes"])
+    rec.record(*sample_result(0))
+    rec.close()
+    assert rec.summary()["failed"].startswith("10000 bytes free") and not list(tmp_path.iterdir())
+
+
+def test_events_become_foxglove_log_lines() -> None:
+    ev = EngageEvent(1_500_000, EngageState.CONTROLLING, "armed, GUIDED, estimate healthy")
+    recs = layout.result_records(StepResult(1_500_000, events=(ev,)))
+    topics = [t for t, _ in recs]
+    assert topics == ["/engagement", "/log"]
+    line = recs[1][1]
+    assert line.level == fg.LOG_INFO and line.timestamp == fg.Time(1, 500_000_000)
+    assert line.message == "controlling: armed, GUIDED, estimate healthy"
