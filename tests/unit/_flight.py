@@ -12,7 +12,7 @@ from companion.config import CompanionConfig, ControlConfig, HoldConfig, RecordC
 from companion.mavlink.transport import MemoryTransport
 from companion.service import CompanionService
 from companion.sink import StepSink
-from sitl.runner import Simulation
+from sitl.run.simulation import Simulation
 from sitl.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
@@ -49,11 +49,11 @@ class Flight:
         sim, tr = self.sim, self.transport
         for _ in range(round(seconds / LOOP_S)):
             msgs = sim.step()
-            tr.feed(b"".join(sim.emulator.pack(m) for m in msgs))
+            tr.feed(b"".join(sim.server.pack(m) for m in msgs))
             self.service.step(0.0)
             for sent in tr.sent:
-                for m in sim.emulator.parse(sent):
-                    sim.emulator.handle(m, sim.time_s)
+                for m in sim.server.parse(sent):
+                    sim.server.handle(m, sim.time_s)
             tr.sent.clear()
             self.clock.t += LOOP_S
 
