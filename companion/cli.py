@@ -57,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     keygen.add_argument("--out", required=True, help="the key file to write (e.g. in the state directory)")
     keygen.add_argument("--force", action="store_true", help="replace an existing key file")
     keygen.set_defaults(func=_keygen)
+    from companion.logs.cli import add_log_commands
+
+    add_log_commands(sub)
     return parser
 
 

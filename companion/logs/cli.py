@@ -1,0 +1,133 @@
+"""``companion log info|export|replay|convert|plot``: the subcommands' parsers and handlers (docs/logs.md).
+
+Kept apart from :mod:`companion.cli`, which only calls :func:`add_log_commands`. Progress bars go to stderr, only on
+a terminal or with ``--progress``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+
+class _Progress:
+    """A progress bar on stderr."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.shown = False
+
+    def __call__(self, fraction: float) -> None:
+        width = 30
+        done = round(max(0.0, min(fraction, 1.0)) * width)
+        sys.stderr.write(f"\r{self.label} [{'#' * done}{'.' * (width - done)}] {100 * fraction:3.0f}%")
+        sys.stderr.flush()
+        self.shown = True
+
+    def end(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+
+
+def _progress(args: argparse.Namespace, label: str) -> _Progress | None:
+    return _Progress(label) if args.progress or sys.stderr.isatty() else None
+
+
+def _log_info(args: argparse.Namespace) -> int:
+    from companion.logs.info import info_json, info_text, log_info
+
+    bar = _progress(args, "reading")
+    d = log_info(args.file, bar)
+    if bar:
+        bar.end()
+    print(info_json(d) if args.json else info_text(d))
+    return 0
+
+
+def _log_export(args: argparse.Namespace) -> int:
+    from companion.logs.export import export
+
+    bar = _progress(args, "exporting")
+    files = export(args.file, args.out, args.format, bar)
+    if bar:
+        bar.end()
+    print(f"{len(files)} tables in {args.out}")
+    return 0
+
+
+def _log_replay(args: argparse.Namespace) -> int:
+    from companion.logs.replay import compare, compare_text, replay
+
+    config = None
+    if args.config:
+        from companion.config_file import load_config
+
+        config = load_config(args.config)
+    bar = _progress(args, "replaying")
+    res = replay(args.file, args.out, config, bar)
+    if bar:
+        bar.end()
+    print(f"replayed {res.frames_in} frames, {res.samples} samples ({res.faults} faults) into {args.out}")
+    if args.compare:
+        if str(args.file).lower().endswith(".tlog"):
+            print("--compare: a .tlog holds no recorded outputs to compare with")
+        else:
+            report = compare(args.file, args.out)
+            print(compare_text(report))
+            if args.config is None and any(r["max_abs_diff"] != 0.0 for r in report.values()):
+                print("replay differs from the recording with the same configuration", file=sys.stderr)
+                return 1
+    return 0
+
+
+def _log_convert(args: argparse.Namespace) -> int:
+    from companion.logs.replay import replay
+
+    bar = _progress(args, "converting")
+    res = replay(args.file, args.out, None, bar, run_core=False)
+    if bar:
+        bar.end()
+    print(f"converted {res.frames_in} frames into {res.samples} samples: {args.out}")
+    return 0
+
+
+def _log_plot(args: argparse.Namespace) -> int:
+    from companion.logs.plot import plot
+
+    bar = _progress(args, "reading")
+    files = plot(args.file, args.out, bar)
+    if bar:
+        bar.end()
+    print("\n".join(str(f) for f in files))
+    return 0
+
+
+def add_log_commands(sub: Any) -> None:
+    """Add ``log`` and its subcommands to the ``companion`` parser's subparsers."""
+    logp = sub.add_parser("log", help="inspect, plot, export, replay and convert flight logs")
+    logs = logp.add_subparsers(dest="log_command", required=True)
+
+    def add(name: str, help_text: str, func: Any, out: str | None, what: str = "the flight log (.mcap)"
+            ) -> argparse.ArgumentParser:
+        p: argparse.ArgumentParser = logs.add_parser(name, help=help_text)
+        p.add_argument("file", help=what)
+        if out:
+            p.add_argument("--out", required=True, help=out)
+        p.add_argument("--progress", action="store_true", help="show a progress bar even when not on a terminal")
+        p.set_defaults(func=func)
+        return p
+
+    info = add("info", "channels, counts, rates, gaps, drops, engagement periods (works on a truncated file)",
+               _log_info, None)
+    info.add_argument("--json", action="store_true", help="print JSON")
+    export = add("export", "one table per channel", _log_export, "folder for the tables")
+    export.add_argument("--format", choices=["csv", "parquet"], default="csv")
+    replay = add("replay", "re-run the core over the recorded MAVLink and write a new log", _log_replay,
+                 "the new .mcap", "the flight log (.mcap) or a MAVLink .tlog")
+    replay.add_argument("--config", help="replay with this configuration instead of the recorded one")
+    replay.add_argument("--compare", action="store_true",
+                        help="print the largest difference per output channel (exit 1 if any, without --config)")
+    add("convert", "a MAVLink .tlog into our layout (decoded samples and raw frames)", _log_convert, "the .mcap",
+        "a MAVLink .tlog")
+    add("plot", "PNG figures: track, altitude, airspeed, attitude, diagnostics", _log_plot, "folder for the PNGs")

@@ -1,0 +1,134 @@
+"""``companion log info``: what a log holds (channels, counts, rates, gaps), what it lost (truncation, drops), when
+the companion was flying (engagement periods) and how healthy the estimate was. Works on a file without footer."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from companion.logs.layout import ENGAGEMENT, LINK, NAV, RECORDER
+from companion.logs.mcapio import ScanReport, scan
+
+GAP_FACTOR = 5.0  # a gap: an interval this many times the channel's median interval, and at least GAP_MIN_S
+GAP_MIN_S = 0.5
+
+
+class _Channel:
+    __slots__ = ("count", "first_ns", "gaps", "intervals", "largest_gap_ns", "last_ns", "schema")
+
+    def __init__(self, schema: str) -> None:
+        self.schema = schema
+        self.count = 0
+        self.first_ns = self.last_ns = 0
+        self.intervals: list[int] = []
+        self.gaps = 0
+        self.largest_gap_ns = 0
+
+    def add(self, t_ns: int) -> None:
+        if self.count:
+            self.intervals.append(t_ns - self.last_ns)
+        else:
+            self.first_ns = t_ns
+        self.last_ns = t_ns
+        self.count += 1
+
+
+def _periods(events: list[tuple[float, str]], end_s: float) -> list[list[float]]:
+    out: list[list[float]] = []
+    start: float | None = None
+    for t, state in events:
+        if state == "controlling" and start is None:
+            start = t
+        elif state != "controlling" and start is not None:
+            out.append([start, t])
+            start = None
+    if start is not None:
+        out.append([start, end_s])
+    return out
+
+
+def log_info(path: Path | str, progress: Callable[[float], None] | None = None) -> dict[str, Any]:
+    """Everything ``log info`` reports, as data (times in seconds; FC time = the flight controller's clock)."""
+    rep = ScanReport(str(path))
+    channels: dict[str, _Channel] = {}
+    engage: list[tuple[float, str]] = []
+    links: list[tuple[float, str]] = []
+    nav_total = nav_healthy = 0
+    recorder: dict[str, Any] | None = None
+    fc_first = fc_last = None
+    for r in scan(path, rep, progress):
+        ch = channels.get(r.topic)
+        if ch is None:
+            ch = channels[r.topic] = _Channel(r.schema_name)
+        ch.add(r.publish_ns)
+        if r.topic.startswith("/mavlink"):
+            continue
+        t_fc = r.publish_ns / 1e9
+        fc_first = t_fc if fc_first is None else min(fc_first, t_fc)
+        fc_last = t_fc if fc_last is None else max(fc_last, t_fc)
+        if r.topic == NAV:
+            nav_total += 1
+            nav_healthy += bool(r.json()["healthy"])
+        elif r.topic == ENGAGEMENT:
+            engage.append((t_fc, r.json()["state"]))
+        elif r.topic == LINK:
+            links.append((t_fc, r.json()["state"]))
+        elif r.topic == RECORDER:
+            recorder = r.json()
+    table = []
+    for topic, ch in sorted(channels.items()):
+        iv = sorted(ch.intervals)
+        median = iv[len(iv) // 2] if iv else 0
+        limit = max(GAP_FACTOR * median, GAP_MIN_S * 1e9)
+        gaps = [x for x in ch.intervals if x > limit]
+        span_s = (ch.last_ns - ch.first_ns) / 1e9
+        table.append({
+            "topic": topic, "schema": ch.schema or "(raw MAVLink)", "count": ch.count,
+            "rate_hz": (ch.count - 1) / span_s if span_s > 0 else None,
+            "gaps": len(gaps), "largest_gap_s": max(gaps) / 1e9 if gaps else 0.0,
+        })
+    duration = ((rep.last_log_ns or 0) - (rep.first_log_ns or 0)) / 1e9
+    return {
+        "file": str(path),
+        "complete": rep.complete,
+        "integrity": rep.lost_text(),
+        "lost_bytes": rep.lost_bytes,
+        "file_bytes": rep.file_bytes,
+        "messages": rep.messages,
+        "duration_s": duration,
+        "fc_time_s": [fc_first, fc_last],
+        "channels": table,
+        "recorder_dropped": None if recorder is None else recorder["dropped"],
+        "engagement_periods_fc_s": _periods(engage, fc_last or 0.0),
+        "engagement_changes": len(engage),
+        "link_changes": [[t, s] for t, s in links][-20:],
+        "nav_healthy_fraction": nav_healthy / nav_total if nav_total else None,
+    }
+
+
+def info_text(d: dict[str, Any]) -> str:
+    def f(v: Any, fmt: str = ".1f") -> str:
+        return "-" if v is None else f"{v:{fmt}}"
+
+    lines = [
+        f"{d['file']}: {d['messages']} messages, {d['duration_s']:.1f} s (local clock), FC time "
+        f"{f(d['fc_time_s'][0])} .. {f(d['fc_time_s'][1])} s, {d['file_bytes'] / 1e6:.2f} MB",
+        f"integrity: {d['integrity']}",
+        "recorder drops: " + ("unknown (no /recorder record)" if d["recorder_dropped"] is None
+                              else str(d["recorder_dropped"])),
+        f"estimate healthy: {f(None if d['nav_healthy_fraction'] is None else 100 * d['nav_healthy_fraction'])} %",
+        "engagement (controlling, FC time s): " + (", ".join(f"{a:.1f}-{b:.1f}" for a, b in
+                                                           d["engagement_periods_fc_s"]) or "never"),
+        "",
+        f"{'topic':26s} {'schema':26s} {'count':>8s} {'rate Hz':>8s} {'gaps':>5s} {'largest s':>9s}",
+    ]
+    for c in d["channels"]:
+        lines.append(f"{c['topic']:26s} {c['schema']:26s} {c['count']:8d} {f(c['rate_hz']):>8s} {c['gaps']:5d} "
+                     f"{c['largest_gap_s']:9.2f}")
+    return "\n".join(lines)
+
+
+def info_json(d: dict[str, Any]) -> str:
+    return json.dumps(d, indent=2)

@@ -1,0 +1,203 @@
+"""``companion log replay``: re-run the core over a flight's raw MAVLink and write a new log; ``log convert``: a
+MAVLink telemetry log (.tlog) into our layout.
+
+The replay feeds every frame received (``/mavlink/in``; for a .tlog, every frame not sent by us) through the
+daemon's own framer and decoder into a core built by :func:`companion.factory.build_core`, with the configuration
+recorded in the file (or another one: the way to tune on a real flight), exactly as the service does: the same
+samples (FcReboot included), in the same order, so the same code and configuration give the same outputs bit for
+bit. :func:`compare` prints the largest difference per output channel.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from companion.config import CompanionConfig
+from companion.factory import build_core
+from companion.logs.layout import (
+    OUTPUT_TOPICS,
+    RAW_IN,
+    RAW_OUT,
+    LogWriter,
+    metadata_for,
+    result_records,
+    sample_records,
+)
+from companion.logs.mcapio import LogError, ScanReport, read_metadata, scan
+from companion.logs.schema import from_jsonable, to_jsonable
+from companion.mavlink.decode import Decoder
+from companion.mavlink.dialect import new_codec
+from companion.mavlink.framing import Framer
+from companion.mavlink.tlog import read_tlog
+from companion.types import GpsFix, StepResult
+
+Progress = Callable[[float], None] | None
+
+
+class FoxgloveThinning:
+    """The recorder's rule for the Foxglove views of the estimate: at most ``hz`` (a replay writes the same)."""
+
+    def __init__(self, hz: float) -> None:
+        self._period_us = round(1e6 / hz) - 1000
+        self._last_us = -(10**15)
+
+    def due(self, result: StepResult) -> bool:
+        if result.nav is None:
+            return False
+        t = result.nav.time_us
+        if t < self._last_us or t - self._last_us >= self._period_us:
+            self._last_us = t
+            return True
+        return False
+
+
+def recorded_config(path: Path | str) -> CompanionConfig | None:
+    meta = read_metadata(path)
+    if "config" not in meta:
+        return None
+    config: CompanionConfig = from_jsonable(CompanionConfig, json.loads(meta["config"]))
+    return config
+
+
+def _mcap_frames(path: Path | str, rep: ScanReport, progress: Progress) -> Iterator[tuple[str, int, int, bytes]]:
+    for r in scan(path, rep, progress):
+        if r.topic in (RAW_IN, RAW_OUT):
+            yield r.topic, r.log_ns, r.publish_ns // 1000, r.data
+
+
+def _tlog_frames(path: Path | str, ours: tuple[int, int]) -> Iterator[tuple[str, int, int, bytes]]:
+    for unix_us, msg in read_tlog(path):
+        mine = (msg.get_srcSystem(), msg.get_srcComponent()) == ours
+        yield RAW_OUT if mine else RAW_IN, unix_us * 1000, 0, bytes(msg.get_msgbuf())
+
+
+@dataclasses.dataclass
+class ReplayResult:
+    frames_in: int = 0
+    samples: int = 0
+    faults: int = 0
+    outputs: dict[str, int] = dataclasses.field(default_factory=dict)
+    source: ScanReport | None = None
+
+
+def replay(src: Path | str, out: Path | str, config: CompanionConfig | None = None,
+           progress: Progress = None, run_core: bool = True) -> ReplayResult:
+    """Replay ``src`` (our .mcap or a .tlog) into ``out``; ``run_core=False`` only decodes (``log convert``)."""
+    src = Path(src)
+    is_tlog = src.suffix.lower() == ".tlog"
+    if config is None:
+        config = (None if is_tlog else recorded_config(src)) or CompanionConfig()
+    result = ReplayResult(source=ScanReport(str(src)))
+    ours = (config.link.system_id, config.link.component_id)
+    if is_tlog:
+        if not src.is_file():
+            raise LogError(f"{src}: no such file")
+        frames = _tlog_frames(src, ours)
+    else:
+        assert result.source is not None
+        frames = _mcap_frames(src, result.source, progress)
+    core = build_core(config) if run_core else None
+    decoder, framer = Decoder(), Framer(new_codec(255, 0))
+    thin = FoxgloveThinning(config.record.foxglove_hz)
+    skip_gps = bool(config.gps.nmea_device)  # the service flies on its NMEA receiver, not the FC's GPS
+    counts: dict[str, int] = {}
+    with open(out, "wb") as f:
+        lw = LogWriter(f, 1024 * 1024, metadata_for(config))
+        fc_time_us = 0
+        for topic, log_ns, fc_us, frame in frames:
+            lw.write_raw(topic, frame, log_ns, fc_us if fc_us else fc_time_us)
+            if topic != RAW_IN:
+                continue
+            result.frames_in += 1
+            for msg in framer.feed(frame):
+                try:
+                    samples = decoder.decode(msg)
+                except Exception:  # the service counts it and goes on; so do we
+                    result.faults += 1
+                    continue
+                for sample in samples:
+                    if skip_gps and isinstance(sample, GpsFix):
+                        continue
+                    fc_time_us = sample.time_us
+                    result.samples += 1
+                    lw.write_many(sample_records(sample), log_ns)
+                    if core is None:
+                        continue
+                    try:
+                        step = core.step(sample)
+                    except Exception:  # as the service: one bad sample costs that sample
+                        result.faults += 1
+                        continue
+                    records = result_records(step, thin.due(step))
+                    for t, _ in records:
+                        counts[t] = counts.get(t, 0) + 1
+                    lw.write_many(records, log_ns)
+        lw.finish()
+    result.outputs = counts
+    return result
+
+
+def _numbers(a: Any, b: Any, path: str, out: dict[str, float]) -> None:
+    """The largest |a - b| per field; inf where they differ otherwise (type, string, length)."""
+    if isinstance(a, bool) or isinstance(b, bool) or isinstance(a, str) or a is None or b is None:
+        if a != b:
+            out[path] = math.inf
+        return
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+        d = abs(float(a) - float(b))
+        if math.isnan(d):
+            d = math.inf
+        if d > out.get(path, 0.0):
+            out[path] = d
+        return
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in a.keys() | b.keys():
+            _numbers(a.get(k), b.get(k), f"{path}.{k}", out)
+        return
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _numbers(x, y, f"{path}[{i}]", out)
+        return
+    if a != b:
+        out[path] = math.inf
+
+
+def compare(recorded: Path | str, replayed: Path | str) -> dict[str, dict[str, Any]]:
+    """Per output channel: record counts in both files and the largest difference (0.0 = identical)."""
+    def outputs(path: Path | str) -> dict[str, list[bytes]]:
+        got: dict[str, list[bytes]] = {t: [] for t in OUTPUT_TOPICS}
+        for r in scan(path):
+            if r.topic in got:
+                got[r.topic].append(r.data)
+        return got
+
+    a, b = outputs(recorded), outputs(replayed)
+    report: dict[str, dict[str, Any]] = {}
+    for topic in OUTPUT_TOPICS:
+        ra, rb = a[topic], b[topic]
+        diffs: dict[str, float] = {}
+        for x, y in zip(ra, rb, strict=False):
+            if x != y:
+                _numbers(json.loads(x), json.loads(y), "", diffs)
+        largest = max(diffs.values(), default=0.0)
+        if len(ra) != len(rb):
+            largest = math.inf
+        worst = max(diffs, key=lambda k: diffs[k]).lstrip(".") if diffs else ""
+        report[topic] = {"recorded": len(ra), "replayed": len(rb), "max_abs_diff": largest, "field": worst}
+    return report
+
+
+def compare_text(report: dict[str, dict[str, Any]]) -> str:
+    lines = [f"{'channel':24s} {'recorded':>9s} {'replayed':>9s} {'largest difference':>20s}  field"]
+    for topic, r in report.items():
+        lines.append(f"{topic:24s} {r['recorded']:9d} {r['replayed']:9d} {r['max_abs_diff']:20.6g}  {r['field']}")
+    return "\n".join(lines)
+
+
+def config_json(config: CompanionConfig) -> str:
+    return json.dumps(to_jsonable(config), indent=2)

@@ -1,0 +1,125 @@
+"""`companion log info|export|replay|convert|plot` on an in-process SITL flight and on real ArduPlane tlogs."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import pytest
+from _flight import flight_config, start_flight
+
+from companion.cli import main
+from companion.config import TrackerConfig
+from companion.logs.info import log_info
+from companion.logs.replay import compare, recorded_config, replay
+from companion.mavlink.tlog import read_tlog
+from companion.types import TrackerKind
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = tmp_path_factory.mktemp("flight")
+    cfg = dataclasses.replace(flight_config(d), tracker=TrackerConfig(kind=TrackerKind.EKF))
+    f = start_flight(cfg)
+    f.fly(40.0)
+    f.service.sink.close()
+    (path,) = d.glob("*.mcap")
+    return path
+
+
+def test_replay_is_bit_for_bit(flight: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = recorded_config(flight)
+    assert cfg is not None and cfg.tracker.kind is TrackerKind.EKF  # the configuration travels in the file
+    out = tmp_path / "replayed.mcap"
+    res = replay(flight, out)
+    assert res.faults == 0 and res.frames_in > 3000
+    report = compare(flight, out)
+    for topic in ("/nav/estimate", "/guidance/setpoint", "/engagement", "/nav/track"):
+        assert report[topic]["recorded"] == report[topic]["replayed"] > 0, topic
+    assert all(r["max_abs_diff"] == 0.0 for r in report.values()), report
+    assert main(["log", "replay", str(flight), "--out", str(tmp_path / "again.mcap"), "--compare"]) == 0
+    assert "/guidance/setpoint" in capsys.readouterr().out
+
+
+def test_replay_with_another_configuration_differs(flight: Path, tmp_path: Path) -> None:
+    conf = tmp_path / "tuned.toml"
+    conf.write_text("[hold]\nheading_deg = 45.0\nalt_msl_m = 600.0\nairspeed_mps = 14.0\n", encoding="utf-8")
+    out = tmp_path / "tuned.mcap"
+    assert main(["log", "replay", str(flight), "--out", str(out), "--config", str(conf), "--compare"]) == 0
+    report = compare(flight, out)
+    assert report["/nav/estimate"]["max_abs_diff"] == 0.0  # the estimate does not depend on the hold
+    assert report["/guidance/setpoint"]["max_abs_diff"] > 0.05  # rad: the setpoints do
+
+
+def test_info_reports_channels_and_engagement(flight: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["log", "info", str(flight), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["complete"] and d["lost_bytes"] == 0 and d["recorder_dropped"] == 0
+    chans = {c["topic"]: c for c in d["channels"]}
+    assert chans["/fc/attitude"]["rate_hz"] == pytest.approx(25.0, rel=0.02)
+    assert chans["/samples/gps"]["rate_hz"] == pytest.approx(5.0, rel=0.05)
+    assert chans["/fc/attitude"]["gaps"] == 0
+    assert d["duration_s"] == pytest.approx(40.0, abs=0.2)
+    (period,) = d["engagement_periods_fc_s"]
+    assert period[0] < 3.0 and period[1] == pytest.approx(40.0, abs=0.1)
+    assert d["nav_healthy_fraction"] > 0.95
+    assert main(["log", "info", str(flight)]) == 0
+    assert "complete (footer present)" in capsys.readouterr().out
+
+
+def test_info_on_a_truncated_file_says_what_was_lost(flight: Path, tmp_path: Path) -> None:
+    data = flight.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 6 // 10])
+    whole, part = log_info(flight), log_info(cut)
+    assert not part["complete"] and part["lost_bytes"] > 0
+    assert 0.4 * whole["messages"] < part["messages"] < 0.7 * whole["messages"]
+    assert "truncated" in part["integrity"]
+    assert main(["log", "info", str(tmp_path / "missing.mcap")]) == 2
+
+
+def test_export_writes_one_table_per_channel(flight: Path, tmp_path: Path) -> None:
+    assert main(["log", "export", str(flight), "--out", str(tmp_path)]) == 0
+    counts = {c["topic"]: c["count"] for c in log_info(flight)["channels"]}
+    for topic, n in counts.items():
+        with open(tmp_path / (topic.strip("/").replace("/", ".") + ".csv"), newline="") as f:
+            rows = list(csv.DictReader(f))
+        assert len(rows) == n, topic
+    with open(tmp_path / "nav.estimate.csv", newline="") as f:
+        row = next(csv.DictReader(f))
+    assert {"log_time_ns", "publish_time_ns", "lat_deg", "pos_ned_m.0", "origin.datum"} <= set(row)
+    assert int(row["publish_time_ns"]) == int(row["time_us"]) * 1000
+    with open(tmp_path / "mavlink.out.csv", newline="") as f:
+        ids = {int(r["msg_id"]) for r in csv.DictReader(f)}
+    assert {0, 76, 82} <= ids  # heartbeat, COMMAND_LONG (stream requests), SET_ATTITUDE_TARGET
+
+
+def test_plot_writes_pngs(flight: Path, tmp_path: Path) -> None:
+    assert main(["log", "plot", str(flight), "--out", str(tmp_path)]) == 0
+    names = {p.name for p in tmp_path.glob("*.png")}
+    assert {"ground_track.png", "altitude.png", "airspeed.png", "attitude.png"} <= names
+    for p in tmp_path.glob("*.png"):
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
+
+
+def test_convert_and_replay_a_real_arduplane_tlog(shared_data: Path, tmp_path: Path) -> None:
+    tlog = shared_data / "arduplane-sitl-skeleton-hold.tlog"
+    out = tmp_path / "conv.mcap"
+    assert main(["log", "convert", str(tlog), "--out", str(out)]) == 0
+    d = log_info(out)
+    chans = {c["topic"]: c["count"] for c in d["channels"]}
+    vehicle_attitudes = sum(1 for _, m in read_tlog(tlog) if m.get_type() == "ATTITUDE" and m.get_srcComponent() == 1)
+    assert chans["/fc/attitude"] == vehicle_attitudes > 2000
+    assert "/guidance/setpoint" not in chans  # convert decodes; it does not fly
+    # replay flies the core over it: with the daemon's configuration of that flight it engages and commands
+    conf = tmp_path / "hold.toml"
+    conf.write_text("[control]\nsetpoint_rate_hz = 20.0\n[hold]\nheading_deg = 90.0\nalt_msl_m = 684.0\n"
+                    "airspeed_mps = 22.0\nthrust_trim = 0.5\n", encoding="utf-8")
+    replayed = tmp_path / "replayed.mcap"
+    assert main(["log", "replay", str(tlog), "--out", str(replayed), "--config", str(conf)]) == 0
+    chans = {c["topic"]: c["count"] for c in log_info(replayed)["channels"]}
+    sent = sum(1 for _, m in read_tlog(tlog) if m.get_type() == "SET_ATTITUDE_TARGET")
+    assert sent > 1000 and math.isclose(chans["/guidance/setpoint"], sent, rel_tol=0.25)
