@@ -22,7 +22,8 @@ def _run(args: argparse.Namespace) -> int:
                     progress=sys.stdout)
     metrics = runner.run()
     print(summary_text(metrics), flush=True)
-    print(f"sitl: wrote {out / 'metrics.json'}, {out / 'truth.csv'}", flush=True)
+    logs = ", ".join(str(p) for p in sorted(out.glob("*.mcap")))
+    print(f"sitl: wrote {out / 'metrics.json'}, {out / 'truth.csv'}, {logs}", flush=True)
     return 0 if metrics["pass"] else 1
 
 

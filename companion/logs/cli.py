@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 
@@ -96,7 +97,7 @@ def _log_plot(args: argparse.Namespace) -> int:
     from companion.logs.plot import plot
 
     bar = _progress(args, "reading")
-    files = plot(args.file, args.out, bar)
+    files = plot(args.file, args.out, bar, args.truth)
     if bar:
         bar.end()
     print("\n".join(str(f) for f in files))
@@ -130,4 +131,6 @@ def add_log_commands(sub: Any) -> None:
                         help="print the largest difference per output channel (exit 1 if any, without --config)")
     add("convert", "a MAVLink .tlog into our layout (decoded samples and raw frames)", _log_convert, "the .mcap",
         "a MAVLink .tlog")
-    add("plot", "PNG figures: track, altitude, airspeed, attitude, diagnostics", _log_plot, "folder for the PNGs")
+    plot = add("plot", "PNG figures: track, altitude, airspeed, attitude, diagnostics", _log_plot,
+               "folder for the PNGs")
+    plot.add_argument("--truth", type=Path, help="the simulator's truth.mcap (default: one beside FILE, if any)")

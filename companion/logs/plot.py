@@ -22,15 +22,26 @@ TOPICS = {NAV, SETPOINT, TRUTH, DIAGNOSTICS, SAMPLE_TOPICS[GpsFix], SAMPLE_TOPIC
 EARTH_R_M = 6_371_000.0
 
 
-def _series(path: Path | str, progress: Callable[[float], None] | None) -> dict[str, list[dict[str, Any]]]:
+def _series(path: Path | str, progress: Callable[[float], None] | None,
+            truth: Path | None) -> dict[str, list[dict[str, Any]]]:
     got: dict[str, list[dict[str, Any]]] = {t: [] for t in TOPICS}
     for r in scan(path, None, progress):
         if r.topic in got:
             got[r.topic].append(r.json())
+    if truth is not None and not got[TRUTH]:
+        got[TRUTH] = [r.json() for r in scan(truth) if r.topic == TRUTH]
     return got
 
 
-def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None] | None = None) -> list[Path]:
+def truth_beside(path: Path | str) -> Path | None:
+    """The simulator's truth.mcap in the same folder (``sitl run --out DIR`` leaves both there), if any."""
+    candidate = Path(path).parent / "truth.mcap"
+    return candidate if candidate.is_file() and candidate != Path(path) else None
+
+
+def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None] | None = None,
+         truth: Path | None = None) -> list[Path]:
+    """The figures of ``path``, with the truth overlaid from the file itself, ``truth``, or a truth.mcap beside."""
     try:
         import matplotlib
 
@@ -38,13 +49,13 @@ def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None
         import matplotlib.pyplot as plt
     except ImportError as exc:
         raise CompanionError("log plot needs matplotlib: pip install 'companion-nav[plot]'") from exc
-    data = _series(path, progress)
+    data = _series(path, progress, truth or truth_beside(path))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     gps, nav, fc, att = (data[SAMPLE_TOPICS[GpsFix]], data[NAV], data[SAMPLE_TOPICS[FcPosition]],
                          data[SAMPLE_TOPICS[FcAttitude]])
-    air, sp, truth, diag = data[SAMPLE_TOPICS[AirData]], data[SETPOINT], data[TRUTH], data[DIAGNOSTICS]
-    ref = next((r for r in (*gps, *fc, *nav, *truth) if r.get("lat_deg") is not None), None)
+    air, sp, truth_rows, diag = data[SAMPLE_TOPICS[AirData]], data[SETPOINT], data[TRUTH], data[DIAGNOSTICS]
+    ref = next((r for r in (*gps, *fc, *nav, *truth_rows) if r.get("lat_deg") is not None), None)
     written: list[Path] = []
 
     def t(rows: list[dict[str, Any]]) -> list[float]:
@@ -57,7 +68,7 @@ def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None
         plt.close(fig)
         written.append(target)
 
-    sources = (("GPS", gps, "."), ("ours", nav, "-"), ("FC", fc, "--"), ("truth", truth, ":"))
+    sources = (("GPS", gps, "."), ("ours", nav, "-"), ("FC", fc, "--"), ("truth", truth_rows, ":"))
     fig, ax = plt.subplots(figsize=(7, 7))
     if ref is not None:
         lat0, lon0 = math.radians(ref["lat_deg"]), math.radians(ref["lon_deg"])
@@ -89,8 +100,8 @@ def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None
     if nav:
         rows = [r for r in nav if r.get("airspeed_cas_mps") is not None]
         ax.plot(t(rows), [float(r["airspeed_cas_mps"]) for r in rows], "-", label="ours CAS")
-    if truth:
-        rows = [r for r in truth if r.get("airspeed_tas_mps") is not None]
+    if truth_rows:
+        rows = [r for r in truth_rows if r.get("airspeed_tas_mps") is not None]
         ax.plot(t(rows), [float(r["airspeed_tas_mps"]) for r in rows], ":", label="truth TAS")
     ax.set_xlabel("FC time (s)")
     ax.set_ylabel("airspeed (m/s)")
@@ -99,7 +110,7 @@ def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None
 
     fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     for ax, key in zip(axes, ("roll_rad", "pitch_rad", "yaw_rad"), strict=True):
-        for label, rows, style in (("ours", nav, "-"), ("FC", att, "--"), ("truth", truth, ":"),
+        for label, rows, style in (("ours", nav, "-"), ("FC", att, "--"), ("truth", truth_rows, ":"),
                                    ("setpoint", sp, ".")):
             if rows and not (label == "setpoint" and key == "yaw_rad"):
                 ax.plot(t(rows), [math.degrees(r[key]) for r in rows], style, label=label, markersize=2)

@@ -10,6 +10,7 @@ waits. All bytes pass the fault seam (``sitl/faults.py``) both ways.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import signal
@@ -18,8 +19,9 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from companion.geo import wrap_pi
-from sitl.run.metrics import MetricsRecorder
-from sitl.run.outputs import TruthWriter, write_metrics
+from companion.logs.layout import RAW_IN, RAW_OUT
+from sitl.run.metrics import MetricsRecorder, nav_errors_from_logs
+from sitl.run.outputs import TruthLog, TruthWriter, write_metrics
 from sitl.run.port import DaemonPort, InProcessDaemonPort, SitlError, UdpDaemonPort
 from sitl.run.simulation import LOOP_HZ, Simulation
 from sitl.scenario import Scenario
@@ -53,12 +55,16 @@ class Runner:
         self.missed_deadlines = 0
         self.daemon_heard = False
         self._stop = False
+        self._truth_log: TruthLog | None = None
 
     # -- bytes ----------------------------------------------------------------------------------------------------
     def _send(self, msgs: list[Any]) -> None:
         if msgs:
             server = self.sim.server
-            self.port.send(self.sim.faults.on_downlink(b"".join(server.pack(m) for m in msgs)))
+            data = self.sim.faults.on_downlink(b"".join(server.pack(m) for m in msgs))
+            if self._truth_log is not None:
+                self._truth_log.frames(RAW_OUT, data, self.sim.time_s)
+            self.port.send(data)
 
     def _receive(self, timeout_s: float, until_ts1: int | None = None) -> bool:
         """Handle what arrives within the timeout; True as soon as the TIMESYNC answer ``until_ts1`` is in."""
@@ -68,6 +74,8 @@ class Runner:
             data = self.port.receive(max(remaining, 0.0))
             if data is None:
                 return False
+            if self._truth_log is not None:
+                self._truth_log.frames(RAW_IN, data, self.sim.time_s)
             done = False
             for msg in self.sim.server.parse(self.sim.faults.on_uplink(data)):
                 done = self._on_message(msg, until_ts1) or done
@@ -145,7 +153,8 @@ class Runner:
         lockstep = not self.realtime
         next_progress = 0.0
         n_loops = round(self.sc.scenario.duration_s * LOOP_HZ)
-        with open(self.out / "truth.csv", "w", newline="", encoding="utf-8") as tf:
+        self._truth_log = truth_log = TruthLog(self.out / "truth.mcap", sim.frame)
+        with open(self.out / "truth.csv", "w", newline="", encoding="utf-8") as tf, contextlib.closing(truth_log):
             truth = TruthWriter(tf)
             while sim.loop < n_loops and not self._stop:
                 msgs = sim.step()
@@ -170,6 +179,7 @@ class Runner:
                     if answered and not self.realtime:
                         lockstep = True
                 self._record(t)
+                truth_log.truth(sim.truth)
                 if sim.loop % TRUTH_EVERY == 0:
                     truth.write(t, sim.truth, sim.fc.demands, sim.fc.mode)
                 if self.progress is not None and t >= next_progress:
@@ -216,6 +226,8 @@ class Runner:
             },
             "daemon_exit_code": daemon_code,
         }
+        self.metrics.nav_measured = nav_errors_from_logs(self.out, self.sim.frame, self.metrics.window_start_s,
+                                                         self.metrics.window_end_s)
         result = self.metrics.result(
             scenario=self.sc.scenario.name, seed=self.sc.scenario.seed, sim_time_s=self.sim.time_s,
             wall_time_s=flight_wall_s, thresholds=self.sc.thresholds, extra_failures=failures, extra=extra,

@@ -1,4 +1,5 @@
-"""What a run leaves behind: truth.csv (10 Hz), metrics.json, and the summary printed at the end."""
+"""What a run leaves behind: truth.csv (10 Hz), truth.mcap (every loop, in the daemon's log layout), metrics.json,
+and the summary printed at the end."""
 
 from __future__ import annotations
 
@@ -8,6 +9,10 @@ import math
 from pathlib import Path
 from typing import Any, TextIO
 
+from companion.geo import LocalFrame
+from companion.logs.foxglove import LOG_WARNING, location_fix
+from companion.logs.layout import FG_LOG, FG_TRUTH, RAW_IN, RAW_OUT, TRUTH, LogWriter, TruthState, log_line
+from companion.mavlink.framing import MAGIC_V1, MAGIC_V2, frame_length
 from sitl.fc import Demands
 from sitl.plant import Truth
 
@@ -50,3 +55,48 @@ def summary_text(m: dict[str, Any]) -> str:
     ]
     lines += [f"  failure: {x}" for x in m["failures"]]
     return "\n".join(lines)
+
+
+class TruthLog:
+    """``truth.mcap``: the simulator's side of the flight in the daemon's layout (companion/logs/layout.py): the
+    true state every loop (``/truth/state`` and a ``foxglove.LocationFix`` on ``/foxglove/truth``), every MAVLink
+    frame it sent (the measurements: ``/mavlink/out``) and received (``/mavlink/in``), and what the fault seam
+    injected (``/log``). Both clocks are the simulation's: the flight controller's time is the simulated time."""
+
+    def __init__(self, path: Path, frame: LocalFrame) -> None:
+        self._f = open(path, "wb")  # noqa: SIM115 - closed by close()
+        self._lw = LogWriter(self._f, 256 * 1024, {"layout": "1", "source": "sitl truth"})
+        self._frame = frame
+        self._buf = {RAW_IN: bytearray(), RAW_OUT: bytearray()}
+
+    def truth(self, s: Truth) -> None:
+        t_us = round(s.time_s * 1e6)
+        lat, lon, _ = self._frame.to_geodetic(*s.pos_ned_m)
+        rec = TruthState(t_us, lat, lon, s.alt_msl_m, s.vel_ned_mps, s.roll_rad, s.pitch_rad, s.yaw_rad,
+                         s.airspeed_tas_mps, s.wind_ned_mps)
+        self._lw.write(TRUTH, rec, t_us * 1000)
+        self._lw.write(FG_TRUTH, location_fix(t_us, "truth", lat, lon, s.alt_msl_m), t_us * 1000)
+
+    def frames(self, topic: str, data: bytes, t_s: float) -> None:
+        """Bytes sent (RAW_OUT) or received (RAW_IN), split into frames as on the wire."""
+        buf = self._buf[topic]
+        buf += data
+        i, t_us = 0, round(t_s * 1e6)
+        while i < len(buf):
+            if buf[i] not in (MAGIC_V1, MAGIC_V2):
+                i += 1
+                continue
+            n = frame_length(buf, i)
+            if n is None or i + n > len(buf):
+                break
+            self._lw.write_raw(topic, bytes(buf[i:i + n]), t_us * 1000, t_us)
+            i += n
+        del buf[:i]
+
+    def note(self, t_s: float, text: str, level: int = LOG_WARNING) -> None:
+        t_us = round(t_s * 1e6)
+        self._lw.write(FG_LOG, log_line(t_us, level, text, "sitl"), t_us * 1000)
+
+    def close(self) -> None:
+        self._lw.finish()
+        self._f.close()

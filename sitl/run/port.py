@@ -57,17 +57,20 @@ class DaemonPort(Protocol):
     def log_tail(self) -> str: ...
 
 
-def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
-    """The companion configuration for flying this scenario, as data."""
-    return {
+def daemon_config(sc: Scenario, url: str, record_dir: Path | None = None) -> dict[str, Any]:
+    """The companion configuration for flying this scenario, as data (recording into ``record_dir`` if given)."""
+    out: dict[str, Any] = {
         "link": {"url": url},
         "control": {"profile": sc.autopilot.profile, "request_guided": True},
         "hold": {"heading_deg": sc.hold.heading_deg, "alt_msl_m": sc.hold_alt_m, "airspeed_mps": sc.hold_airspeed_mps},
     }
+    if record_dir is not None:
+        out["record"] = {"dir": str(record_dir.resolve()), "fsync": False}
+    return out
 
 
-def daemon_config_text(sc: Scenario, url: str) -> str:
-    return "# written by `sitl run` for this scenario\n" + tomli_w.dumps(daemon_config(sc, url))
+def daemon_config_text(sc: Scenario, url: str, record_dir: Path | None = None) -> str:
+    return "# written by `sitl run` for this scenario\n" + tomli_w.dumps(daemon_config(sc, url, record_dir))
 
 
 def _free_udp_port() -> int:
@@ -106,7 +109,7 @@ class UdpDaemonPort:
         self.addr = ("127.0.0.1", free_port)
         self.description = f"companion child process at 127.0.0.1:{free_port}"
         cfg = self.out / "companion.toml"
-        cfg.write_text(daemon_config_text(self.sc, f"udpin:127.0.0.1:{free_port}"), encoding="utf-8")
+        cfg.write_text(daemon_config_text(self.sc, f"udpin:127.0.0.1:{free_port}", self.out), encoding="utf-8")
         logf = open(self.out / "companion.log", "wb")  # noqa: SIM115 - lives as long as the child
         cmd = [sys.executable, "-m", "companion", "run", "--config", str(cfg),
                "--summary", str(self.out / "companion-summary.json")]
@@ -156,7 +159,7 @@ class InProcessDaemonPort:
         from companion.service import CompanionService
 
         self.out = out_dir
-        self.config = parse_config(daemon_config(sc, "udpin:127.0.0.1:0"), "<sitl --in-process>")
+        self.config = parse_config(daemon_config(sc, "udpin:127.0.0.1:0", out_dir), "<sitl --in-process>")
         self.transport = MemoryTransport()
         self.service = CompanionService(self.config, transport=self.transport, clock=clock)
         self._inbox: collections.deque[bytes] = collections.deque()
@@ -181,6 +184,7 @@ class InProcessDaemonPort:
         return None
 
     def stop(self) -> int | None:
+        self.service.sink.close()  # the flight log gets its footer
         summary = self.out / "companion-summary.json"
         summary.write_text(json.dumps(self.service.summary(), indent=2), encoding="utf-8")
         return None

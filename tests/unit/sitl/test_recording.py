@@ -1,0 +1,66 @@
+"""`sitl run --out DIR` leaves the daemon's flight log and the simulator's truth.mcap there, and metrics.json's nav.*
+comes from the daemon's recorded estimate against that truth on the flight controller's clock."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import pytest
+
+from companion.geo import LocalFrame
+from companion.logs.info import log_info
+from companion.logs.plot import plot, truth_beside
+from sitl.run import Runner
+from sitl.run.metrics import NAV_KEYS, nav_errors
+from sitl.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[3]
+HEADING_HOLD = ROOT / "sitl" / "scenarios" / "heading-hold.toml"
+
+
+def test_a_run_records_both_sides_and_measures_the_estimate(tmp_path: Path) -> None:
+    sc = load_scenario(HEADING_HOLD)
+    sc = dataclasses.replace(sc, scenario=dataclasses.replace(sc.scenario, duration_s=30.0, settle_s=10.0))
+    m = Runner(sc, tmp_path, in_process=True).run()
+    (daemon_log,) = tmp_path.glob("companion-*.mcap")
+    truth = log_info(tmp_path / "truth.mcap")
+    daemon = log_info(daemon_log)
+    assert truth["complete"] and daemon["complete"]
+    t_counts = {c["topic"]: c["count"] for c in truth["channels"]}
+    d_counts = {c["topic"]: c["count"] for c in daemon["channels"]}
+    assert t_counts["/truth/state"] == t_counts["/foxglove/truth"] == 1500  # every loop of 30 s at 50 Hz
+    # what the simulator sent in flight is what the daemon received (plus the start-up handshake before it)
+    assert t_counts["/mavlink/out"] <= d_counts["/mavlink/in"] <= t_counts["/mavlink/out"] + 20
+    assert t_counts["/mavlink/in"] <= d_counts["/mavlink/out"] <= t_counts["/mavlink/in"] + 20
+    nav = m["nav"]
+    assert all(nav[k] is not None for k in NAV_KEYS if k != "wind_err_rms_mps")
+    assert nav["wind_err_rms_mps"] is None  # the pass-through estimator does not estimate wind
+    assert nav["roll_err_rms_deg"] < 1e-6  # the emulator's ATTITUDE is the truth, which the pass-through passes on
+    assert 0.5 * nav["gps_err_h_rms_m"] < nav["pos_err_h_rms_m"] < 4.0 * nav["gps_err_h_rms_m"]
+    # `companion log plot` finds the truth beside the daemon's log and overlays it
+    assert truth_beside(daemon_log) == tmp_path / "truth.mcap"
+    assert len(plot(daemon_log, tmp_path / "plots")) == 4
+
+
+def _truth(t_s: float, frame: LocalFrame, north_m: float, yaw_rad: float) -> dict[str, object]:
+    lat, lon, _ = frame.to_geodetic(north_m, 0.0, 0.0)
+    return {"time_us": round(t_s * 1e6), "lat_deg": lat, "lon_deg": lon, "alt_msl_m": 100.0,
+            "vel_ned_mps": [10.0, 0.0, 0.0], "roll_rad": 0.0, "pitch_rad": 0.0, "yaw_rad": yaw_rad}
+
+
+def test_nav_errors_interpolate_truth_and_wrap_angles() -> None:
+    frame = LocalFrame(47.0, 8.0, 100.0)
+    # truth flies north at 10 m/s; its yaw crosses +-pi between the two loops
+    truth = [_truth(1.0, frame, 0.0, math.pi - 0.01), _truth(1.02, frame, 0.2, -math.pi + 0.01)]
+    lat, lon, _ = frame.to_geodetic(0.1 + 3.0, 0.0, 0.0)  # half-way, 3 m north of the truth
+    est = {"time_us": 1_010_000, "lat_deg": lat, "lon_deg": lon, "alt_msl_m": 101.5, "vel_ned_mps": [10.0, 0.0, 0.5],
+           "roll_rad": 0.02, "pitch_rad": 0.0, "yaw_rad": math.pi}
+    out = nav_errors([est], truth, frame, None)
+    assert out["pos_err_h_rms_m"] == pytest.approx(3.0, abs=1e-6)
+    assert out["pos_err_v_rms_m"] == pytest.approx(1.5, abs=1e-9)
+    assert out["vel_err_rms_mps"] == pytest.approx(0.5, abs=1e-12)
+    assert out["roll_err_rms_deg"] == pytest.approx(math.degrees(0.02), abs=1e-9)
+    assert out["yaw_err_rms_deg"] == pytest.approx(0.0, abs=1e-6)  # pi is exactly between the two, across the wrap
+    assert nav_errors([est], truth, frame, (2.0, 3.0)) == {}  # outside the window: nothing measured
