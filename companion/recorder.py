@@ -103,6 +103,7 @@ class Recorder:
         self.files_finished: list[str] = []
         self.recovered: list[Recovered] = []
         self.failed: str | None = None
+        self.failed_at_us: int | None = None  # FC time of the newest sample when recording stopped
         # writer-thread state
         self._file: IO[bytes] | None = None
         self._lw: LogWriter | None = None
@@ -110,7 +111,6 @@ class Recorder:
         self._file_index = 0
         self._opened_at_s = 0.0
         self._chunk_started = 0.0
-        self._good_pos = 0
         self._fc_time_us = 0
         self._armed = False
         self._fg_time_us = -(10**15)
@@ -164,6 +164,7 @@ class Recorder:
             "dropped": self.dropped,
             "skipped_disarmed": self.skipped_disarmed,
             "failed": self.failed,
+            "failed_at_fc_s": None if self.failed_at_us is None else self.failed_at_us / 1e6,
             "lost_after_failure": self.lost_after_failure,
             "recovered": [dataclasses.asdict(r) for r in self.recovered],
         }
@@ -254,7 +255,6 @@ class Recorder:
             lw.close_chunk()
             if self.cfg.fsync:
                 os.fsync(f.fileno())
-            self._good_pos = f.tell()
             self._keep_floor()
         if self._lw is not None and (f.tell() >= self.cfg.rotate_bytes
                                      or self._clock() - self._opened_at_s >= self.cfg.rotate_s):
@@ -294,7 +294,6 @@ class Recorder:
         self._file, self._path = f, path
         self._lw = LogWriter(f, self.cfg.chunk_bytes, self._metadata)
         self._lw.close_chunk()
-        self._good_pos = f.tell()
         self._opened_at_s = self._clock()
         self._chunk_started = time.monotonic()
         log.info("recording to %s", path.with_suffix(""))
@@ -320,9 +319,11 @@ class Recorder:
         if self.failed is not None:
             return
         self.failed = reason
+        self.failed_at_us = self._fc_time_us
         log.error("recording stopped: %s; control goes on (the file is cut back to its last complete chunk)",
                   reason)
-        f, path, good = self._file, self._path, self._good_pos
+        f, path = self._file, self._path
+        good = self._lw.good_pos if self._lw is not None else 0
         self._lw = self._file = None
         if f is not None:
             with contextlib.suppress(OSError, ValueError):
@@ -364,11 +365,16 @@ class Recorder:
                 final = final.with_name(final.stem + "-recovered.mcap")
             try:
                 rep = recover(part, final)
-            except (LogError, OSError, ValueError) as exc:
-                log.error("could not recover %s: %s", part.name, exc)
+            except (LogError, ValueError) as exc:  # not MCAP at all: set aside, never retried
+                log.error("could not recover %s: %s; renamed *.bad", part.name, exc)
                 with contextlib.suppress(OSError):
                     final.unlink()
                     part.rename(part.with_name(part.name + ".bad"))
+                continue
+            except OSError as exc:  # a full disk, say: keep the leftover and try again at the next start
+                log.error("could not recover %s now: %s; kept for the next start", part.name, exc)
+                with contextlib.suppress(OSError):
+                    final.unlink()
                 continue
             part.unlink()
             note = (f"{rep.messages} messages recovered; lost the {rep.lost_bytes} bytes after the last complete "

@@ -185,13 +185,18 @@ class LogWriter:
     def __init__(self, stream: IO[bytes], chunk_bytes: int = 128 * 1024, metadata: dict[str, str] | None = None,
                  compression: CompressionType = CompressionType.ZSTD) -> None:
         self.stream = stream
-        self._writer = Writer(stream, chunk_size=chunk_bytes, compression=compression)
+        # We close chunks ourselves (by size here, by time from the recorder), so that we always know the offset
+        # of the end of the last complete chunk on disk (good_pos): a failed write is cut back to it.
+        self._writer = Writer(stream, chunk_size=1 << 62, compression=compression)
+        self._chunk_bytes = chunk_bytes
+        self._open_bytes = 0
         self._writer.start(profile=PROFILE, library=f"companion-nav layout {LAYOUT_VERSION}")
         self._schemas: dict[type, int] = {}
         self._channels: dict[str, int] = {}
         self._last_log_ns = 0
         self.records = 0
         self.pending = 0  # records in the open chunk
+        self.good_pos = 0  # file offset just past the last complete chunk, flushed
         if metadata:
             self._writer.add_metadata("companion", metadata)
 
@@ -223,9 +228,13 @@ class LogWriter:
         if t_us is None:
             ts = data.get("timestamp")
             t_us = 0 if ts is None else ts["sec"] * 1_000_000 + ts["nsec"] // 1000
-        self._writer.add_message(cid, self._log_ns(log_ns), dumps(data), max(int(t_us), 0) * 1000, 0)
+        payload = dumps(data)
+        self._writer.add_message(cid, self._log_ns(log_ns), payload, max(int(t_us), 0) * 1000, 0)
         self.records += 1
         self.pending += 1
+        self._open_bytes += len(payload) + 31
+        if self._open_bytes >= self._chunk_bytes:
+            self.close_chunk()
 
     def write_many(self, records: Iterable[tuple[str, Any]], log_ns: int) -> None:
         for topic, value in records:
@@ -236,12 +245,16 @@ class LogWriter:
         self._writer.add_message(cid, self._log_ns(log_ns), bytes(frame), max(fc_time_us, 0) * 1000, 0)
         self.records += 1
         self.pending += 1
+        self._open_bytes += len(frame) + 31
+        if self._open_bytes >= self._chunk_bytes:
+            self.close_chunk()
 
     def close_chunk(self) -> None:
         """Close the open chunk (if it holds anything) and flush it to the file."""
         flush: Callable[[], None] = self._writer.flush  # untyped in mcap
         flush()
-        self.pending = 0
+        self.pending = self._open_bytes = 0
+        self.good_pos = self.stream.tell()
 
     def finish(self) -> None:
         finish: Callable[[], None] = self._writer.finish  # untyped in mcap
