@@ -330,7 +330,8 @@ class Recorder:
                 f.close()
         if path is not None:
             with contextlib.suppress(OSError):
-                os.truncate(path, good)
+                if path.stat().st_size > good:  # never extend: only cut a partial record off
+                    os.truncate(path, good)
 
     def _logs(self) -> list[Path]:
         return sorted(p for p in self.dir.glob(f"{self._prefix}-*.mcap") if p.is_file())

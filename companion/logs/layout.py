@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from typing import IO, Any
 
-from mcap.writer import CompressionType, Writer
-
 from companion.logs import foxglove as fg
-from companion.logs.schema import dumps, schema_bytes, schema_name, to_jsonable
+from companion.logs.mcapwrite import LeanWriter
+from companion.logs.schema import fast_dumps, schema_bytes, schema_name, to_jsonable
 from companion.types import (
     AirData,
     AttitudeSetpoint,
@@ -183,20 +182,17 @@ class LogWriter:
     timer so that data is on disk within a second)."""
 
     def __init__(self, stream: IO[bytes], chunk_bytes: int = 128 * 1024, metadata: dict[str, str] | None = None,
-                 compression: CompressionType = CompressionType.ZSTD) -> None:
+                 zstd_level: int = 9) -> None:
         self.stream = stream
-        # We close chunks ourselves (by size here, by time from the recorder), so that we always know the offset
-        # of the end of the last complete chunk on disk (good_pos): a failed write is cut back to it.
-        self._writer = Writer(stream, chunk_size=1 << 62, compression=compression)
-        self._chunk_bytes = chunk_bytes
-        self._open_bytes = 0
+        # Chunks close by size here and on demand (the recorder's timer), so that the offset just past the last
+        # complete chunk on disk is known (good_pos): a failed write is cut back to it.
+        self._writer = LeanWriter(stream, chunk_bytes, zstd_level)
         self._writer.start(profile=PROFILE, library=f"companion-nav layout {LAYOUT_VERSION}")
         self._schemas: dict[type, int] = {}
         self._channels: dict[str, int] = {}
         self._last_log_ns = 0
         self.records = 0
         self.pending = 0  # records in the open chunk
-        self.good_pos = 0  # file offset just past the last complete chunk, flushed
         if metadata:
             self._writer.add_metadata("companion", metadata)
 
@@ -223,18 +219,14 @@ class LogWriter:
     def write(self, topic: str, value: Any, log_ns: int, time_us: int | None = None) -> None:
         """One typed record; ``publish_time`` is the value's ``time_us`` (or ``time_us``) in ns."""
         cid = self._channel(topic, type(value))
-        data = to_jsonable(value)
-        t_us = data.get("time_us") if time_us is None else time_us
+        payload = fast_dumps(value)
+        t_us = getattr(value, "time_us", None) if time_us is None else time_us
         if t_us is None:
-            ts = data.get("timestamp")
-            t_us = 0 if ts is None else ts["sec"] * 1_000_000 + ts["nsec"] // 1000
-        payload = dumps(data)
-        self._writer.add_message(cid, self._log_ns(log_ns), payload, max(int(t_us), 0) * 1000, 0)
+            ts = getattr(value, "timestamp", None)
+            t_us = 0 if ts is None else ts.sec * 1_000_000 + ts.nsec // 1000
+        self._writer.add_message(cid, self._log_ns(log_ns), payload, max(int(t_us), 0) * 1000)
         self.records += 1
         self.pending += 1
-        self._open_bytes += len(payload) + 31
-        if self._open_bytes >= self._chunk_bytes:
-            self.close_chunk()
 
     def write_many(self, records: Iterable[tuple[str, Any]], log_ns: int) -> None:
         for topic, value in records:
@@ -242,23 +234,23 @@ class LogWriter:
 
     def write_raw(self, topic: str, frame: bytes, log_ns: int, fc_time_us: int) -> None:
         cid = self._channel(topic, None)
-        self._writer.add_message(cid, self._log_ns(log_ns), bytes(frame), max(fc_time_us, 0) * 1000, 0)
+        self._writer.add_message(cid, self._log_ns(log_ns), bytes(frame), max(fc_time_us, 0) * 1000)
         self.records += 1
         self.pending += 1
-        self._open_bytes += len(frame) + 31
-        if self._open_bytes >= self._chunk_bytes:
-            self.close_chunk()
 
     def close_chunk(self) -> None:
         """Close the open chunk (if it holds anything) and flush it to the file."""
-        flush: Callable[[], None] = self._writer.flush  # untyped in mcap
-        flush()
-        self.pending = self._open_bytes = 0
-        self.good_pos = self.stream.tell()
+        self._writer.flush()
+        self.pending = 0
+
+    @property
+    def good_pos(self) -> int:
+        """The file offset just past the last complete record handed to the file (a failed write is cut back
+        to it)."""
+        return self._writer.complete_pos
 
     def finish(self) -> None:
-        finish: Callable[[], None] = self._writer.finish  # untyped in mcap
-        finish()
+        self._writer.finish()
         self.pending = 0
         self.stream.flush()
 

@@ -9,15 +9,20 @@ as a valid one.
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import os
 import struct
+import zlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import zstandard
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
-from mcap.records import Channel, Footer, Message, Metadata, Schema
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 
@@ -64,6 +69,45 @@ class Record:
         return json.loads(self.data)
 
 
+_REC = struct.Struct("<BQ")
+_MSG = struct.Struct("<HIQQ")
+
+
+def _decompress(chunk: Chunk) -> bytes:
+    if chunk.compression == "zstd":
+        data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise LogError(f"unknown chunk compression {chunk.compression!r}")
+    if len(data) != chunk.uncompressed_size:
+        raise ValueError(f"chunk decompresses to {len(data)} bytes, not {chunk.uncompressed_size}")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError("chunk CRC mismatch")
+    return data
+
+
+def _chunk_records(data: bytes) -> Iterator[Schema | Channel | tuple[int, int, int, bytes]]:
+    """The records of a decompressed chunk: schemas and channels as mcap records, messages as tuples (fast)."""
+    i, n = 0, len(data)
+    while i + 9 <= n:
+        opcode, length = _REC.unpack_from(data, i)
+        body = i + 9
+        if body + length > n:
+            raise ValueError("record runs past the end of its chunk")
+        if opcode == Opcode.MESSAGE:
+            cid, _seq, log_ns, pub_ns = _MSG.unpack_from(data, body)
+            yield cid, log_ns, pub_ns, data[body + 22 : body + length]
+        elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+            stream = ReadDataStream(io.BytesIO(data[body : body + length]))
+            yield Schema.read(stream) if opcode == Opcode.SCHEMA else Channel.read(stream)
+        i = body + length
+
+
 def scan(path: Path | str, report: ScanReport | None = None,
          progress: Callable[[float], None] | None = None) -> Iterator[Record]:
     """Every message record of the file in order; ``report`` is filled as reading goes (final at the end)."""
@@ -74,37 +118,55 @@ def scan(path: Path | str, report: ScanReport | None = None,
         raise LogError(f"{path}: {exc.strerror or exc}") from exc
     try:
         rep.file_bytes = os.fstat(f.fileno()).st_size
-        reader = StreamReader(f, validate_crcs=True)
+        reader = StreamReader(f, validate_crcs=True, emit_chunks=True)
         schemas: dict[int, Schema] = {}
         channels: dict[int, tuple[str, str, str]] = {}
         last_progress = 0
         records = reader.records
+
+        def learn(rec: Schema | Channel) -> None:
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec
+                rep.schemas[rec.name] = rec.data
+            else:
+                sch = schemas.get(rec.schema_id)
+                channels[rec.id] = (rec.topic, sch.name if sch else "", rec.message_encoding)
+
         while True:
             try:
                 rec = next(records)
+                inner = list(_chunk_records(_decompress(rec))) if isinstance(rec, Chunk) else None
             except StopIteration:
                 break
-            except (McapError, ValueError, struct.error, EOFError, KeyError, MemoryError, RuntimeError) as exc:
+            except (McapError, ValueError, struct.error, EOFError, KeyError, MemoryError, RuntimeError,
+                    zstandard.ZstdError) as exc:
                 if rep.read_bytes == 0 and f.tell() <= 8:
                     raise LogError(f"{path}: not an MCAP file ({exc})") from exc
                 rep.error = f"{type(exc).__name__}: {exc}"
                 break
-            if isinstance(rec, Message):
+            if inner is not None:
+                for item in inner:
+                    if not isinstance(item, tuple):
+                        learn(item)
+                        continue
+                    ch = channels.get(item[0])
+                    if ch is None:
+                        continue
+                    rep.messages += 1
+                    if rep.first_log_ns is None:
+                        rep.first_log_ns = item[1]
+                    rep.last_log_ns = item[1]
+                    yield Record(ch[0], ch[1], ch[2], item[1], item[2], item[3])
+            elif isinstance(rec, Message):
                 ch = channels.get(rec.channel_id)
-                if ch is None:
-                    continue
-                rep.messages += 1
-                if rep.first_log_ns is None:
-                    rep.first_log_ns = rec.log_time
-                rep.last_log_ns = rec.log_time
-                yield Record(ch[0], ch[1], ch[2], rec.log_time, rec.publish_time, rec.data)
-                continue
-            if isinstance(rec, Schema):
-                schemas[rec.id] = rec
-                rep.schemas[rec.name] = rec.data
-            elif isinstance(rec, Channel):
-                sch = schemas.get(rec.schema_id)
-                channels[rec.id] = (rec.topic, sch.name if sch else "", rec.message_encoding)
+                if ch is not None:
+                    rep.messages += 1
+                    if rep.first_log_ns is None:
+                        rep.first_log_ns = rec.log_time
+                    rep.last_log_ns = rec.log_time
+                    yield Record(ch[0], ch[1], ch[2], rec.log_time, rec.publish_time, rec.data)
+            elif isinstance(rec, (Schema, Channel)):
+                learn(rec)
             elif isinstance(rec, Footer):
                 rep.complete = True
             rep.read_bytes = f.tell()

@@ -184,3 +184,71 @@ def from_jsonable(tp: Any, value: Any) -> Any:
     if tp is float and isinstance(value, int):
         return float(value)
     return value
+
+
+# -- fast JSON: one generated function per dataclass ---------------------------------------------------------------
+_FAST: dict[type, Callable[[Any], str]] = {}
+_float_repr = float.__repr__  # what the json module writes for a float (and its subclasses, numpy's included)
+_string = json.encoder.encode_basestring_ascii
+
+
+def _opt(fn: Callable[[Any], str]) -> Callable[[Any], str]:
+    return lambda v: "null" if v is None else fn(v)
+
+
+def _field_code(tp: Any, expr: str, env: dict[str, Any]) -> str:
+    """A Python expression giving the JSON text of ``expr`` (of annotated type ``tp``)."""
+    inner = _optional_inner(tp)
+    if inner is not None:
+        key = f"_o{len(env)}"
+        env[key] = _opt(eval(f"lambda v: {_field_code(inner, 'v', env)}", env))
+        return f"{key}({expr})"
+    if tp is bool:
+        return f'("true" if {expr} else "false")'
+    if tp is int:
+        return f"str(int({expr}))"
+    if tp is float:
+        return f"_fr({expr})"
+    if tp is str:
+        return f"_s({expr})"
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        return f"_s({expr}.value)"
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
+        key = f"_d{len(env)}"
+        env[key] = fast_dumper(tp)
+        return f"{key}({expr})"
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
+        items = ",".join("{" + _field_code(a, f"{expr}[{i}]", env) + "}" for i, a in enumerate(args))
+        return f'f"[{items}]"'
+    return f"_j({expr})"
+
+
+def fast_dumper(cls: type) -> Callable[[Any], str]:
+    """A generated function writing a dataclass value as compact JSON text, the same as ``dumps(to_jsonable(v))``
+    for finite values; it may return text with ``nan``/``inf`` in it, which :func:`fast_dumps` catches."""
+    fn = _FAST.get(cls)
+    if fn is not None:
+        return fn
+    hints = _hints(cls)
+    env: dict[str, Any] = {"_fr": _float_repr, "_s": _string, "_j": lambda v: _ENCODE(dict(v) if isinstance(
+        v, Mapping) else v)}
+    parts = []
+    for i, f in enumerate(dataclasses.fields(cls)):
+        sep = "," if i else ""
+        parts.append(f'{sep}"{f.name}":' + "{" + _field_code(hints[f.name], f"o.{f.name}", env) + "}")
+    body = "".join(parts).replace("'", "\\'")
+    made: Callable[[Any], str] = eval(f"lambda o: f'{{{{{body}}}}}'", env)
+    _FAST[cls] = made
+    return made
+
+
+def fast_dumps(value: Any) -> bytes:
+    """Compact JSON of a dataclass value; falls back to :func:`dumps` for non-finite floats or odd field values."""
+    try:
+        text = fast_dumper(type(value))(value)
+    except (TypeError, AttributeError, ValueError):
+        return dumps(to_jsonable(value))
+    if "nan" in text or "inf" in text:
+        return dumps(to_jsonable(value))
+    return text.encode()
