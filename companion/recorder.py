@@ -42,6 +42,7 @@ from companion.logs.layout import (
     LinkStatus,
     LogWriter,
     RecorderStatus,
+    Thinning,
     log_line,
     metadata_for,
     result_records,
@@ -113,8 +114,7 @@ class Recorder:
         self._chunk_started = 0.0
         self._fc_time_us = 0
         self._armed = False
-        self._fg_time_us = -(10**15)
-        self._fg_period_us = round(1e6 / cfg.foxglove_hz) - 1000  # a little slack for jitter
+        self._thin = Thinning(cfg.sample_max_hz, cfg.foxglove_hz)
         self._dropped_reported = 0
         self._drop_report_at = 0.0
         self.dir.mkdir(parents=True, exist_ok=True)
@@ -234,13 +234,9 @@ class Recorder:
         lw = self._lw
         if lw is None:
             return
-        lw.write_many(sample_records(sample), log_ns)
-        foxglove = False
-        if result.nav is not None:
-            t = result.nav.time_us
-            if t < self._fg_time_us or t - self._fg_time_us >= self._fg_period_us:
-                foxglove, self._fg_time_us = True, t
-        lw.write_many(result_records(result, foxglove), log_ns)
+        if self._thin.sample_due(sample):
+            lw.write_many(sample_records(sample), log_ns)
+        lw.write_many(result_records(result, self._thin.nav_due(result)), log_ns)
         self.records += 1
 
     def _tick(self) -> None:

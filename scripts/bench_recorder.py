@@ -4,8 +4,8 @@
 1. the daemon pipeline (read, frame, decode, core, encode, send) without and with recording, as CPU seconds per
    flight second (the daemon's share of one core; process CPU time, the recorder's thread included), and the
    recorder's cost per record: on the caller's side (the control loop) and in all;
-2. the log's size in MB per flight hour, with chunks closed every 0.5 s of flight time, as the recorder does at
-   real time;
+2. the log's size in MB per flight hour, with chunks closed every ``[record] chunk_s`` of flight time, as the
+   recorder does at real time;
 3. replay speed: flight seconds replayed per wall second (``companion log replay``).
 
 Two input streams, both fed to a CompanionService on a MemoryTransport and a simulated clock in 20 ms batches:
@@ -39,8 +39,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from companion.config import CompanionConfig, ControlConfig, HoldConfig, RecordConfig, StreamConfig  # noqa: E402
-from companion.logs.layout import LogWriter, metadata_for, result_records, sample_records  # noqa: E402
-from companion.logs.replay import FoxgloveThinning, replay  # noqa: E402
+from companion.logs.layout import LogWriter, Thinning, metadata_for, result_records, sample_records  # noqa: E402
+from companion.logs.replay import replay  # noqa: E402
 from companion.mavlink.transport import MemoryTransport  # noqa: E402
 from companion.recorder import Recorder  # noqa: E402
 from companion.service import CompanionService  # noqa: E402
@@ -166,34 +166,36 @@ def caller_cost_us(n: int = 200_000) -> float:
 
 
 def size_per_hour(cfg: CompanionConfig, batches: list[bytes], seconds: float, tmp: Path) -> float:
-    """MB per flight hour with chunks closed every 0.5 s of flight (the recorder at real time: chunk_s)."""
+    """MB per flight hour with chunks closed every chunk_s of flight (what the recorder does at real time)."""
     from companion.factory import build_core
     from companion.mavlink.decode import Decoder
     from companion.mavlink.dialect import new_codec
     from companion.mavlink.framing import Framer
 
     core, dec, framer = build_core(cfg), Decoder(), Framer(new_codec(255, 0))
-    thin = FoxgloveThinning(cfg.record.foxglove_hz)
+    thin = Thinning(cfg.record.sample_max_hz, cfg.record.foxglove_hz)
     path = tmp / "size.mcap"
     with open(path, "wb") as f:
         lw = LogWriter(f, cfg.record.chunk_bytes, metadata_for(cfg))
-        next_close = 0.5
+        next_close = chunk_s = cfg.record.chunk_s
         for k, data in enumerate(batches):
             log_ns = round((1000 + k * BATCH_S) * 1e9)
             fc_us = 0
-            for msg in framer.feed(data):
-                lw.write_raw("/mavlink/in", msg.get_msgbuf(), log_ns, fc_us)
+            msgs = framer.feed(data)
+            lw.write_raw("/mavlink/in", b"".join(m.get_msgbuf() for m in msgs), log_ns, fc_us)
+            for msg in msgs:
                 samples: list[Sample] = dec.decode(msg)
                 for sample in samples:
                     fc_us = sample.time_us
-                    lw.write_many(sample_records(sample), log_ns)
+                    if thin.sample_due(sample):
+                        lw.write_many(sample_records(sample), log_ns)
                     res = core.step(sample)
-                    lw.write_many(result_records(res, thin.due(res)), log_ns)
+                    lw.write_many(result_records(res, thin.nav_due(res)), log_ns)
                     if res.setpoint is not None:  # what goes out: a SET_ATTITUDE_TARGET of 51 bytes
                         lw.write_raw("/mavlink/out", b"\xfd" + bytes(50), log_ns, fc_us)
             if (k + 1) * BATCH_S >= next_close:
                 lw.close_chunk()
-                next_close += 0.5
+                next_close += chunk_s
         lw.finish()
     return path.stat().st_size / 1e6 * 3600.0 / seconds
 

@@ -1,7 +1,8 @@
 """``companion log export``: one table per channel, CSV (or Parquet when pyarrow is installed).
 
 Columns: ``log_time_ns``, ``publish_time_ns``, then the record's fields flattened (``origin.lat_deg``,
-``pos_ned_m.0`` ...). The raw MAVLink channels give ``msg_id``, ``sys``, ``comp``, ``length`` and the frame in hex.
+``pos_ned_m.0`` ...). The raw MAVLink channels give one row per frame: ``msg_id``, ``sys``, ``comp``, ``length`` and
+the frame in hex.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.logs.mcapio import LogError, ScanReport, scan
+from companion.mavlink.framing import frame_length
 
 
 def flatten(value: Any, prefix: str, out: dict[str, Any]) -> None:
@@ -34,6 +36,19 @@ def _raw_row(frame: bytes) -> dict[str, Any]:
     else:
         sys_id = comp = msg_id = -1
     return {"msg_id": msg_id, "sys": sys_id, "comp": comp, "length": len(frame), "frame_hex": frame.hex()}
+
+
+def split_frames(data: bytes) -> list[bytes]:
+    """The MAVLink frames of a raw message (one or more, concatenated)."""
+    out, i = [], 0
+    while i < len(data):
+        n = frame_length(data, i)
+        if n is None or i + n > len(data):
+            out.append(data[i:])
+            break
+        out.append(data[i : i + n])
+        i += n
+    return out
 
 
 def table_name(topic: str) -> str:
@@ -59,9 +74,10 @@ def export(path: Path | str, out_dir: Path | str, fmt: str = "csv",
         row: dict[str, Any] = {"log_time_ns": r.log_ns, "publish_time_ns": r.publish_ns}
         if r.encoding == "json":
             flatten(json.loads(r.data), "", row)
-        else:
-            row.update(_raw_row(r.data))
-        tables.setdefault(r.topic, []).append(row)
+            tables.setdefault(r.topic, []).append(row)
+            continue
+        for frame in split_frames(r.data):  # one row per frame
+            tables.setdefault(r.topic, []).append({**row, **_raw_row(frame)})
     written = []
     for topic, rows in sorted(tables.items()):
         columns: dict[str, None] = {}

@@ -4,8 +4,10 @@ Every record carries both clocks: the flight controller's time (``time_us`` in t
 ``time_us * 1000`` ns) and the local monotonic clock (``log_time``, ns, never going back within a file). Typed
 channels are JSON (``message_encoding = "json"``) with a JSON Schema (``encoding = "jsonschema"``) generated from
 the dataclass and named after it. The raw channels ``/mavlink/in`` and ``/mavlink/out`` hold every MAVLink frame
-received and sent, one frame per message, exactly the bytes on the wire (``message_encoding = "mavlink"``, no
-schema): a replay feeds ``/mavlink/in`` through the daemon's own framer and decoder.
+received and sent, exactly the bytes of each frame (``message_encoding = "mavlink"``, no schema): a message holds
+one or more complete frames, concatenated (the good frames of one read of the link; one frame per send), so a
+reader splits them by the frames' own lengths. A replay feeds ``/mavlink/in`` through the daemon's own framer and
+decoder.
 """
 
 from __future__ import annotations
@@ -170,6 +172,37 @@ def result_records(result: StepResult, foxglove_nav: bool = True) -> list[tuple[
     if result.diagnostics:
         out.append((DIAGNOSTICS, Diagnostics(result.time_us, dict(result.diagnostics))))
     return out
+
+
+class Thinning:
+    """What the recorder leaves out, and only from the typed views (the raw channels keep every frame, so a replay
+    is exact): input samples beyond ``sample_max_hz`` per type and instance (as PX4's logger caps its topics), and
+    the Foxglove views of the estimate beyond ``foxglove_hz``. A period's last millisecond is slack for jitter."""
+
+    def __init__(self, sample_max_hz: float, foxglove_hz: float) -> None:
+        self._sample_us = 0 if sample_max_hz <= 0 else round(1e6 / sample_max_hz) - 1000
+        self._nav_us = round(1e6 / foxglove_hz) - 1000
+        self._last: dict[tuple[type, int], int] = {}
+        self._nav_last = -(10**15)
+
+    def sample_due(self, sample: Sample) -> bool:
+        if not self._sample_us:
+            return True
+        key = (type(sample), getattr(sample, "instance", 0))
+        t, last = sample.time_us, self._last.get(key)
+        if last is None or t < last or t - last >= self._sample_us:
+            self._last[key] = t
+            return True
+        return False
+
+    def nav_due(self, result: StepResult) -> bool:
+        if result.nav is None:
+            return False
+        t = result.nav.time_us
+        if t < self._nav_last or t - self._nav_last >= self._nav_us:
+            self._nav_last = t
+            return True
+        return False
 
 
 def log_line(time_us: int, level: int, message: str, name: str) -> fg.Log:

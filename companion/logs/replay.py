@@ -24,6 +24,7 @@ from companion.logs.layout import (
     RAW_IN,
     RAW_OUT,
     LogWriter,
+    Thinning,
     metadata_for,
     result_records,
     sample_records,
@@ -34,26 +35,9 @@ from companion.mavlink.decode import Decoder
 from companion.mavlink.dialect import new_codec
 from companion.mavlink.framing import Framer
 from companion.mavlink.tlog import read_tlog
-from companion.types import GpsFix, StepResult
+from companion.types import GpsFix
 
 Progress = Callable[[float], None] | None
-
-
-class FoxgloveThinning:
-    """The recorder's rule for the Foxglove views of the estimate: at most ``hz`` (a replay writes the same)."""
-
-    def __init__(self, hz: float) -> None:
-        self._period_us = round(1e6 / hz) - 1000
-        self._last_us = -(10**15)
-
-    def due(self, result: StepResult) -> bool:
-        if result.nav is None:
-            return False
-        t = result.nav.time_us
-        if t < self._last_us or t - self._last_us >= self._period_us:
-            self._last_us = t
-            return True
-        return False
 
 
 def recorded_config(path: Path | str) -> CompanionConfig | None:
@@ -103,7 +87,7 @@ def replay(src: Path | str, out: Path | str, config: CompanionConfig | None = No
         frames = _mcap_frames(src, result.source, progress)
     core = build_core(config) if run_core else None
     decoder, framer = Decoder(), Framer(new_codec(255, 0))
-    thin = FoxgloveThinning(config.record.foxglove_hz)
+    thin = Thinning(config.record.sample_max_hz, config.record.foxglove_hz)
     skip_gps = bool(config.gps.nmea_device)  # the service flies on its NMEA receiver, not the FC's GPS
     counts: dict[str, int] = {}
     with open(out, "wb") as f:
@@ -113,8 +97,9 @@ def replay(src: Path | str, out: Path | str, config: CompanionConfig | None = No
             lw.write_raw(topic, frame, log_ns, fc_us if fc_us else fc_time_us)
             if topic != RAW_IN:
                 continue
-            result.frames_in += 1
-            for msg in framer.feed(frame):
+            msgs = framer.feed(frame)
+            result.frames_in += len(msgs)
+            for msg in msgs:
                 try:
                     samples = decoder.decode(msg)
                 except Exception:  # the service counts it and goes on; so do we
@@ -125,7 +110,8 @@ def replay(src: Path | str, out: Path | str, config: CompanionConfig | None = No
                         continue
                     fc_time_us = sample.time_us
                     result.samples += 1
-                    lw.write_many(sample_records(sample), log_ns)
+                    if thin.sample_due(sample):
+                        lw.write_many(sample_records(sample), log_ns)
                     if core is None:
                         continue
                     try:
@@ -133,7 +119,7 @@ def replay(src: Path | str, out: Path | str, config: CompanionConfig | None = No
                     except Exception:  # as the service: one bad sample costs that sample
                         result.faults += 1
                         continue
-                    records = result_records(step, thin.due(step))
+                    records = result_records(step, thin.nav_due(step))
                     for t, _ in records:
                         counts[t] = counts.get(t, 0) + 1
                     lw.write_many(records, log_ns)

@@ -76,8 +76,9 @@ class Link:
         self.counters: collections.Counter[str] = collections.Counter()
         self.state_changes: collections.deque[tuple[float, LinkState]] = collections.deque(maxlen=STATE_HISTORY)
         self._poll_wall_s = 0.0
-        # Taps (the flight recorder): every frame received ("in", before it is handled) and sent ("out", once
-        # written), exactly as on the wire, and every state change. Called in line; they must be cheap and not raise.
+        # Taps (the flight recorder): the good frames of each read ("in", concatenated, before they are handled) and
+        # every frame sent ("out", once written), byte for byte, and every state change. Called in line; they must
+        # be cheap and not raise.
         self.frame_taps: list[Callable[[str, bytes], None]] = []
         self.state_taps: list[Callable[[str], None]] = []
 
@@ -144,10 +145,11 @@ class Link:
         self.counters["bad_frames"] = self._framer.bad_frames
         self.counters["skipped_bytes"] = self._framer.skipped_bytes
         self.counters["unknown_messages"] = self._framer.unknown_ids
-        taps = self.frame_taps
+        if self.frame_taps and messages:
+            frames = b"".join(msg.get_msgbuf() for msg in messages)
+            for tap in self.frame_taps:
+                tap("in", frames)
         for msg in messages:
-            for tap in taps:
-                tap("in", msg.get_msgbuf())
             if handle is None:
                 self.observe(msg)
             else:

@@ -11,8 +11,7 @@ from typing import Any, TextIO
 
 from companion.geo import LocalFrame
 from companion.logs.foxglove import LOG_WARNING, location_fix
-from companion.logs.layout import FG_LOG, FG_TRUTH, RAW_IN, RAW_OUT, TRUTH, LogWriter, TruthState, log_line
-from companion.mavlink.framing import MAGIC_V1, MAGIC_V2, frame_length
+from companion.logs.layout import FG_LOG, FG_TRUTH, TRUTH, LogWriter, TruthState, log_line
 from sitl.fc import Demands
 from sitl.plant import Truth
 
@@ -67,7 +66,6 @@ class TruthLog:
         self._f = open(path, "wb")  # noqa: SIM115 - closed by close()
         self._lw = LogWriter(self._f, 256 * 1024, {"layout": "1", "source": "sitl truth"})
         self._frame = frame
-        self._buf = {RAW_IN: bytearray(), RAW_OUT: bytearray()}
 
     def truth(self, s: Truth) -> None:
         t_us = round(s.time_s * 1e6)
@@ -78,20 +76,9 @@ class TruthLog:
         self._lw.write(FG_TRUTH, location_fix(t_us, "truth", lat, lon, s.alt_msl_m), t_us * 1000)
 
     def frames(self, topic: str, data: bytes, t_s: float) -> None:
-        """Bytes sent (RAW_OUT) or received (RAW_IN), split into frames as on the wire."""
-        buf = self._buf[topic]
-        buf += data
-        i, t_us = 0, round(t_s * 1e6)
-        while i < len(buf):
-            if buf[i] not in (MAGIC_V1, MAGIC_V2):
-                i += 1
-                continue
-            n = frame_length(buf, i)
-            if n is None or i + n > len(buf):
-                break
-            self._lw.write_raw(topic, bytes(buf[i:i + n]), t_us * 1000, t_us)
-            i += n
-        del buf[:i]
+        """Bytes sent (RAW_OUT) or received (RAW_IN): the frames of one datagram, as in the daemon's log."""
+        t_us = round(t_s * 1e6)
+        self._lw.write_raw(topic, data, t_us * 1000, t_us)
 
     def note(self, t_s: float, text: str, level: int = LOG_WARNING) -> None:
         t_us = round(t_s * 1e6)

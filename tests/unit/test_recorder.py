@@ -165,7 +165,7 @@ def sample_result(t_us: int) -> tuple[ImuSample, StepResult]:
 
 
 def test_a_full_queue_drops_and_counts_and_says_so(tmp_path: Path) -> None:
-    rec = Recorder(RecordConfig(dir=str(tmp_path), queue_size=100, fsync=False))
+    rec = Recorder(RecordConfig(dir=str(tmp_path), queue_size=100, fsync=False, sample_max_hz=0))
     t0 = time.perf_counter()
     for k in range(20_000):
         rec.record(*sample_result(k * 1000))
@@ -192,7 +192,7 @@ class Clock:
 def test_rotation_by_time_and_size_leaves_only_complete_files(tmp_path: Path) -> None:
     clock = Clock()
     rec = Recorder(RecordConfig(dir=str(tmp_path), rotate_s=10.0, rotate_bytes=1024 * 1024, fsync=False,
-                                chunk_s=0.05), clock=clock)
+                                chunk_s=0.05, sample_max_hz=0), clock=clock)
     for k in range(300):
         clock.t = k * 0.1  # 30 s of records: three files by time
         rec.record(*sample_result(k * 100_000))
@@ -210,7 +210,7 @@ def test_rotation_by_time_and_size_leaves_only_complete_files(tmp_path: Path) ->
 
 
 def test_armed_only_records_a_file_per_arming(tmp_path: Path) -> None:
-    rec = Recorder(RecordConfig(dir=str(tmp_path), armed_only=True, fsync=False))
+    rec = Recorder(RecordConfig(dir=str(tmp_path), armed_only=True, fsync=False, sample_max_hz=0))
 
     def status(t_us: int, armed: bool) -> None:
         rec.record(FcStatus(t_us, Autopilot.ARDUPILOT, "GUIDED", 15, armed, True, 4), StepResult(t_us))
@@ -284,7 +284,7 @@ def test_a_full_disk_stops_recording_once_and_control_goes_on(tmp_path: Path,
 def test_crash_leftovers_are_recovered_at_start(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     caplog.set_level(logging.INFO)
     live, crashed = tmp_path / "live", tmp_path / "crashed"
-    rec = Recorder(RecordConfig(dir=str(live), chunk_s=0.1, fsync=False))
+    rec = Recorder(RecordConfig(dir=str(live), chunk_s=0.1, fsync=False, sample_max_hz=0))
     for k in range(2000):
         rec.record(*sample_result(k * 1000))
     time.sleep(0.5)  # the writer has closed the chunk
@@ -334,3 +334,18 @@ def test_events_become_foxglove_log_lines() -> None:
     line = recs[1][1]
     assert line.level == fg.LOG_INFO and line.timestamp == fg.Time(1, 500_000_000)
     assert line.message == "controlling: armed, GUIDED, estimate healthy"
+
+
+def test_typed_samples_are_thinned_and_the_raw_channel_keeps_everything(tmp_path: Path) -> None:
+    rec = Recorder(RecordConfig(dir=str(tmp_path), fsync=False, sample_max_hz=50.0))
+    for k in range(1000):  # 4 s of a 250 Hz IMU, two instances
+        t = k * 4000
+        rec.on_frame("in", bytes(10))
+        rec.record(ImuSample(t, (0.0, 0.0, -9.8), (0.0, 0.0, 0.0)), StepResult(t))
+        rec.record(ImuSample(t, (0.0, 0.0, -9.8), (0.0, 0.0, 0.0), instance=1), StepResult(t))
+    rec.close()
+    data, _, _ = read_all(next(tmp_path.glob("*.mcap")))
+    assert len(data["/mavlink/in"]) == 1000
+    times = [json.loads(r)["time_us"] for _, _, r in data["/samples/imu"]]
+    assert len(times) == 2 * 200  # 50 Hz of each instance
+    assert times[:4] == [0, 0, 20_000, 20_000]

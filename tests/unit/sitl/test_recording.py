@@ -10,7 +10,9 @@ from pathlib import Path
 import pytest
 
 from companion.geo import LocalFrame
+from companion.logs.export import split_frames
 from companion.logs.info import log_info
+from companion.logs.mcapio import scan
 from companion.logs.plot import plot, truth_beside
 from sitl.run import Runner
 from sitl.run.metrics import NAV_KEYS, nav_errors
@@ -29,11 +31,12 @@ def test_a_run_records_both_sides_and_measures_the_estimate(tmp_path: Path) -> N
     daemon = log_info(daemon_log)
     assert truth["complete"] and daemon["complete"]
     t_counts = {c["topic"]: c["count"] for c in truth["channels"]}
-    d_counts = {c["topic"]: c["count"] for c in daemon["channels"]}
     assert t_counts["/truth/state"] == t_counts["/foxglove/truth"] == 1500  # every loop of 30 s at 50 Hz
-    # what the simulator sent in flight is what the daemon received (plus the start-up handshake before it)
-    assert t_counts["/mavlink/out"] <= d_counts["/mavlink/in"] <= t_counts["/mavlink/out"] + 20
-    assert t_counts["/mavlink/in"] <= d_counts["/mavlink/out"] <= t_counts["/mavlink/in"] + 20
+    # what the simulator sent in flight is what the daemon received, frame for frame (after the start-up handshake)
+    sent, got = frames(tmp_path / "truth.mcap", "/mavlink/out"), frames(daemon_log, "/mavlink/in")
+    assert len(sent) > 4000 and got[-len(sent):] == sent and len(got) - len(sent) < 20
+    up, answered = frames(daemon_log, "/mavlink/out"), frames(tmp_path / "truth.mcap", "/mavlink/in")
+    assert up[-len(answered):] == answered and len(up) - len(answered) < 20
     nav = m["nav"]
     assert all(nav[k] is not None for k in NAV_KEYS if k != "wind_err_rms_mps")
     assert nav["wind_err_rms_mps"] is None  # the pass-through estimator does not estimate wind
@@ -42,6 +45,10 @@ def test_a_run_records_both_sides_and_measures_the_estimate(tmp_path: Path) -> N
     # `companion log plot` finds the truth beside the daemon's log and overlays it
     assert truth_beside(daemon_log) == tmp_path / "truth.mcap"
     assert len(plot(daemon_log, tmp_path / "plots")) == 4
+
+
+def frames(path: Path, topic: str) -> list[bytes]:
+    return [f for r in scan(path) if r.topic == topic for f in split_frames(r.data)]
 
 
 def _truth(t_s: float, frame: LocalFrame, north_m: float, yaw_rad: float) -> dict[str, object]:
