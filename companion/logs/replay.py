@@ -91,7 +91,7 @@ def replay(src: Path | str, out: Path | str, config: CompanionConfig | None = No
     skip_gps = bool(config.gps.nmea_device)  # the service flies on its NMEA receiver, not the FC's GPS
     counts: dict[str, int] = {}
     with open(out, "wb") as f:
-        lw = LogWriter(f, 1024 * 1024, metadata_for(config))
+        lw = LogWriter(f, 1024 * 1024, metadata_for(config), zstd_level=3)
         fc_time_us = 0
         for topic, log_ns, fc_us, frame in frames:
             lw.write_raw(topic, frame, log_ns, fc_us if fc_us else fc_time_us)
