@@ -119,7 +119,7 @@ class RecordConfig:
     armed_only: bool = param(False, doc="record only while the flight controller is armed (a file per arming)")
     chunk_bytes: int = param(128 * 1024, lo=16 * 1024, hi=4 * 1024 * 1024, unit="B",
                              doc="uncompressed chunk size: a chunk is written when it is this full")
-    chunk_s: float = param(0.5, lo=0.05, hi=1.0, unit="s", doc="and at least this often: the most a crash loses")
+    chunk_s: float = param(0.75, lo=0.05, hi=1.0, unit="s", doc="and at least this often: the most a crash loses")
     fsync: bool = param(True, doc="fsync each closed chunk (data survives a power cut too)")
     rotate_bytes: int = param(64 * 1024 * 1024, lo=1024 * 1024, hi=2**40, unit="B", doc="start a new file past this")
     rotate_s: float = param(600.0, lo=10.0, hi=86400.0, unit="s", doc="and after this long")

@@ -318,16 +318,17 @@ class Recorder:
         self.failed_at_us = self._fc_time_us
         log.error("recording stopped: %s; control goes on (the file is cut back to its last complete chunk)",
                   reason)
-        f, path = self._file, self._path
-        good = self._lw.good_pos if self._lw is not None else 0
+        f, path, lw = self._file, self._path, self._lw
         self._lw = self._file = None
         if f is not None:
             with contextlib.suppress(OSError, ValueError):
                 f.close()
-        if path is not None:
+        if path is not None and lw is not None:
             with contextlib.suppress(OSError):
-                if path.stat().st_size > good:  # never extend: only cut a partial record off
-                    os.truncate(path, good)
+                size = path.stat().st_size
+                cut = lw.cut_point(size)
+                if size > cut:  # only ever cut a partial record off
+                    os.truncate(path, cut)
 
     def _logs(self) -> list[Path]:
         return sorted(p for p in self.dir.glob(f"{self._prefix}-*.mcap") if p.is_file())

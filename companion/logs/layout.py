@@ -218,7 +218,7 @@ class LogWriter:
                  zstd_level: int = 9) -> None:
         self.stream = stream
         # Chunks close by size here and on demand (the recorder's timer), so that the offset just past the last
-        # complete chunk on disk is known (good_pos): a failed write is cut back to it.
+        # complete record is known (cut_point): a failed write is cut back to it.
         self._writer = LeanWriter(stream, chunk_bytes, zstd_level)
         self._writer.start(profile=PROFILE, library=f"companion-nav layout {LAYOUT_VERSION}")
         self._schemas: dict[type, int] = {}
@@ -276,11 +276,10 @@ class LogWriter:
         self._writer.flush()
         self.pending = 0
 
-    @property
-    def good_pos(self) -> int:
-        """The file offset just past the last complete record handed to the file (a failed write is cut back
-        to it)."""
-        return self._writer.complete_pos
+    def cut_point(self, file_size: int) -> int:
+        """Where to cut a file whose writing failed: the last record boundary that is wholly in its ``file_size``
+        bytes (writes are buffered: the last complete record handed over may not have reached the file)."""
+        return max((b for b in self._writer.boundaries if b <= file_size), default=0)
 
     def finish(self) -> None:
         self._writer.finish()

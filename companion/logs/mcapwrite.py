@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import struct
 import zlib
-from collections import defaultdict
+from collections import defaultdict, deque
 from collections.abc import Callable
 from typing import IO
 
@@ -61,6 +61,7 @@ class LeanWriter:
         self._messages = 0
         self._first = self._last = 0
         self.complete_pos = 0  # the file offset just past the last complete record written
+        self.boundaries: deque[int] = deque(maxlen=256)  # recent such offsets (a failed write is cut back to one)
 
     def _record(self, rec: Header | Schema | Channel | Metadata | DataEnd) -> int:
         b = RecordBuilder()
@@ -68,6 +69,7 @@ class LeanWriter:
         data = _bytes(b)
         self._stream.write(data)
         self.complete_pos = self._stream.tell()
+        self.boundaries.append(self.complete_pos)
         return len(data)
 
     def start(self, profile: str, library: str) -> None:
@@ -139,6 +141,7 @@ class LeanWriter:
         index = b"".join(parts)
         self._stream.write(index)
         self.complete_pos = self._stream.tell()
+        self.boundaries.append(self.complete_pos)
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=self._start, message_end_time=self._end, chunk_start_offset=offset,
             chunk_length=chunk_length, message_index_offsets=offsets, message_index_length=len(index),

@@ -103,7 +103,7 @@ def small_disk(tmp_path: Path) -> Path:
 def test_a_full_disk_stops_the_log_not_the_flight(small_disk: Path, tmp_path: Path,
                                                    caplog: pytest.LogCaptureFixture) -> None:
     caplog.set_level(logging.INFO)
-    cfg = flight_config(small_disk, min_free_bytes=0, chunk_bytes=32 * 1024, fsync=True)
+    cfg = flight_config(small_disk, min_free_bytes=0, chunk_bytes=16 * 1024, fsync=True)
     flight = start_flight(cfg)
     for _ in range(60):  # 240 s of flight: more than 2 MiB of log
         flight.fly(4.0)
@@ -118,7 +118,8 @@ def test_a_full_disk_stops_the_log_not_the_flight(small_disk: Path, tmp_path: Pa
     assert flight.service.summary()["faults"] == {}
     errors = [r for r in caplog.records if r.levelno >= logging.ERROR]
     assert len(errors) == 1 and "recording stopped" in errors[0].getMessage()
-    # nothing else is lost: the file is cut back to its last complete chunk and reads to within a chunk of the end
+    # nothing else is lost: the file is cut back to its last complete record; what is missing is the chunk that
+    # failed and the one still in memory (two 16 KiB chunks: under 0.5 s of this flight)
     (part,) = small_disk.glob("*.mcap.part")
     rep = ScanReport(str(part))
     last_fc_s = max(r.publish_ns for r in scan(part, rep) if r.topic == "/fc/attitude") / 1e9
