@@ -281,6 +281,7 @@ class CompanionService:
             "streams": self.link.streams.summary(),
             "engage_events": list(self.stats.engage_events)[-20:],
             "faults": dict(self.stats.faults),
+            "recorder": getattr(self.sink, "summary", dict)(),  # the flight recorder's, when recording
         }
 
     # -- the loop -----------------------------------------------------------------------------------------------
