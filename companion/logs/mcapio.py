@@ -69,6 +69,7 @@ class Record:
         return json.loads(self.data)
 
 
+PROGRESS_EVERY_BYTES = 1 << 20  # how often scan() reports progress
 _REC = struct.Struct("<BQ")
 _MSG = struct.Struct("<HIQQ")
 
@@ -170,7 +171,7 @@ def scan(path: Path | str, report: ScanReport | None = None,
             elif isinstance(rec, Footer):
                 rep.complete = True
             rep.read_bytes = f.tell()
-            if progress is not None and rep.file_bytes and f.tell() - last_progress > 1 << 20:
+            if progress is not None and rep.file_bytes and f.tell() - last_progress > PROGRESS_EVERY_BYTES:
                 last_progress = f.tell()
                 progress(f.tell() / rep.file_bytes)
         if not rep.complete and not rep.error:

@@ -126,3 +126,18 @@ def test_convert_and_replay_a_real_arduplane_tlog(shared_data: Path, tmp_path: P
     chans = {c["topic"]: c["count"] for c in log_info(replayed)["channels"]}
     sent = sum(1 for _, m in read_tlog(tlog) if m.get_type() == "SET_ATTITUDE_TARGET")
     assert sent > 1000 and math.isclose(chans["/guidance/setpoint"], sent, rel_tol=0.25)
+
+
+def test_progress_bars_go_to_stderr_only_when_asked(flight: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import companion.logs.mcapio as mcapio
+
+    step = mcapio.PROGRESS_EVERY_BYTES
+    mcapio.PROGRESS_EVERY_BYTES = 1024  # our test flight is small
+    try:
+        assert main(["log", "info", str(flight)]) == 0
+        assert "reading [" not in capsys.readouterr().err  # not a terminal, not asked
+        assert main(["log", "info", str(flight), "--progress"]) == 0
+        err = capsys.readouterr().err
+        assert "reading [" in err and err.endswith("\n")
+    finally:
+        mcapio.PROGRESS_EVERY_BYTES = step
