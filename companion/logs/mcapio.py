@@ -110,8 +110,9 @@ def _chunk_records(data: bytes) -> Iterator[Schema | Channel | tuple[int, int, i
 
 
 def scan(path: Path | str, report: ScanReport | None = None,
-         progress: Callable[[float], None] | None = None) -> Iterator[Record]:
-    """Every message record of the file in order; ``report`` is filled as reading goes (final at the end)."""
+         progress: Callable[[float], None] | None = None, topics: frozenset[str] | None = None) -> Iterator[Record]:
+    """Every message record of the file in order (only those of ``topics`` if given); ``report`` is filled as
+    reading goes (final at the end)."""
     rep = report if report is not None else ScanReport(str(path))
     try:
         f = open(path, "rb")  # noqa: SIM115 (closed in finally: a generator)
@@ -157,6 +158,8 @@ def scan(path: Path | str, report: ScanReport | None = None,
                     if rep.first_log_ns is None:
                         rep.first_log_ns = item[1]
                     rep.last_log_ns = item[1]
+                    if topics is not None and ch[0] not in topics:
+                        continue
                     yield Record(ch[0], ch[1], ch[2], item[1], item[2], item[3])
             elif isinstance(rec, Message):
                 ch = channels.get(rec.channel_id)
@@ -165,7 +168,8 @@ def scan(path: Path | str, report: ScanReport | None = None,
                     if rep.first_log_ns is None:
                         rep.first_log_ns = rec.log_time
                     rep.last_log_ns = rec.log_time
-                    yield Record(ch[0], ch[1], ch[2], rec.log_time, rec.publish_time, rec.data)
+                    if topics is None or ch[0] in topics:
+                        yield Record(ch[0], ch[1], ch[2], rec.log_time, rec.publish_time, rec.data)
             elif isinstance(rec, (Schema, Channel)):
                 learn(rec)
             elif isinstance(rec, Footer):

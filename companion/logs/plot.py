@@ -25,11 +25,10 @@ EARTH_R_M = 6_371_000.0
 def _series(path: Path | str, progress: Callable[[float], None] | None,
             truth: Path | None) -> dict[str, list[dict[str, Any]]]:
     got: dict[str, list[dict[str, Any]]] = {t: [] for t in TOPICS}
-    for r in scan(path, None, progress):
-        if r.topic in got:
-            got[r.topic].append(r.json())
+    for r in scan(path, None, progress, frozenset(TOPICS)):
+        got[r.topic].append(r.json())
     if truth is not None and not got[TRUTH]:
-        got[TRUTH] = [r.json() for r in scan(truth) if r.topic == TRUTH]
+        got[TRUTH] = [r.json() for r in scan(truth, topics=frozenset((TRUTH,)))]
     return got
 
 

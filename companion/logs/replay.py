@@ -38,6 +38,7 @@ from companion.mavlink.tlog import read_tlog
 from companion.types import GpsFix
 
 Progress = Callable[[float], None] | None
+RAW_TOPICS = frozenset((RAW_IN, RAW_OUT))
 
 
 def recorded_config(path: Path | str) -> CompanionConfig | None:
@@ -49,9 +50,8 @@ def recorded_config(path: Path | str) -> CompanionConfig | None:
 
 
 def _mcap_frames(path: Path | str, rep: ScanReport, progress: Progress) -> Iterator[tuple[str, int, int, bytes]]:
-    for r in scan(path, rep, progress):
-        if r.topic in (RAW_IN, RAW_OUT):
-            yield r.topic, r.log_ns, r.publish_ns // 1000, r.data
+    for r in scan(path, rep, progress, RAW_TOPICS):
+        yield r.topic, r.log_ns, r.publish_ns // 1000, r.data
 
 
 def _tlog_frames(path: Path | str, ours: tuple[int, int]) -> Iterator[tuple[str, int, int, bytes]]:
@@ -157,9 +157,8 @@ def compare(recorded: Path | str, replayed: Path | str) -> dict[str, dict[str, A
     """Per output channel: record counts in both files and the largest difference (0.0 = identical)."""
     def outputs(path: Path | str) -> dict[str, list[bytes]]:
         got: dict[str, list[bytes]] = {t: [] for t in OUTPUT_TOPICS}
-        for r in scan(path):
-            if r.topic in got:
-                got[r.topic].append(r.data)
+        for r in scan(path, topics=frozenset(OUTPUT_TOPICS)):
+            got[r.topic].append(r.data)
         return got
 
     a, b = outputs(recorded), outputs(replayed)

@@ -139,7 +139,7 @@ class MetricsRecorder:
 
 
 def _records(path: Path, topic: str) -> list[dict[str, Any]]:
-    return [json.loads(r.data) for r in scan(path) if r.topic == topic]
+    return [json.loads(r.data) for r in scan(path, topics=frozenset((topic,)))]
 
 
 def daemon_logs(out_dir: Path) -> list[Path]:

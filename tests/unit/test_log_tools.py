@@ -129,7 +129,7 @@ def test_convert_and_replay_a_real_arduplane_tlog(shared_data: Path, tmp_path: P
 
 
 def test_progress_bars_go_to_stderr_only_when_asked(flight: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    import companion.logs.mcapio as mcapio
+    from companion.logs import mcapio
 
     step = mcapio.PROGRESS_EVERY_BYTES
     mcapio.PROGRESS_EVERY_BYTES = 1024  # our test flight is small
