@@ -6,7 +6,9 @@
    recorder's cost per record: on the caller's side (the control loop) and in all;
 2. the log's size in MB per flight hour, with chunks closed every ``[record] chunk_s`` of flight time, as the
    recorder does at real time;
-3. replay speed: flight seconds replayed per wall second (``companion log replay``).
+3. replay speed: flight seconds replayed per wall second (``companion log replay``);
+4. the real daemon process (``companion run``) fed the same stream over loopback UDP at real time: its share of one
+   core (utime + stime from /proc) without and with recording.
 
 Two input streams, both fed to a CompanionService on a MemoryTransport and a simulated clock in 20 ms batches:
 - ``arduplane``: what the simulator's ArduPlane emulator sends the daemon in the heading-hold scenario (captured
@@ -16,7 +18,7 @@ Two input streams, both fed to a CompanionService on a MemoryTransport and a sim
   GLOBAL_POSITION_INT 50 Hz, VFR_HUD 10 Hz, GPS_RAW_INT 8 Hz, SCALED_PRESSURE 1 Hz, HEARTBEAT (OFFBOARD, armed)
   and SYS_STATUS 1 Hz, with sensor noise so that it compresses like real data.
 
-    python scripts/bench_recorder.py [--seconds 120] [--runs 3] [--json OUT]
+    python scripts/bench_recorder.py [--seconds 120] [--runs 3] [--daemon-seconds 30] [--json OUT]
 """
 
 from __future__ import annotations
@@ -150,6 +152,61 @@ def run_pipeline(cfg: CompanionConfig, batches: list[bytes], record_dir: Path | 
     return out
 
 
+def _cpu_ticks(pid: int) -> int:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return int(fields[11]) + int(fields[12])  # utime + stime
+
+
+def daemon_share(cfg: CompanionConfig, batches: list[bytes], seconds: float, record_dir: Path | None) -> float:
+    """The real ``companion run`` process fed the stream over loopback UDP at real time: its CPU share of one core
+    over ``seconds`` of flight (from /proc), with or without recording."""
+    import os
+    import signal
+    import socket
+    import subprocess
+
+    import tomli_w
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    doc: dict[str, Any] = {
+        "link": {"url": f"udpin:127.0.0.1:{port}"},
+        "control": {"profile": cfg.control.profile.value},
+        "hold": {"heading_deg": math.degrees(cfg.hold.heading_rad), "alt_msl_m": cfg.hold.alt_msl_m,
+                 "airspeed_mps": cfg.hold.airspeed_mps},
+        "streams": {f.name: getattr(cfg.streams, f.name) for f in dataclasses.fields(cfg.streams)},
+    }
+    if record_dir is not None:
+        doc["record"] = {"dir": str(record_dir)}
+    conf = (record_dir or Path(tempfile.mkdtemp())).parent / f"bench-{port}.toml"
+    conf.write_text(tomli_w.dumps(doc), encoding="utf-8")
+    proc = subprocess.Popen([sys.executable, "-m", "companion", "run", "--config", str(conf)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(0.2)
+    try:
+        for _ in range(300):  # until the daemon answers
+            sock.sendto(batches[0], ("127.0.0.1", port))
+            try:
+                sock.recv(65535)
+                break
+            except TimeoutError:
+                continue
+        n = min(len(batches), round(seconds / BATCH_S))
+        ticks0, wall0 = _cpu_ticks(proc.pid), time.monotonic()
+        for k in range(n):
+            sock.sendto(batches[k], ("127.0.0.1", port))
+            time.sleep(max(0.0, wall0 + (k + 1) * BATCH_S - time.monotonic()))
+        share = (_cpu_ticks(proc.pid) - ticks0) / os.sysconf("SC_CLK_TCK") / (time.monotonic() - wall0)
+    finally:
+        sock.close()
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(20)
+    return share
+
+
 def caller_cost_us(n: int = 200_000) -> float:
     """The control loop's cost of one record() call (clock read, length check, append)."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -205,6 +262,8 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=120.0, help="flight seconds per stream")
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--json", help="also write the figures here")
+    ap.add_argument("--daemon-seconds", type=float, default=30.0,
+                    help="real-time seconds of the real daemon process per profile and case (0 = skip)")
     args = ap.parse_args()
     results: dict[str, Any] = {"caller_us_per_record": caller_cost_us()}
     for name, make in (("arduplane", arduplane_stream), ("px4", px4_stream)):
@@ -236,6 +295,11 @@ def main() -> None:
                 "mb_per_flight_hour": size_per_hour(cfg, batches, args.seconds, tmp),
                 "replay_x_realtime": statistics.median(rep),
             }
+            if args.daemon_seconds > 0:
+                off = daemon_share(cfg, batches, args.daemon_seconds, None)
+                on = daemon_share(cfg, batches, args.daemon_seconds, tmp / "daemon-logs")
+                results[name].update(daemon_process_core_share_without=off, daemon_process_core_share_with=on,
+                                     daemon_process_recording_adds_pct=100.0 * (on - off) / off)
     print(json.dumps(results, indent=2))
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
