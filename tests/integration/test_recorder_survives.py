@@ -26,7 +26,7 @@ REPO = Path(__file__).resolve().parents[2]
 HEADING_HOLD = REPO / "sitl" / "scenarios" / "heading-hold.toml"
 pytestmark = pytest.mark.integration
 sys.path.insert(0, str(REPO / "tests" / "unit"))
-from _flight import flight_config, start_flight  # noqa: E402
+from _sitl_flight import flight_config, start_flight  # noqa: E402
 
 
 def _free_port() -> int:

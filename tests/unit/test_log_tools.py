@@ -9,7 +9,7 @@ import math
 from pathlib import Path
 
 import pytest
-from _flight import flight_config, start_flight
+from _sitl_flight import flight_config, start_flight
 
 from companion.cli import main
 from companion.config import TrackerConfig

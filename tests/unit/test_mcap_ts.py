@@ -10,7 +10,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from _flight import REPO, flight_config, start_flight
+from _sitl_flight import REPO, flight_config, start_flight
 
 
 def test_the_typescript_reader_reads_our_log(tmp_path: Path) -> None:

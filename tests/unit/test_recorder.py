@@ -15,7 +15,7 @@ from typing import Any
 import jsonschema
 import numpy as np
 import pytest
-from _flight import flight_config, start_flight
+from _sitl_flight import flight_config, start_flight
 from mcap.reader import make_reader
 
 from companion.config import RecordConfig
