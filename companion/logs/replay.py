@@ -1,11 +1,12 @@
 """``companion log replay``: re-run the core over a flight's raw MAVLink and write a new log; ``log convert``: a
 MAVLink telemetry log (.tlog) into our layout.
 
-The replay feeds every frame received (``/mavlink/in``; for a .tlog, every frame not sent by us) through the
-daemon's own framer and decoder into a core built by :func:`companion.factory.build_core`, with the configuration
-recorded in the file (or another one: the way to tune on a real flight), exactly as the service does: the same
-samples (FcReboot included), in the same order, so the same code and configuration give the same outputs bit for
-bit. :func:`compare` prints the largest difference per output channel.
+The replay is the daemon again: the frames of each recorded read (``/mavlink/in``; for a .tlog, each frame not
+sent by us) go into a :class:`~companion.service.CompanionService` (its link with the flight controller's lock, its
+framer and decoder, a core from :func:`companion.factory.build_core`) on a memory transport, with the clock set to
+the read's recorded ``log_time`` and the configuration recorded in the file (or another one: the way to tune on a
+real flight). The same code and configuration give the same samples (FcReboot included) in the same order, so the
+same outputs bit for bit. :func:`compare` prints the largest difference per output channel.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.config import CompanionConfig
-from companion.factory import build_core
+from companion.logs.export import split_frames
 from companion.logs.layout import (
     OUTPUT_TOPICS,
     RAW_IN,
@@ -35,7 +36,7 @@ from companion.mavlink.decode import Decoder
 from companion.mavlink.dialect import new_codec
 from companion.mavlink.framing import Framer
 from companion.mavlink.tlog import read_tlog
-from companion.types import GpsFix
+from companion.types import Sample, StepResult
 
 Progress = Callable[[float], None] | None
 RAW_TOPICS = frozenset((RAW_IN, RAW_OUT))
@@ -69,9 +70,51 @@ class ReplayResult:
     source: ScanReport | None = None
 
 
+class _ReplaySink:
+    """The replayed daemon's sink: every (sample, step result) pair into the new log, thinned as the recorder does."""
+
+    def __init__(self, lw: LogWriter, thin: Thinning, result: ReplayResult) -> None:
+        self.lw, self.thin, self.result = lw, thin, result
+        self.log_ns = 0
+
+    def record(self, sample: Sample, step: StepResult) -> None:
+        self.result.samples += 1
+        if self.thin.sample_due(sample):
+            self.lw.write_many(sample_records(sample), self.log_ns)
+        records = result_records(step, self.thin.nav_due(step))
+        outputs = self.result.outputs
+        for t, _ in records:
+            outputs[t] = outputs.get(t, 0) + 1
+        self.lw.write_many(records, self.log_ns)
+
+    def close(self) -> None:
+        pass
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def _replay_config(config: CompanionConfig) -> CompanionConfig:
+    """The configuration to fly again: no recorder of its own, no signing key to find (the frames in the log passed
+    the daemon's checks already)."""
+    return dataclasses.replace(config, record=dataclasses.replace(config.record, dir=""),
+                               signing=dataclasses.replace(config.signing, key_file=""))
+
+
 def replay(src: Path | str, out: Path | str, config: CompanionConfig | None = None,
            progress: Progress = None, run_core: bool = True) -> ReplayResult:
-    """Replay ``src`` (our .mcap or a .tlog) into ``out``; ``run_core=False`` only decodes (``log convert``)."""
+    """Replay ``src`` (our .mcap or a .tlog) into ``out``; ``run_core=False`` only decodes (``log convert``).
+
+    The replay is the daemon again: a :class:`~companion.service.CompanionService` (its link with the flight
+    controller's lock, its decoder, a core from ``build_core``) on a memory transport and a clock set to each
+    read's recorded ``log_time``, fed the frames of each recorded read; a poll with nothing to read comes first at
+    that time, as the daemon's idle polls did (so a silence ends the link as it did in flight).
+    """
     src = Path(src)
     is_tlog = src.suffix.lower() == ".tlog"
     if config is None:
@@ -85,47 +128,60 @@ def replay(src: Path | str, out: Path | str, config: CompanionConfig | None = No
     else:
         assert result.source is not None
         frames = _mcap_frames(src, result.source, progress)
-    core = build_core(config) if run_core else None
-    decoder, framer = Decoder(), Framer(new_codec(255, 0))
     thin = Thinning(config.record.sample_max_hz, config.record.foxglove_hz)
-    skip_gps = bool(config.gps.nmea_device)  # the service flies on its NMEA receiver, not the FC's GPS
-    counts: dict[str, int] = {}
     with open(out, "wb") as f:
         lw = LogWriter(f, 1024 * 1024, metadata_for(config), zstd_level=3)
-        fc_time_us = 0
-        for topic, log_ns, fc_us, frame in frames:
-            lw.write_raw(topic, frame, log_ns, fc_us if fc_us else fc_time_us)
-            if topic != RAW_IN:
-                continue
-            msgs = framer.feed(frame)
-            result.frames_in += len(msgs)
-            for msg in msgs:
-                try:
-                    samples = decoder.decode(msg)
-                except Exception:  # the service counts it and goes on; so do we
-                    result.faults += 1
-                    continue
-                for sample in samples:
-                    if skip_gps and isinstance(sample, GpsFix):
-                        continue
-                    fc_time_us = sample.time_us
-                    result.samples += 1
-                    if thin.sample_due(sample):
-                        lw.write_many(sample_records(sample), log_ns)
-                    if core is None:
-                        continue
-                    try:
-                        step = core.step(sample)
-                    except Exception:  # as the service: one bad sample costs that sample
-                        result.faults += 1
-                        continue
-                    records = result_records(step, thin.nav_due(step))
-                    for t, _ in records:
-                        counts[t] = counts.get(t, 0) + 1
-                    lw.write_many(records, log_ns)
+        if run_core:
+            _fly_again(config, frames, lw, thin, result)
+        else:
+            _decode_only(frames, lw, thin, result)
         lw.finish()
-    result.outputs = counts
     return result
+
+
+def _fly_again(config: CompanionConfig, frames: Iterator[tuple[str, int, int, bytes]], lw: LogWriter,
+               thin: Thinning, result: ReplayResult) -> None:
+    from companion.mavlink.transport import MemoryTransport
+    from companion.service import CompanionService
+
+    clock, tr = _Clock(), MemoryTransport()
+    sink = _ReplaySink(lw, thin, result)
+    service = CompanionService(_replay_config(config), tr, clock, sink=sink)
+    for topic, log_ns, fc_us, data in frames:
+        lw.write_raw(topic, data, log_ns, fc_us if fc_us else service.decoder.fc_time_us)
+        if topic != RAW_IN:
+            continue
+        result.frames_in += len(split_frames(data))
+        clock.t = log_ns / 1e9
+        sink.log_ns = log_ns
+        service.step(0.0)  # the daemon's idle poll at this time
+        tr.feed(data)
+        service.step(0.0)
+        tr.sent.clear()
+    result.faults = sum(service.stats.faults.values())
+
+
+def _decode_only(frames: Iterator[tuple[str, int, int, bytes]], lw: LogWriter, thin: Thinning,
+                 result: ReplayResult) -> None:
+    decoder, framer = Decoder(), Framer(new_codec(255, 0))
+    fc_time_us = 0
+    for topic, log_ns, fc_us, data in frames:
+        lw.write_raw(topic, data, log_ns, fc_us if fc_us else fc_time_us)
+        if topic != RAW_IN:
+            continue
+        msgs = framer.feed(data)
+        result.frames_in += len(msgs)
+        for msg in msgs:
+            try:
+                samples = decoder.decode(msg)
+            except Exception:  # one bad message costs that message
+                result.faults += 1
+                continue
+            for sample in samples:
+                fc_time_us = sample.time_us
+                result.samples += 1
+                if thin.sample_due(sample):
+                    lw.write_many(sample_records(sample), log_ns)
 
 
 def _numbers(a: Any, b: Any, path: str, out: dict[str, float]) -> None:

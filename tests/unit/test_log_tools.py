@@ -64,7 +64,7 @@ def test_info_reports_channels_and_engagement(flight: Path, capsys: pytest.Captu
     assert chans["/fc/attitude"]["gaps"] == 0
     assert d["duration_s"] == pytest.approx(40.0, abs=0.2)
     (period,) = d["engagement_periods_fc_s"]
-    assert period[0] < 3.0 and period[1] == pytest.approx(40.0, abs=0.1)
+    assert period[0] < 5.0 and period[1] == pytest.approx(40.0, abs=0.1)
     assert d["nav_healthy_fraction"] > 0.95
     assert main(["log", "info", str(flight)]) == 0
     assert "complete (footer present)" in capsys.readouterr().out
