@@ -57,20 +57,25 @@ class DaemonPort(Protocol):
     def log_tail(self) -> str: ...
 
 
-def daemon_config(sc: Scenario, url: str, record_dir: Path | None = None) -> dict[str, Any]:
-    """The companion configuration for flying this scenario, as data (recording into ``record_dir`` if given)."""
-    out: dict[str, Any] = {
+def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
+    """The companion configuration for flying this scenario, as data."""
+    return {
         "link": {"url": url, "fc_system_id": sc.autopilot.system_id},  # the daemon's FC: locked on its first heartbeat
         "control": {"profile": sc.autopilot.profile, "request_guided": True},
         "hold": {"heading_deg": sc.hold.heading_deg, "alt_msl_m": sc.hold_alt_m, "airspeed_mps": sc.hold_airspeed_mps},
     }
-    if record_dir is not None:
-        out["record"] = {"dir": str(record_dir.resolve()), "fsync": False}
-    return out
+
+
+def record_section(out_dir: Path) -> dict[str, Any]:
+    """The daemon's ``[record]`` section for a run: its flight log goes into the run's folder."""
+    return {"dir": str(out_dir.resolve()), "fsync": False}
 
 
 def daemon_config_text(sc: Scenario, url: str, record_dir: Path | None = None) -> str:
-    return "# written by `sitl run` for this scenario\n" + tomli_w.dumps(daemon_config(sc, url, record_dir))
+    data = daemon_config(sc, url)
+    if record_dir is not None:
+        data["record"] = record_section(record_dir)
+    return "# written by `sitl run` for this scenario\n" + tomli_w.dumps(data)
 
 
 def _free_udp_port() -> int:
@@ -159,7 +164,9 @@ class InProcessDaemonPort:
         from companion.service import CompanionService
 
         self.out = out_dir
-        self.config = parse_config(daemon_config(sc, "udpin:127.0.0.1:0", out_dir), "<sitl --in-process>")
+        data = daemon_config(sc, "udpin:127.0.0.1:0")
+        data["record"] = record_section(out_dir)
+        self.config = parse_config(data, "<sitl --in-process>")
         self.transport = MemoryTransport()
         self.service = CompanionService(self.config, transport=self.transport, clock=clock)
         self._inbox: collections.deque[bytes] = collections.deque()
