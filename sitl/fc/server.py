@@ -103,7 +103,8 @@ class MavlinkServer:
     def telemetry(self) -> Telemetry:
         fc = self.fc
         return Telemetry(fc.truth, fc.readings, self.frame, self.p.autopilot_type, self.p.vehicle_type,
-                         fc.mode_number, fc.armed, fc.throttle, fc.demands, fc.imu_bias_est)
+                         fc.mode_number, fc.armed, fc.throttle, fc.demands, fc.imu_bias_est, fc.estimate,
+                         fc.last_surfaces)
 
     def due_messages(self, t: float) -> list[Any]:
         """The messages whose interval has come round at time t, in sending order, then any command answers."""
