@@ -40,7 +40,8 @@ def test_a_run_records_both_sides_and_measures_the_estimate(tmp_path: Path) -> N
     nav = m["nav"]
     assert all(nav[k] is not None for k in NAV_KEYS if k != "wind_err_rms_mps")
     assert nav["wind_err_rms_mps"] is None  # the pass-through estimator does not estimate wind
-    assert nav["roll_err_rms_deg"] < 1e-6  # the emulator's ATTITUDE is the truth, which the pass-through passes on
+    # the pass-through passes on the emulated FC's own attitude estimate: off the truth by its estimator's error
+    assert 0.0 < nav["roll_err_rms_deg"] < 2.0 and 0.0 < nav["pitch_err_rms_deg"] < 2.0
     assert 0.5 * nav["gps_err_h_rms_m"] < nav["pos_err_h_rms_m"] < 4.0 * nav["gps_err_h_rms_m"]
     # `companion log plot` finds the truth beside the daemon's log and overlays it
     assert truth_beside(daemon_log) == tmp_path / "truth.mcap"
