@@ -7,6 +7,7 @@ nobody believes a mission or a fault was flown when it was not. docs/scenarios.m
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,13 +35,17 @@ class ScenarioMeta:
 @dataclass(frozen=True, slots=True)
 class AircraftSection:
     model: str = param("xb-mia", doc="an airframe in sitl/aircraft/; its file's kind (point mass or 6-DOF) picks "
-                                     "the plant (jsbsim:<name> comes with the JSBSim issue)")
+                                     "the plant; jsbsim:<name> flies an aircraft of the jsbsim package "
+                                     "(extra .[jsbsim])")
 
 
 @dataclass(frozen=True, slots=True)
 class AutopilotSection:
     profile: str = param("arduplane", choices=("arduplane", "px4"), doc="the emulated autopilot (sitl/fc/)")
     system_id: int = param(1, lo=1, hi=255)
+    pitch_controller: str = param("default", choices=("default", "seed1_compensator", "seed1_lqr"),
+                                  doc="the pitch loop: the profile's own, or seed 1's compensator or LQR "
+                                  "(sitl/fc/pitch_seed1.py, docs/seed1.md)")
 
 
 @dataclass(frozen=True, slots=True)
@@ -136,7 +141,14 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
             raise ConfigError(f"{path}: pass.{key}: not a metric; known: {', '.join(sorted(metric_keys))}")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: pass.{key} = {value!r}: not a number")
+        if not math.isfinite(value):
+            raise ConfigError(f"{path}: pass.{key} = {value!r}: not a finite number (a NaN or infinite limit "
+                              "would pass anything)")
         thresholds[key] = float(value)
+    meta = sections["scenario"]
+    if meta.duration_s <= meta.settle_s:
+        raise ConfigError(f"{path}: scenario.duration_s = {meta.duration_s:g} is not longer than scenario.settle_s = "
+                          f"{meta.settle_s:g}: nothing would be measured")
     return Scenario(path=path, thresholds=thresholds, **sections)
 
 

@@ -151,7 +151,8 @@ def test_every_valid_frame_is_recovered_in_order_from_noise(
     for i in range(0, len(stream), chunk):
         out += f.feed(bytes(stream[i : i + chunk]))
     assert [m.time_boot_ms for m in out] == expected
-    # a corrupt last frame may leave a magic byte of its tail waiting as a possible start; an intact one nothing
+    # a corrupt last frame may leave a magic byte waiting as a possible start (one in its tail, or in the junk before
+    # it, whose claimed length runs past the end of the stream): at most one frame's length; an intact one nothing
     assert balanced(f)
-    assert f.buffered == (0 if items[-1][3] < 0 else f.buffered) < len(att(0))
+    assert f.buffered == (0 if items[-1][3] < 0 else f.buffered) < 280  # 280 = the longest MAVLink 2 frame
     assert f.frame_bytes == len(expected) * len(att(0)) and f.frames == len(expected)
