@@ -141,3 +141,19 @@ def test_progress_bars_go_to_stderr_only_when_asked(flight: Path, capsys: pytest
         assert "reading [" in err and err.endswith("\n")
     finally:
         mcapio.PROGRESS_EVERY_BYTES = step
+
+
+def test_the_ins_ekf_records_its_diagnostics_and_replays_bit_for_bit(tmp_path: Path) -> None:
+    from companion.config import NavConfig
+
+    cfg = dataclasses.replace(flight_config(tmp_path), nav=dataclasses.replace(NavConfig(), estimator="ins_ekf"))
+    f = start_flight(cfg)
+    f.fly(30.0)
+    f.service.sink.close()
+    (path,) = tmp_path.glob("*.mcap")
+    out = tmp_path / "replayed.mcap"
+    replay(path, out)
+    report = compare(path, out)
+    assert report["/diagnostics"]["recorded"] == report["/diagnostics"]["replayed"] > 500  # innovations and all
+    assert report["/nav/estimate"]["recorded"] > 500
+    assert all(r["max_abs_diff"] == 0.0 for r in report.values()), report
