@@ -55,7 +55,8 @@ class LeanWriter:
         self._n = 0
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
-        self._chunk_indexes: list[ChunkIndex] = []
+        self._chunk_indexes = bytearray()  # the summary's chunk index records, serialised (flat in memory)
+        self._chunk_count = 0
         self._metadata_indexes: list[MetadataIndex] = []
         self._counts: defaultdict[int, int] = defaultdict(int)
         self._messages = 0
@@ -142,10 +143,12 @@ class LeanWriter:
         self._stream.write(index)
         self.complete_pos = self._stream.tell()
         self.boundaries.append(self.complete_pos)
-        self._chunk_indexes.append(ChunkIndex(
-            message_start_time=self._start, message_end_time=self._end, chunk_start_offset=offset,
-            chunk_length=chunk_length, message_index_offsets=offsets, message_index_length=len(index),
-            compression="zstd", compressed_size=len(data), uncompressed_size=len(raw)))
+        b = RecordBuilder()
+        ChunkIndex(message_start_time=self._start, message_end_time=self._end, chunk_start_offset=offset,
+                   chunk_length=chunk_length, message_index_offsets=offsets, message_index_length=len(index),
+                   compression="zstd", compressed_size=len(data), uncompressed_size=len(raw)).write(b)
+        self._chunk_indexes += _bytes(b)
+        self._chunk_count += 1
         if not self._messages:
             self._first = self._start
         self._last = self._end
@@ -167,8 +170,8 @@ class LeanWriter:
         b = RecordBuilder()
         offsets: list[SummaryOffset] = []
 
-        def group(opcode: int, records: list[Schema] | list[Channel] | list[Statistics] | list[ChunkIndex]
-                  | list[MetadataIndex]) -> None:
+        def group(opcode: int, records: list[Schema] | list[Channel] | list[Statistics] | list[MetadataIndex]
+                  ) -> None:
             start = b.count
             for r in records:
                 r.write(b)
@@ -180,10 +183,14 @@ class LeanWriter:
         group(Opcode.CHANNEL, self._channels)
         group(Opcode.STATISTICS, [Statistics(
             attachment_count=0, channel_count=len(self._channels), channel_message_counts=dict(self._counts),
-            chunk_count=len(self._chunk_indexes), message_count=self._messages,
+            chunk_count=self._chunk_count, message_count=self._messages,
             message_end_time=self._last, message_start_time=self._first,
             metadata_count=len(self._metadata_indexes), schema_count=len(self._schemas))])
-        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        if self._chunk_indexes:
+            start = b.count
+            b.write(bytes(self._chunk_indexes))
+            offsets.append(SummaryOffset(group_opcode=Opcode.CHUNK_INDEX, group_start=summary_start + start,
+                                         group_length=b.count - start))
         group(Opcode.METADATA_INDEX, self._metadata_indexes)
         offset_start = summary_start + b.count
         for o in offsets:
