@@ -149,6 +149,9 @@ def build_parser() -> argparse.ArgumentParser:
     check = config_sub.add_parser("check", help="validate a configuration file without starting (exit 0 or 2)")
     check.add_argument("file", help="the daemon's TOML configuration")
     check.set_defaults(func=_config_check)
+    from companion.logs.cli import add_log_commands
+
+    add_log_commands(sub)
     return parser
 
 

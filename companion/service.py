@@ -156,7 +156,14 @@ class CompanionService:
         self.link.services.append(self.timesync)
         self.decoder = Decoder()
         self.core = build_core(config)
+        if sink is None and config.record.dir:
+            from companion.recorder import Recorder
+
+            sink = Recorder(config.record, config=config, clock=clock)
         self.sink: StepSink = sink if sink is not None else NullSink()
+        attach = getattr(self.sink, "attach", None)  # a recorder taps the link's frames and state
+        if attach is not None:
+            attach(self.link)
         self.stats = ServiceStats()
         self._clock = clock
         self._fault_logged_s: dict[str, float] = {}
@@ -328,6 +335,7 @@ class CompanionService:
             "faults": dict(self.stats.faults),
             "statustexts": {"sent": self.announcer.sent, "suppressed": self.announcer.suppressed},
             "reloads": self.reloads,
+            "recorder": getattr(self.sink, "summary", dict)(),  # the flight recorder's, when recording
         }
 
     # -- reload -----------------------------------------------------------------------------------------------

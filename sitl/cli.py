@@ -36,7 +36,8 @@ def _run(args: argparse.Namespace) -> int:
                     progress=sys.stdout, gcs_port=args.gcs_port)
     metrics = runner.run()
     print(summary_text(metrics), flush=True)
-    print(f"sitl: wrote {out / 'metrics.json'}, {out / 'truth.csv'}", flush=True)
+    logs = ", ".join(str(p) for p in sorted(out.glob("*.mcap")))
+    print(f"sitl: wrote {out / 'metrics.json'}, {out / 'truth.csv'}, {logs}", flush=True)
     return 0 if metrics["pass"] else 1
 
 

@@ -146,6 +146,11 @@ class Link:
         self.counters: collections.Counter[str] = collections.Counter()
         self.state_changes: collections.deque[tuple[float, LinkState]] = collections.deque(maxlen=STATE_HISTORY)
         self._poll_wall_s = 0.0
+        # Taps (the flight recorder): the good frames of each read ("in", concatenated, before they are handled) and
+        # every frame sent ("out", once written), byte for byte, and every state change. Called in line; they must
+        # be cheap and not raise.
+        self.frame_taps: list[Callable[[str, bytes], None]] = []
+        self.state_taps: list[Callable[[str], None]] = []
 
     # -- transport ----------------------------------------------------------------------------------------------
     def _ensure_open(self, now: float) -> bool:
@@ -188,6 +193,8 @@ class Link:
         except LinkError as exc:
             self._transport_failed(exc, self._clock())
             return
+        for tap in self.frame_taps:
+            tap("out", data)
         self.counters["sent_" + msg.get_type()] += 1
 
     def poll(self, timeout_s: float, handle: Callable[[Any], None] | None = None) -> list[Any]:
@@ -205,11 +212,14 @@ class Link:
             if not self._read(0.0 if self._queued_bytes else timeout_s, now):
                 return []
             self._frame()
-        messages: list[Any] = []
         queue = self._queued_msgs
-        for _ in range(min(self._frames_budget, len(queue))):
-            msg, self._msg_addr = queue.popleft()
-            messages.append(msg)
+        batch = [queue.popleft() for _ in range(min(self._frames_budget, len(queue)))]
+        messages: list[Any] = [msg for msg, _ in batch]
+        if self.frame_taps and messages:
+            frames = b"".join(msg.get_msgbuf() for msg in messages)
+            for tap in self.frame_taps:
+                tap("in", frames)
+        for msg, self._msg_addr in batch:
             if handle is None:
                 self.observe(msg)
             else:
@@ -387,6 +397,8 @@ class Link:
             log.info("link %s -> %s", self.state.value, state.value)
             self.state = state
             self.state_changes.append((now, state))
+            for tap in self.state_taps:
+                tap(state.value)
 
     def close(self) -> None:
         if self.is_open:

@@ -67,8 +67,16 @@ def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
     }
 
 
-def daemon_config_text(sc: Scenario, url: str) -> str:
-    return "# written by `sitl run` for this scenario\n" + tomli_w.dumps(daemon_config(sc, url))
+def record_section(out_dir: Path) -> dict[str, Any]:
+    """The daemon's ``[record]`` section for a run: its flight log goes into the run's folder."""
+    return {"dir": str(out_dir.resolve()), "fsync": False}
+
+
+def daemon_config_text(sc: Scenario, url: str, record_dir: Path | None = None) -> str:
+    data = daemon_config(sc, url)
+    if record_dir is not None:
+        data["record"] = record_section(record_dir)
+    return "# written by `sitl run` for this scenario\n" + tomli_w.dumps(data)
 
 
 def _free_udp_port() -> int:
@@ -108,7 +116,7 @@ class UdpDaemonPort:
         self.addr = ("127.0.0.1", free_port)
         self.description = f"companion child process at 127.0.0.1:{free_port}"
         cfg = self.out / "companion.toml"
-        cfg.write_text(daemon_config_text(self.sc, f"udpin:127.0.0.1:{free_port}"), encoding="utf-8")
+        cfg.write_text(daemon_config_text(self.sc, f"udpin:127.0.0.1:{free_port}", self.out), encoding="utf-8")
         self._logf = logf = open(self.out / "companion.log", "wb")  # noqa: SIM115 - lives as long as the child
         cmd = [sys.executable, "-m", "companion", "run", "--config", str(cfg),
                "--summary", str(self.out / "companion-summary.json")]
@@ -160,7 +168,9 @@ class InProcessDaemonPort:
         from companion.service import CompanionService
 
         self.out = out_dir
-        self.config = parse_config(daemon_config(sc, "udpin:127.0.0.1:0"), "<sitl --in-process>")
+        data = daemon_config(sc, "udpin:127.0.0.1:0")
+        data["record"] = record_section(out_dir)
+        self.config = parse_config(data, "<sitl --in-process>")
         self.transport = MemoryTransport()
         self.service = CompanionService(self.config, transport=self.transport, clock=clock)
         self._inbox: collections.deque[bytes] = collections.deque()
@@ -197,6 +207,7 @@ class InProcessDaemonPort:
         return None if self.died_of is None else 1
 
     def stop(self) -> int | None:
+        self.service.sink.close()  # the flight log gets its footer
         summary = self.out / "companion-summary.json"
         summary.write_text(json.dumps(self.service.summary(), indent=2), encoding="utf-8")
         return self.exit_code()
