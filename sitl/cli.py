@@ -33,7 +33,7 @@ def _run(args: argparse.Namespace) -> int:
     print(f"sitl: flying {scenario.scenario.name} ({scenario.scenario.duration_s:.0f} s simulated) -> {out}/",
           flush=True)
     runner = Runner(scenario, out, realtime=args.realtime, companion=args.companion, in_process=args.in_process,
-                    progress=sys.stdout, gcs_port=args.gcs_port)
+                    progress=sys.stdout, gcs_port=args.gcs_port, truth_mcap=not args.no_truth_mcap)
     metrics = runner.run()
     print(summary_text(metrics), flush=True)
     logs = ", ".join(str(p) for p in sorted(out.glob("*.mcap")))
@@ -50,6 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lockstep")
     run.add_argument("--companion", metavar="HOST:PORT",
                      help="fly against a daemon already listening there (udpin) instead of starting one")
+    run.add_argument("--no-truth-mcap", action="store_true",
+                     help="write truth.csv only, no truth.mcap (and so no nav.* metrics from the logs)")
     run.add_argument("--in-process", action="store_true",
                      help="run the companion's service in this process on a memory link (no sockets; fast)")
     run.add_argument("--gcs-port", type=int, metavar="PORT",

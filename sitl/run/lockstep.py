@@ -40,12 +40,14 @@ __all__ = ["DEADLINE_S", "Runner", "SitlError"]
 
 class Runner:
     def __init__(self, sc: Scenario, out_dir: Path, *, realtime: bool = False, companion: str | None = None,
-                 in_process: bool = False, progress: TextIO | None = None, gcs_port: int | None = None) -> None:
+                 in_process: bool = False, progress: TextIO | None = None, gcs_port: int | None = None,
+                 truth_mcap: bool = True) -> None:
         if in_process and (companion or realtime):
             raise SitlError("--in-process runs the companion in this process, in lockstep: "
                             "it takes neither --companion nor --realtime")
         self.sc = sc
         self.out = out_dir
+        self.truth_mcap = truth_mcap  # False: no truth.mcap (and no nav.* from the logs), truth.csv only
         self.realtime = realtime
         self.progress = progress
         self.sim = Simulation(sc)
@@ -166,8 +168,9 @@ class Runner:
         lockstep = not self.realtime
         next_progress = 0.0
         n_loops = round(self.sc.scenario.duration_s * LOOP_HZ)
-        self._truth_log = truth_log = TruthLog(self.out / "truth.mcap", sim.frame)
-        with open(self.out / "truth.csv", "w", newline="", encoding="utf-8") as tf, contextlib.closing(truth_log):
+        self._truth_log = truth_log = TruthLog(self.out / "truth.mcap", sim.frame) if self.truth_mcap else None
+        with open(self.out / "truth.csv", "w", newline="", encoding="utf-8") as tf, \
+                contextlib.closing(truth_log) if truth_log is not None else contextlib.nullcontext():
             truth = TruthWriter(tf, sim.frame)
             while sim.loop < n_loops and not self._stop:
                 if not self.port.alive():  # noticed within one loop; the flight ends here, as a failure
@@ -201,7 +204,8 @@ class Runner:
                     if answered and not self.realtime:
                         lockstep = True
                 self._record(t)
-                truth_log.truth(sim.truth)
+                if truth_log is not None:
+                    truth_log.truth(sim.truth)
                 if sim.loop % TRUTH_EVERY == 0:
                     truth.write(t, sim.truth, sim.fc.demands, sim.fc.mode)
                 if self.progress is not None and t >= next_progress:

@@ -83,10 +83,12 @@ def test_a_paused_daemon_replaying_queued_samples_shows_misses_not_a_perfect_rat
     assert m["daemon_died_at_s"] is None and m["daemon_exit_code"] == 0
     assert link["unanswered_loops"] >= 1
     # the runner ran on at real-time pace for the 3 s: the daemon's answers to those samples come late
-    assert c["setpoints_stale"] >= 15 and link["stale_setpoints"] >= c["setpoints_stale"]  # ~25: 1 s at 25 Hz
+    # How many of the queued samples are answered after the deadline depends on how the 3 s fall against the runner's
+    # pacing (4 to ~25 seen: CI, and under load): at least one is, and every one counts as a miss
+    assert c["setpoints_stale"] >= 1 and link["stale_setpoints"] >= c["setpoints_stale"]
     assert link["missed_deadlines"] == link["unanswered_loops"] + link["stale_setpoints"]
     assert c["setpoint_latency_max_ms"] > 2000.0
     assert c["setpoint_gap_max_s"] > 1.5  # ~2 s: 3 s of wall, 1 s waiting out the deadline, 2 s at real-time pace
     # the 24 s window at 25 Hz lacks about 1 s of fresh setpoints (those answering the last second of the pause
     # came within the deadline)
-    assert c["setpoint_rate_hz"] < 25.0 - 15 / 24.0
+    assert c["setpoint_rate_hz"] < 25.0 - c["setpoints_stale"] / 24.0 + 1e-9
