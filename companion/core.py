@@ -66,6 +66,7 @@ class CompanionCore:
         self.last_setpoint = None
         self._steering = False
         self._origin = None
+        self._mission_seq: int | None = None  # the last mission item announced in a StepResult
 
     @property
     def state(self) -> EngageState:
@@ -76,6 +77,7 @@ class CompanionCore:
             self.reset()
             return StepResult(sample.time_us)
         self.nav.update(sample)
+        self.guidance.observe(sample)
         if isinstance(sample, AirData):
             self.engage.on_air_data(sample)
         if isinstance(sample, GpsFix):
@@ -93,25 +95,30 @@ class CompanionCore:
             self._origin = nav.origin
         mode_request: ModeRequest | None = None
         events: list[EngageEvent] = []
-        for out in self.engage.evaluate(t, nav):
+        for out in self.engage.evaluate(t, nav, self.guidance.not_ready()):
             if isinstance(out, ModeRequest):
                 mode_request = out
             else:
                 events.append(out)
         setpoint: AttitudeSetpoint | None = None
+        mission_seq: int | None = None
         diagnostics = {f"nav.{k}": v for k, v in self.nav.diagnostics().items()}
         if self.engage.state is EngageState.CONTROLLING and nav is not None:
             if not self._steering:
                 self.guidance.reset()  # start the integrators from rest on every engagement
             guided = self.guidance.update(nav)
             setpoint = guided.setpoint
+            seq = self.guidance.mission_seq()
+            if seq is not None and seq != self._mission_seq:
+                mission_seq = self._mission_seq = seq
             diagnostics.update({f"guidance.{k}": v for k, v in guided.diagnostics.items()})
         elif self.engage.state is EngageState.HOLDING and nav is not None:
             setpoint = self.engage.hold_setpoint(t, nav)  # PX4's proof of life: hold what you have, no steering
         self._steering = self.engage.state is EngageState.CONTROLLING and setpoint is not None
         self.last_setpoint = setpoint
         return StepResult(t, nav=nav, setpoint=setpoint, mode_request=mode_request, events=tuple(events),
-                          diagnostics=MappingProxyType(diagnostics) if diagnostics else EMPTY_DIAGNOSTICS)
+                          diagnostics=MappingProxyType(diagnostics) if diagnostics else EMPTY_DIAGNOSTICS,
+                          mission_seq=mission_seq)
 
     def _track(self, fix: GpsFix) -> TrackEstimate | None:
         origin = self._origin

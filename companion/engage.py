@@ -100,8 +100,12 @@ class Engagement:
         self._was_external = status.external_control
         self.status = status
 
-    def evaluate(self, time_us: int, nav: NavState | None) -> list[EngageEvent | ModeRequest]:
-        """The new state for this instant; events on change, and at most one mode request ever."""
+    def evaluate(self, time_us: int, nav: NavState | None,
+                 guidance_blocker: str | None = None) -> list[EngageEvent | ModeRequest]:
+        """The new state for this instant; events on change, and at most one mode request ever.
+
+        ``guidance_blocker``: why the guidance law cannot steer (:meth:`companion.guidance.Guidance.not_ready`);
+        while set, the state is WAITING in the external-control mode, as for an unhealthy estimate."""
         status = self.status
         out: list[EngageEvent | ModeRequest] = []
         if status is None or time_us - status.time_us > STATUS_MAX_AGE_US:
@@ -119,6 +123,8 @@ class Engagement:
                 out.append(ModeRequest(time_us, why))
         elif nav is None or not nav.healthy:
             state, reason = EngageState.WAITING, "navigation estimate not healthy"
+        elif guidance_blocker is not None:
+            state, reason = EngageState.WAITING, guidance_blocker
         else:
             state, reason = EngageState.CONTROLLING, f"{status.mode}, armed, estimate healthy"
         if state is not EngageState.HOLDING:

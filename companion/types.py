@@ -11,6 +11,10 @@ import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from companion.guidance.mission import Mission
 
 Vec3 = tuple[float, float, float]
 
@@ -218,6 +222,24 @@ class NavState:
     source: str
     healthy: bool
     origin: NavOrigin
+    wind_ne_mps: tuple[float, float] | None = None  # the wind (towards north, east); None: not estimated
+
+
+@dataclass(frozen=True, slots=True)
+class MissionUpdate:
+    """A mission has been received (downloaded from the flight controller, or loaded from a file), or cleared
+    (``mission`` None). Emitted by the mission client; guidance flies the newest one."""
+
+    time_us: int
+    mission: Mission | None
+
+
+@dataclass(frozen=True, slots=True)
+class MissionCurrent:
+    """The mission item the flight controller reports as current (MISSION_CURRENT.seq)."""
+
+    time_us: int
+    seq: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -304,6 +326,8 @@ class StepResult:
     events: tuple[EngageEvent, ...] = ()
     track: TrackEstimate | None = None
     diagnostics: Mapping[str, float] = field(default_factory=lambda: EMPTY_DIAGNOSTICS)
+    mission_seq: int | None = None  # guidance has moved on to this mission item (the shell tells the FC)
 
 
-Sample = ImuSample | GpsFix | AirData | BaroSample | FcStatus | FcHealth | FcAttitude | FcPosition | FcReboot
+Sample = (ImuSample | GpsFix | AirData | BaroSample | FcStatus | FcHealth | FcAttitude | FcPosition | FcReboot
+          | MissionUpdate | MissionCurrent)

@@ -15,7 +15,7 @@ import math
 
 from companion.config import HoldConfig
 from companion.geo import wrap_pi
-from companion.types import AttitudeSetpoint, GuidanceOutput, HoldTarget, NavState
+from companion.types import AttitudeSetpoint, GuidanceOutput, HoldTarget, NavState, Sample
 
 G_MPS2 = 9.80665
 MIN_SPEED_MPS = 3.0
@@ -32,6 +32,15 @@ class HeadingAltitudeHold:
         self._last_us: int | None = None
         self._pitch_i = 0.0
         self._thrust_i = 0.0
+
+    def observe(self, sample: Sample) -> None:
+        pass  # a hold needs nothing but the estimate
+
+    def not_ready(self) -> str | None:
+        return None
+
+    def mission_seq(self) -> int | None:
+        return None
 
     def update(self, nav: NavState) -> GuidanceOutput:
         g, target = self.config, self.target

@@ -471,6 +471,7 @@ class InsEkf:
             source=SOURCE,
             healthy=self._unhealthy_code(aiding, since) == 0,
             origin=origin.origin,
+            wind_ne_mps=(float(x[16]), float(x[17])),
         )
 
     def diagnostics(self) -> Mapping[str, float]:

@@ -87,7 +87,9 @@ def test_a_paused_daemon_replaying_queued_samples_shows_misses_not_a_perfect_rat
     # pacing (4 to ~25 seen: CI, and under load): at least one is, and every one counts as a miss
     assert c["setpoints_stale"] >= 1 and link["stale_setpoints"] >= c["setpoints_stale"]
     assert link["missed_deadlines"] == link["unanswered_loops"] + link["stale_setpoints"]
-    assert c["setpoint_latency_max_ms"] > 2000.0
+    # the oldest queued sample still matched to its send time waited at least the runner's 1 s deadline (2-3 s when
+    # the pause falls just after a send; 1.1 s seen in CI when it fell just before the runner's wait)
+    assert c["setpoint_latency_max_ms"] > 1000.0
     assert c["setpoint_gap_max_s"] > 1.5  # ~2 s: 3 s of wall, 1 s waiting out the deadline, 2 s at real-time pace
     # the 24 s window at 25 Hz lacks about 1 s of fresh setpoints (those answering the last second of the pause
     # came within the deadline)
