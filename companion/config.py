@@ -106,6 +106,79 @@ class HoldConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class GuidanceConfig:
+    """Which guidance law flies, and the mission follower's own settings (docs/guidance.md)."""
+
+    law: str = param("hold", choices=("hold", "mission"),
+                     doc="hold: the heading-and-altitude hold of [hold]; mission: fly the flight controller's "
+                     "mission with NPFG ([npfg]) and TECS ([tecs])")
+    airspeed_mps: float = param(12.0, lo=3.0, hi=100.0, unit="m/s", doc="airspeed target on every mission leg")
+    acceptance_radius_m: float = param(10.0, lo=0.5, hi=1000.0, unit="m",
+                                       doc="waypoint acceptance radius when the item gives none")
+    loiter_radius_m: float = param(40.0, lo=5.0, hi=5000.0, unit="m", doc="loiter radius when the item gives none, "
+                                   "at the end of the mission and after return to launch")
+    rtl_alt_rel_m: float = param(100.0, lo=0.0, hi=5000.0, unit="m", doc="return-to-launch altitude above home")
+    loiter_capture_m: float = param(10.0, lo=0.5, hi=1000.0, unit="m",
+                                    doc="within this of the circle a loiter counts as reached (turns and time "
+                                    "counted from then)")
+
+
+@dataclass(frozen=True, slots=True)
+class NpfgConfig:
+    """Nonlinear path following (Stastny & Siegwart 2019; PX4 src/lib/npfg defaults)."""
+
+    period_s: float = param(10.0, lo=1.0, hi=60.0, unit="s", doc="period of the track-error response (NPFG_PERIOD)")
+    damping: float = param(0.7071, lo=0.1, hi=2.0, doc="damping of the track-error response (NPFG_DAMPING)")
+    roll_time_const_s: float = param(0.5, lo=0.0, hi=5.0, unit="s", doc="the flight controller's roll loop; "
+                                     "the period is raised to at least 4 pi damping x this (0 = no bound)")
+    max_bank_rad: float = param(math.radians(35.0), key="max_bank_deg", scale=DEG_TO_RAD, lo=5.0, hi=60.0,
+                                unit="deg")
+    airspeed_buffer_mps: float = param(1.5, lo=0.1, hi=10.0, unit="m/s",
+                                       doc="bearing feasibility fades to 0 over this margin of airspeed over wind")
+    min_ground_speed_mps: float = param(2.0, lo=0.1, hi=20.0, unit="m/s",
+                                        doc="floor under the ground speed in the track-error bound")
+
+
+@dataclass(frozen=True, slots=True)
+class TecsConfig:
+    """Total energy control (ArduPilot AP_TECS, PX4 src/lib/tecs). Energies are per unit weight (metres), so their
+    rates are in m/s and one configuration fits aircraft of any size: pitch is an energy-balance rate over airspeed
+    (a flight-path angle), throttle an energy rate over the throttle's energy-rate range (climb_max + sink_min)."""
+
+    time_const_s: float = param(5.0, lo=1.0, hi=30.0, unit="s", doc="height error time constant (TECS_TIME_CONST)")
+    speed_time_const_s: float = param(2.5, lo=0.5, hi=30.0, unit="s", doc="airspeed error time constant")
+    speed_weight: float = param(1.0, lo=0.0, hi=2.0, doc="0 flies height with pitch, 2 airspeed with pitch "
+                                "(TECS_SPDWEIGHT)")
+    climb_max_mps: float = param(5.0, lo=0.5, hi=30.0, unit="m/s", doc="climb at full throttle and the target "
+                                 "airspeed (TECS_CLMB_MAX)")
+    sink_min_mps: float = param(2.0, lo=0.1, hi=20.0, unit="m/s", doc="sink at idle throttle (TECS_SINK_MIN)")
+    sink_max_mps: float = param(5.0, lo=0.5, hi=30.0, unit="m/s", doc="largest sink demanded (TECS_SINK_MAX)")
+    vert_accel_max_mps2: float = param(3.0, lo=0.1, hi=20.0, unit="m/s^2",
+                                       doc="rate limit of the climb-rate demand (TECS_VERT_ACC 7 on ArduPilot)")
+    speed_accel_max_mps2: float = param(2.0, lo=0.1, hi=20.0, unit="m/s^2", doc="largest airspeed rate demanded")
+    throttle_trim: float = param(0.5, lo=0.0, hi=1.0, doc="throttle in level flight at the target airspeed")
+    throttle_min: float = param(0.0, lo=0.0, hi=1.0)
+    throttle_max: float = param(1.0, lo=0.0, hi=1.0)
+    throttle_damping: float = param(0.5, lo=0.0, hi=5.0, doc="energy-rate error to throttle (x the throttle's "
+                                    "energy-rate range; TECS_THR_DAMP)")
+    throttle_integral_per_s: float = param(0.3, lo=0.0, hi=5.0, unit="1/s", doc="integral of the energy-rate "
+                                           "error (an energy error) to throttle (TECS_INTEG_GAIN)")
+    pitch_damping: float = param(0.3, lo=0.0, hi=5.0, doc="energy-balance-rate error to flight-path angle")
+    pitch_integral_per_s: float = param(0.2, lo=0.0, hi=5.0, unit="1/s", doc="integral of the energy-balance-rate "
+                                        "error (an energy-balance error) to flight-path angle")
+    pitch_min_rad: float = param(math.radians(-15.0), key="pitch_min_deg", scale=DEG_TO_RAD, lo=-45.0, hi=0.0,
+                                 unit="deg")
+    pitch_max_rad: float = param(math.radians(15.0), key="pitch_max_deg", scale=DEG_TO_RAD, lo=0.0, hi=45.0,
+                                 unit="deg")
+    induced_drag_ratio: float = param(0.05, lo=0.0, hi=0.5, doc="induced drag over lift at the target airspeed: "
+                                      "a bank phi costs (1/cos^2 phi - 1) x this x airspeed of energy rate "
+                                      "(ArduPilot's TECS_RLL2THR in our units)")
+    underspeed_ratio: float = param(0.8, lo=0.3, hi=1.0, doc="below this share of the target airspeed: underspeed "
+                                    "protection (full throttle, pitch flies airspeed)")
+    speed_filter_s: float = param(0.5, lo=0.05, hi=5.0, unit="s", doc="low-pass of the airspeed rate estimate")
+
+
+@dataclass(frozen=True, slots=True)
 class TrackerConfig:
     """A trajectory tracker on the GPS fixes, beside the navigation estimate (seed 2's filters)."""
 
@@ -248,6 +321,9 @@ class CompanionConfig:
     paths: PathsConfig = field(default_factory=PathsConfig)
     nav: NavConfig = field(default_factory=NavConfig)
     record: RecordConfig = field(default_factory=RecordConfig)
+    guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
+    npfg: NpfgConfig = field(default_factory=NpfgConfig)
+    tecs: TecsConfig = field(default_factory=TecsConfig)
 
 
 SECTIONS: dict[str, type[Any]] = {
@@ -262,6 +338,9 @@ SECTIONS: dict[str, type[Any]] = {
     "paths": PathsConfig,
     "nav": NavConfig,
     "record": RecordConfig,
+    "guidance": GuidanceConfig,
+    "npfg": NpfgConfig,
+    "tecs": TecsConfig,
 }
 
 
@@ -294,6 +373,13 @@ def check_related(config: CompanionConfig, source: str = "<config>") -> None:
     if not hold.pitch_min_rad < hold.pitch_max_rad:
         raise ConfigError(f"{source}: hold.pitch_min_deg must be below hold.pitch_max_deg (both "
                           f"{hold.pitch_max_rad / DEG_TO_RAD:g})")
+    tecs = config.tecs
+    if not tecs.pitch_min_rad < tecs.pitch_max_rad:
+        raise ConfigError(f"{source}: tecs.pitch_min_deg must be below tecs.pitch_max_deg (both "
+                          f"{tecs.pitch_max_rad / DEG_TO_RAD:g})")
+    if not tecs.throttle_min <= tecs.throttle_trim <= tecs.throttle_max or tecs.throttle_min >= tecs.throttle_max:
+        raise ConfigError(f"{source}: tecs.throttle_trim = {tecs.throttle_trim:g} must lie in [tecs.throttle_min, "
+                          f"tecs.throttle_max] = [{tecs.throttle_min:g}, {tecs.throttle_max:g}] (min below max)")
     if link.fc_component_id and not link.fc_system_id:
         raise ConfigError(f"{source}: link.fc_component_id = {link.fc_component_id} needs link.fc_system_id too "
                           "(0 = the first autopilot heard)")

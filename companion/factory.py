@@ -9,6 +9,8 @@ from __future__ import annotations
 from companion.config import CompanionConfig
 from companion.core import CompanionCore
 from companion.engage import Engagement
+from companion.guidance import Guidance
+from companion.guidance.follow import MissionGuidance
 from companion.guidance.hold import HeadingAltitudeHold
 from companion.nav import Estimator
 from companion.nav.gps_tracker import GpsTracker
@@ -27,9 +29,12 @@ def build_core(config: CompanionConfig) -> CompanionCore:
     )
     if config.nav.estimator == "ins_ekf":
         estimator = InsEkf(config.nav, max_airspeed_age_s=control.max_airspeed_age_s)
+    guidance: Guidance = HeadingAltitudeHold(config.hold)
+    if config.guidance.law == "mission":
+        guidance = MissionGuidance(config.guidance, config.npfg, config.tecs)
     return CompanionCore(
         estimator=estimator,
-        guidance=HeadingAltitudeHold(config.hold),
+        guidance=guidance,
         engagement=Engagement(control.request_guided,
                               hold_stream=control.profile is Profile.PX4 and control.offboard_hold),
         schedule=SetpointSchedule(control.setpoint_rate_hz),
