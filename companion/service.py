@@ -33,6 +33,7 @@ from companion.guidance.hold import HeadingAltitudeHold
 from companion.mavlink import encode
 from companion.mavlink.decode import Decoder
 from companion.mavlink.link import Link, LinkState, Speaker
+from companion.mavlink.mission_client import MissionClient
 from companion.mavlink.modes import external_control_mode
 from companion.mavlink.services import TimeSyncResponder
 from companion.mavlink.signing import Signing, SigningConfig
@@ -48,7 +49,9 @@ from companion.types import (
     FcReboot,
     GpsFix,
     HoldTarget,
+    MissionUpdate,
     ModeRequest,
+    Profile,
     Sample,
     TrackEstimate,
 )
@@ -154,6 +157,10 @@ class CompanionService:
         )
         self.timesync = TimeSyncResponder(self.link.send, clock)
         self.link.services.append(self.timesync)
+        self.missions = MissionClient(self.link.send, system_id=link_cfg.system_id,
+                                      component_id=link_cfg.component_id,
+                                      home_in_list=config.control.profile is Profile.ARDUPLANE)
+        self.link.services.append(self.missions)
         self.decoder = Decoder()
         self.core = build_core(config)
         if sink is None and config.record.dir:
@@ -217,6 +224,10 @@ class CompanionService:
             if self._nmea is not None and isinstance(sample, GpsFix):
                 continue  # the attached NMEA receiver is the GPS in use
             self._run_core(sample)
+        for sample in self.missions.take(self.decoder.fc_time_us):  # what the mission client made of it
+            if isinstance(sample, MissionUpdate) and sample.mission is None and self.missions.errors:
+                self._announce(Severity.WARNING, f"mission refused: {self.missions.errors[0]}")
+            self._run_core(sample)
 
     def _run_core(self, sample: Sample) -> None:
         """One sample through the core and onto the link; a failure is counted and the loop goes on."""
@@ -228,6 +239,8 @@ class CompanionService:
                 self._send_setpoint(result.setpoint)
             if result.mode_request is not None:
                 self._request_mode(result.mode_request)
+            if result.mission_seq is not None:
+                self.missions.set_current(result.mission_seq)  # the FC, back in AUTO, continues from there
             if result.track is not None:
                 self.stats.track_estimates += 1
                 self.stats.last_track = result.track
@@ -320,6 +333,7 @@ class CompanionService:
             "setpoints_sent": self.stats.setpoints_sent,
             "mode_requests": self.stats.mode_requests,
             "timesync_replies": self.timesync.replies,
+            "mission": self.missions.summary(),
             "track_estimates": self.stats.track_estimates,
             "last_track": None if self.stats.last_track is None else dataclasses.asdict(self.stats.last_track),
             "fc_reboots": self.decoder.reboots,

@@ -11,10 +11,8 @@ import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:
-    from companion.guidance.mission import Mission
+from companion.guidance.mission import Mission  # pure data; companion.guidance imports nothing from here at run time
 
 Vec3 = tuple[float, float, float]
 

@@ -7,9 +7,10 @@ and parameters; :func:`companion.factory.build_core` builds it from the configur
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
-from companion.types import GuidanceOutput, NavState, Sample
+if TYPE_CHECKING:  # companion.types imports companion.guidance.mission: no import of it here at run time
+    from companion.types import GuidanceOutput, NavState, Sample
 
 
 class Guidance(Protocol):

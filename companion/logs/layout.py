@@ -33,6 +33,8 @@ from companion.types import (
     FcStatus,
     GpsFix,
     ImuSample,
+    MissionCurrent,
+    MissionUpdate,
     ModeRequest,
     NavState,
     Sample,
@@ -55,6 +57,8 @@ SAMPLE_TOPICS: dict[type, str] = {
     FcAttitude: "/fc/attitude",
     FcPosition: "/fc/position",
     FcReboot: "/fc/reboot",
+    MissionUpdate: "/mission/update",
+    MissionCurrent: "/mission/current",
 }
 NAV, SETPOINT, MODE_REQUEST, ENGAGEMENT, TRACK, DIAGNOSTICS = (
     "/nav/estimate", "/guidance/setpoint", "/guidance/mode_request", "/engagement", "/nav/track", "/diagnostics")

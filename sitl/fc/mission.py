@@ -24,46 +24,20 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from companion.mavlink.mission_items import WireItem, item_from_message
+
+MissionItem = WireItem  # one stored item, as MISSION_ITEM_INT carries it (the companion's type: one definition)
+__all__ = ["MissionItem", "MissionProtocol", "item_from_message", "waypoint", "with_position"]
+
 ITEM_TIMEOUT_S = 1.5  # the protocol's default item timeout
 MAX_RETRIES = 5
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
-
-
-@dataclass(frozen=True, slots=True)
-class MissionItem:
-    """One stored item, as MISSION_ITEM_INT carries it (lat/lon in degE7 for global frames)."""
-
-    command: int
-    frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
-    params: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-    x: int = 0
-    y: int = 0
-    z: float = 0.0
-    autocontinue: int = 1
-
-    @property
-    def lat_deg(self) -> float:
-        return self.x / 1e7
-
-    @property
-    def lon_deg(self) -> float:
-        return self.y / 1e7
 
 
 def waypoint(lat_deg: float, lon_deg: float, alt_m: float,
              frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT) -> MissionItem:
     return MissionItem(mavlink.MAV_CMD_NAV_WAYPOINT, frame, (0.0, 0.0, 0.0, 0.0), round(lat_deg * 1e7),
                        round(lon_deg * 1e7), alt_m)
-
-
-def item_from_message(msg: Any) -> MissionItem:
-    """A MISSION_ITEM_INT or MISSION_ITEM as stored (MISSION_ITEM's float degrees made degE7)."""
-    if msg.get_type() == "MISSION_ITEM":
-        x, y = round(msg.x * 1e7), round(msg.y * 1e7)
-    else:
-        x, y = int(msg.x), int(msg.y)
-    return MissionItem(int(msg.command), int(msg.frame), (msg.param1, msg.param2, msg.param3, msg.param4), x, y,
-                       float(msg.z), int(msg.autocontinue))
 
 
 @dataclass(slots=True)
