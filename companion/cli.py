@@ -150,8 +150,10 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("file", help="the daemon's TOML configuration")
     check.set_defaults(func=_config_check)
     from companion.logs.cli import add_log_commands
+    from companion.mission_cli import add_mission_commands
 
     add_log_commands(sub)
+    add_mission_commands(sub)
     return parser
 
 

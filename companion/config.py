@@ -75,6 +75,16 @@ class ControlConfig:
     offboard_hold: bool = param(True, doc="PX4 only: while armed and healthy outside OFFBOARD, stream hold-what-you-"
                                 "have setpoints (current attitude and throttle) so OFFBOARD can be entered; "
                                 "request_guided asks after 1 s of it")
+    engage_max_input_age_s: float = param(0.5, lo=0.05, hi=5.0, unit="s",
+                                          doc="engagement: the estimate's clock sample (and the estimate) older "
+                                          "than this, on the flight controller's clock: stop sending setpoints; GPS "
+                                          "and air data count as the estimator uses them (its health)")
+    on_stop: str = param("none", choices=("none", "loiter", "rtl"),
+                         doc="when the companion stops controlling for a reason of its own (stale inputs, unhealthy "
+                         "estimate, no valid mission) while still in its mode: also ask the FC for LOITER or RTL; "
+                         "never after the pilot has left our mode")
+    mission_floor_m: float = param(30.0, lo=-1000.0, hi=10000.0, unit="m",
+                                   doc="mission check: items below this height above home are refused")
 
 
 @dataclass(frozen=True, slots=True)

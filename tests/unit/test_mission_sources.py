@@ -1,0 +1,180 @@
+"""Mission sources (.plan, QGC WPL 110, a downloaded MISSION_ITEM_INT list) -> Mission, the checks, and
+`companion mission check`."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from companion.cli import main
+from companion.errors import ConfigError
+from companion.guidance.mission import AltFrame, Home, MissionCommand
+from companion.guidance.mission_check import distance_course, legs, problems, turn_radius_m
+from companion.mavlink.mission_items import WireItem, from_wire_list, parse_plan, parse_wpl, to_mission
+
+LAT, LON = 47.397742, 8.545594
+REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+
+
+def simple(cmd: int, lat: float, lon: float, alt: float, p1: float = 0.0, p2: float = 0.0, p3: float = 0.0,
+           frame: int = REL) -> dict[str, Any]:
+    return {"type": "SimpleItem", "command": cmd, "frame": frame, "params": [p1, p2, p3, None, lat, lon, alt],
+            "autoContinue": True, "doJumpId": 1}
+
+
+def plan(items: list[dict[str, Any]], home: list[float] | None = None) -> str:
+    return json.dumps({"fileType": "Plan", "version": 1, "mission": {
+        "items": items, "plannedHomePosition": home or [LAT, LON, 488.0], "version": 2}})
+
+
+# 1 km north, then 1 km east, a 3-turn loiter, RTL; a DO_CHANGE_SPEED between
+PLAN = plan([
+    simple(16, LAT + 0.008993, LON, 100.0, p2=15.0),
+    simple(178, 0.0, 0.0, 0.0, 1.0, 14.0, -1.0, frame=mavlink.MAV_FRAME_MISSION),
+    simple(16, LAT + 0.008993, LON + 0.013312, 120.0),
+    simple(18, LAT, LON + 0.013312, 120.0, p1=3.0, p3=-80.0),
+    simple(20, 0.0, 0.0, 0.0),
+])
+
+
+def test_a_plan_becomes_the_mission_guidance_flies() -> None:
+    f = parse_plan(PLAN, "t.plan")
+    assert f.planned_home == Home(LAT, LON, 488.0)
+    conv = to_mission(enumerate(f.items, start=1), f.planned_home, "t.plan")
+    assert conv.errors == ()
+    assert conv.ignored == ("item 2 (MAV_CMD_DO_CHANGE_SPEED): not a navigation command, ignored",)
+    m = conv.mission
+    assert m is not None and [i.seq for i in m.items] == [1, 3, 4, 5]
+    wp, _, loiter, rtl = m.items
+    assert wp.command is MissionCommand.WAYPOINT and wp.acceptance_radius_m == 15.0
+    assert wp.alt_frame is AltFrame.RELATIVE_HOME and wp.alt_msl_m(m.home) == pytest.approx(588.0)
+    assert loiter.command is MissionCommand.LOITER_TURNS and loiter.loiter_turns == 3.0
+    assert loiter.loiter_radius_m == 80.0 and loiter.clockwise is False  # negative radius: counter-clockwise
+    assert rtl.command is MissionCommand.RETURN_TO_LAUNCH
+    got = legs(m)
+    assert [(leg.from_seq, leg.to_seq) for leg in got] == [(None, 1), (1, 3), (3, 4), (4, 5)]
+    assert got[0].distance_m == pytest.approx(1000.0, rel=2e-3)
+    assert math.degrees(got[0].course_rad) == pytest.approx(0.0, abs=0.01)
+    assert got[1].distance_m == pytest.approx(1000.0, rel=3e-3)
+    assert math.degrees(got[1].course_rad) == pytest.approx(90.0, abs=0.1)
+    assert got[1].alt_change_m == pytest.approx(20.0)
+    assert math.degrees(got[2].course_rad) == pytest.approx(180.0, abs=0.01)
+    assert got[3].distance_m == pytest.approx(1000.0, rel=3e-3)  # back to home
+    assert problems(m, turn_radius_m=turn_radius_m(14.0, math.radians(30)), floor_m=30.0) == []
+
+
+def test_complex_items_are_refused_naming_the_item() -> None:
+    bad = plan([simple(16, LAT, LON, 100.0), {"type": "ComplexItem", "complexItemType": "survey"}])
+    with pytest.raises(ConfigError, match=r"t.plan: mission item 1 is a 'survey' \(a ComplexItem\)"):
+        parse_plan(bad, "t.plan")
+
+
+WPL = """QGC WPL 110
+0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488.0\t1
+1\t0\t3\t16\t0\t0\t0\t0\t47.400000\t8.545594\t100.0\t1
+2\t0\t0\t17\t0\t0\t60\t0\t47.400000\t8.550000\t600.0\t1
+"""
+
+
+def test_a_wpl_file_home_first_then_the_mission() -> None:
+    f = parse_wpl(WPL, "t.txt")
+    assert f.planned_home == Home(47.397742, 8.545594, 488.0)
+    conv = to_mission(enumerate(f.items, start=1), f.planned_home, "t.txt")
+    m = conv.mission
+    assert m is not None and [i.command for i in m.items] == [MissionCommand.WAYPOINT, MissionCommand.LOITER_UNLIMITED]
+    assert m.items[1].alt_frame is AltFrame.AMSL and m.items[1].loiter_radius_m == 60.0 and m.items[1].clockwise
+    with pytest.raises(ConfigError, match=r"t.txt:3: expected 12 fields, got 11"):
+        parse_wpl(WPL.replace("\t1\n2", "\n2"), "t.txt")
+    with pytest.raises(ConfigError, match="not a QGC WPL 110 file"):
+        parse_wpl("QGC WPL 120\n", "t.txt")
+
+
+def wire(cmd: int, lat: float, lon: float, alt: float, frame: int = REL, p: tuple[float, ...] = (0, 0, 0, 0)
+         ) -> WireItem:
+    return WireItem(cmd, frame, (float(p[0]), float(p[1]), float(p[2]), float(p[3])), round(lat * 1e7),
+                    round(lon * 1e7), alt)
+
+
+def test_a_downloaded_list_arduplane_item_0_is_home_px4_takes_home_position() -> None:
+    home0 = wire(16, LAT, LON, 488.0, mavlink.MAV_FRAME_GLOBAL)
+    wp = wire(16, LAT + 0.01, LON, 100.0)
+    ap = from_wire_list([home0, wp], home_in_list=True, home=None, source="fc")
+    assert ap.mission is not None and ap.mission.home == Home(LAT, LON, 488.0) and ap.mission.items[0].seq == 1
+    px4 = from_wire_list([wp], home_in_list=False, home=None, source="fc")
+    assert px4.mission is None
+    assert px4.errors == ("items 0: altitude relative to home, and no home is known",)
+    px4 = from_wire_list([wp], home_in_list=False, home=Home(LAT, LON, 500.0), source="fc")
+    assert px4.mission is not None and px4.mission.items[0].seq == 0
+    assert px4.mission.items[0].alt_msl_m(px4.mission.home) == pytest.approx(600.0)
+
+
+def test_validation_names_item_and_field() -> None:
+    items = [
+        wire(16, LAT + 0.01, LON, 100.0),
+        wire(21, LAT, LON, 0.0),  # NAV_LAND: navigation, not flown
+        wire(16, LAT, LON, 100.0, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT),
+        wire(16, 0.0, 0.0, 100.0),
+        wire(30000, LAT, LON, 100.0),
+        wire(18, LAT, LON, 100.0, p=(0, 0, 50, 0)),
+    ]
+    conv = to_mission(enumerate(items, start=1), Home(LAT, LON, 488.0), "t")
+    assert conv.mission is None
+    assert conv.errors[0].startswith("item 2 (MAV_CMD_NAV_LAND): command: navigation command not supported")
+    assert conv.errors[1:] == (
+        "item 3 (MAV_CMD_NAV_WAYPOINT): frame: MAV_FRAME_GLOBAL_TERRAIN_ALT not supported (AMSL or relative to "
+        "home only)",
+        "item 4 (MAV_CMD_NAV_WAYPOINT): lat/lon: 0/0 (no position)",
+        "item 5 (command 30000): command: unknown command 30000",
+        "item 6 (MAV_CMD_NAV_LOITER_TURNS): param1 (turns): 0, expected > 0",
+    )
+    assert to_mission((), None, "t").errors == ("empty mission: no navigation item",)
+
+
+def test_short_legs_low_altitudes_and_tight_loiters_are_problems() -> None:
+    r = turn_radius_m(12.0, math.radians(30.0))
+    assert r == pytest.approx(12.0**2 / (9.80665 * math.tan(math.radians(30.0))))  # 25.4 m
+    d, _ = distance_course(LAT, LON, LAT + 0.0004, LON)
+    assert d == pytest.approx(44.5, abs=0.2)
+    items = [wire(16, LAT + 0.01, LON, 100.0), wire(16, LAT + 0.0104, LON, 10.0),
+             wire(17, LAT, LON, 100.0, p=(0, 0, 20, 0)), wire(16, LAT, LON + 0.01, 700.0, mavlink.MAV_FRAME_GLOBAL)]
+    m = to_mission(enumerate(items, start=1), Home(LAT, LON, 488.0), "t").mission
+    assert m is not None
+    assert problems(m, turn_radius_m=r, floor_m=30.0) == [
+        f"item 2: position: the leg from item 1 is {d:.1f} m, shorter than two turn radii ({2 * r:.1f} m)",
+        "item 2: altitude: 10.0 m above home, below the floor of 30.0 m",
+        f"item 3: loiter radius: 20.0 m, below the turn radius ({r:.1f} m)",
+    ]
+    # an AMSL item is checked through home: 700 - 488 = 212 m above home, fine; without home it cannot be
+    no_home = to_mission([(4, items[3])], None, "t").mission
+    assert no_home is not None
+    assert problems(no_home, turn_radius_m=r, floor_m=30.0) == [
+        "item 4: altitude: 700.0 m AMSL cannot be checked against the floor (30.0 m above home): no home is known"]
+
+
+def test_cli_mission_check_prints_legs_and_exits_0_1_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    good = tmp_path / "good.plan"
+    good.write_text(PLAN)
+    assert main(["mission", "check", str(good), "--airspeed", "14", "--max-bank", "30"]) == 0
+    out = capsys.readouterr().out
+    assert "turn radius 34.6 m (airspeed 14 m/s, bank 30 deg), floor 30.0 m above home" in out
+    assert "   2     1     3      1001.8        90.0         +20.0" in out
+    assert "warning: item 2 (MAV_CMD_DO_CHANGE_SPEED): not a navigation command, ignored" in out
+    assert out.rstrip().endswith("OK")
+    assert main(["mission", "check", str(good), "--floor", "110"]) == 1
+    out = capsys.readouterr().out
+    assert "problem: item 1: altitude: 100.0 m above home, below the floor of 110.0 m" in out
+    assert out.rstrip().endswith("1 problem")
+    wpl = tmp_path / "m.waypoints"
+    wpl.write_text(WPL)
+    assert main(["mission", "check", str(wpl)]) == 0
+    bad = tmp_path / "bad.plan"
+    bad.write_text("{")
+    assert main(["mission", "check", str(bad)]) == 2
+    assert "bad.plan: not a QGC .plan file" in capsys.readouterr().err
+    assert main(["mission", "check", str(tmp_path / "missing.plan")]) == 2
+    assert main(["mission", "check", str(good), "--airspeed", "0"]) == 2
