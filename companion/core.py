@@ -23,6 +23,7 @@ from companion.types import (
     AttitudeSetpoint,
     EngageEvent,
     EngageState,
+    FcAttitude,
     FcReboot,
     FcStatus,
     GpsFix,
@@ -80,13 +81,17 @@ class CompanionCore:
         self.guidance.observe(sample)
         if isinstance(sample, AirData):
             self.engage.on_air_data(sample)
-        if isinstance(sample, GpsFix):
-            return StepResult(sample.time_us, track=self._track(sample))
+        if isinstance(sample, FcAttitude):
+            self.engage.on_attitude(sample)
         if isinstance(sample, FcStatus):
             self.engage.on_status(sample)
-            return StepResult(sample.time_us)
-        if not isinstance(sample, self.nav.clock_sample):
-            return StepResult(sample.time_us)
+        if isinstance(sample, GpsFix) or not isinstance(sample, self.nav.clock_sample):
+            # between clock samples: stop at once if they have stopped coming (nothing is sent until they resume)
+            stopped = self.engage.check(sample.time_us) if sample.time_us > 0 else []
+            if stopped:
+                self._stop_steering()
+            track = self._track(sample) if isinstance(sample, GpsFix) else None
+            return self._result(sample.time_us, stopped, track=track)
         t = sample.time_us
         if not self.schedule.due(t):
             return StepResult(t)
@@ -116,9 +121,24 @@ class CompanionCore:
             setpoint = self.engage.hold_setpoint(t, nav)  # PX4's proof of life: hold what you have, no steering
         self._steering = self.engage.state is EngageState.CONTROLLING and setpoint is not None
         self.last_setpoint = setpoint
+        self.engage.on_setpoint(setpoint)
         return StepResult(t, nav=nav, setpoint=setpoint, mode_request=mode_request, events=tuple(events),
                           diagnostics=MappingProxyType(diagnostics) if diagnostics else EMPTY_DIAGNOSTICS,
                           mission_seq=mission_seq)
+
+    def _stop_steering(self) -> None:
+        self._steering = False
+        self.last_setpoint = None
+        self.engage.on_setpoint(None)
+
+    @staticmethod
+    def _result(time_us: int, outs: list[EngageEvent | ModeRequest], track: TrackEstimate | None = None
+                ) -> StepResult:
+        if not outs:
+            return StepResult(time_us, track=track)
+        mode_request = next((o for o in outs if isinstance(o, ModeRequest)), None)
+        events = tuple(o for o in outs if isinstance(o, EngageEvent))
+        return StepResult(time_us, mode_request=mode_request, events=events, track=track)
 
     def _track(self, fix: GpsFix) -> TrackEstimate | None:
         origin = self._origin

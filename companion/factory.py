@@ -15,7 +15,7 @@ from companion.nav.gps_tracker import GpsTracker
 from companion.nav.ins_ekf import InsEkf
 from companion.nav.passthrough import PassThroughEstimator
 from companion.schedule import SetpointSchedule
-from companion.types import Profile, TrackerKind
+from companion.types import Profile, RequestedMode, TrackerKind
 
 
 def build_core(config: CompanionConfig) -> CompanionCore:
@@ -31,7 +31,9 @@ def build_core(config: CompanionConfig) -> CompanionCore:
         estimator=estimator,
         guidance=HeadingAltitudeHold(config.hold),
         engagement=Engagement(control.request_guided,
-                              hold_stream=control.profile is Profile.PX4 and control.offboard_hold),
+                              hold_stream=control.profile is Profile.PX4 and control.offboard_hold,
+                              max_input_age_us=round(control.engage_max_input_age_s * 1e6),
+                              on_stop=None if control.on_stop == "none" else RequestedMode(control.on_stop)),
         schedule=SetpointSchedule(control.setpoint_rate_hz),
         tracker=None if tracker.kind is TrackerKind.NONE else GpsTracker(
             tracker.kind, tracker.accel_sigma_mps2, tracker.pos_sigma_m, tracker.vel_sigma_mps),

@@ -34,7 +34,7 @@ from companion.mavlink import encode
 from companion.mavlink.decode import Decoder
 from companion.mavlink.link import Link, LinkState, Speaker
 from companion.mavlink.mission_client import MissionClient
-from companion.mavlink.modes import external_control_mode
+from companion.mavlink.modes import requested_mode
 from companion.mavlink.services import TimeSyncResponder
 from companion.mavlink.signing import Signing, SigningConfig
 from companion.mavlink.streams import PLANS, plan_rates
@@ -52,6 +52,7 @@ from companion.types import (
     MissionUpdate,
     ModeRequest,
     Profile,
+    RequestedMode,
     Sample,
     TrackEstimate,
 )
@@ -286,8 +287,12 @@ class CompanionService:
         target = self.link.target
         if target is None:
             return
-        mode = external_control_mode(self._profile)
-        log.info("asking the flight controller for its external-control mode (%d): %s", mode, req.reason)
+        mode = requested_mode(self._profile, req.mode)
+        if req.mode is RequestedMode.EXTERNAL:
+            log.info("asking the flight controller for its external-control mode (%d): %s", mode, req.reason)
+        else:
+            log.warning("asking the flight controller for %s (%d): %s", req.mode.value.upper(), mode, req.reason)
+            self._announce(Severity.WARNING, f"companion asks {req.mode.value.upper()}: {req.reason}")
         self.link.send(encode.set_mode(*target, mode, self._profile))
         self.stats.mode_requests += 1
 

@@ -263,12 +263,21 @@ class AttitudeSetpoint:
     thrust: float  # normalised 0..1
 
 
+class RequestedMode(enum.Enum):
+    """A mode the daemon may ask for: its own (GUIDED / OFFBOARD), or a fallback on stopping ([control] on_stop)."""
+
+    EXTERNAL = "external"
+    LOITER = "loiter"
+    RTL = "rtl"
+
+
 @dataclass(frozen=True, slots=True)
 class ModeRequest:
-    """Ask the flight controller to enter the mode that accepts external setpoints."""
+    """Ask the flight controller to enter a mode: the one that accepts external setpoints, or a fallback."""
 
     time_us: int
     reason: str
+    mode: RequestedMode = RequestedMode.EXTERNAL
 
 
 class EngageState(enum.Enum):

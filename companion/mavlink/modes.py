@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from companion.types import Autopilot, Profile
+from companion.types import Autopilot, Profile, RequestedMode
 
 # ArduPlane's Mode::Number (ArduPlane/mode.h).
 ARDUPLANE_MODES = {
@@ -42,3 +42,18 @@ EXTERNAL_CONTROL_MODES = {Profile.ARDUPLANE: ARDUPLANE_GUIDED, Profile.PX4: PX4_
 def external_control_mode(profile: Profile) -> int:
     """The custom_mode to request with MAV_CMD_DO_SET_MODE for a profile."""
     return EXTERNAL_CONTROL_MODES[profile]
+
+
+# The fallbacks the daemon may ask for when it stops ([control] on_stop): ArduPlane LOITER / RTL, PX4 AUTO.LOITER /
+# AUTO.RTL (main mode 4, sub modes 3 and 5).
+FALLBACK_MODES = {
+    Profile.ARDUPLANE: {RequestedMode.LOITER: 12, RequestedMode.RTL: 11},
+    Profile.PX4: {RequestedMode.LOITER: 4 << 16 | 3 << 24, RequestedMode.RTL: 4 << 16 | 5 << 24},
+}
+
+
+def requested_mode(profile: Profile, mode: RequestedMode) -> int:
+    """The custom_mode to request for a :class:`~companion.types.ModeRequest`'s mode."""
+    if mode is RequestedMode.EXTERNAL:
+        return external_control_mode(profile)
+    return FALLBACK_MODES[profile][mode]
