@@ -1,76 +1,289 @@
 #!/usr/bin/env python3
-"""Benchmarks, side by side in one run on this machine (medians over repeats):
+"""Every performance figure the project claims, measured side by side in one run on this machine.
 
-1. the SITL lockstep: speed factor (simulated s per wall s) of the heading-hold scenario, with the real daemon over
-   UDP and with the companion in process (``sitl run --in-process``);
-2. one predict + update of each seed-2 tracker (LKF, EKF, UKF) in both configurations, on the turn model.
+One row a figure: ours, the reference measured in the same run where there is one (filterpy, seed 2's
+configuration, pymavlink's decoder, the old framer, the pipeline without recording), the ratio, and the goal. Each
+section runs its own benchmark script (``scripts/bench_*.py``, ``scripts/footprint.py``) in a fresh process, so one
+section's imports and caches cannot flatter another's, and reads back the figures it writes as JSON.
 
-    python scripts/bench.py [--runs 5]
+    python scripts/bench.py [--quick] [--only ins,trackers,...] [--json OUT] [--markdown OUT]
+
+``--quick`` runs every section with short flights and few repeats (under a minute or two on an idle machine): CI
+runs it and fails on a crash, never on a timing. Without it the full run takes 15-30 minutes. Figures are medians
+over repeats (the spread is given where a section has one); the machine's load shows in them, so compare the
+ratios of one run, not figures of different runs. docs/performance.md holds the table of the last full run.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import statistics
+import os
+import platform
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
 from pathlib import Path
-
-import numpy as np
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # studies/ is not installed: it lives in the checkout
-
-from companion.nav.trackers import KINDS, make_tracker  # noqa: E402
-from studies import seed2  # noqa: E402
+SCRIPTS = ROOT / "scripts"
 
 
-def sitl_speed(runs: int, in_process: bool = False) -> list[float]:
-    factors = []
+@dataclass(frozen=True)
+class Row:
+    section: str
+    figure: str
+    ours: float | None
+    unit: str
+    reference: float | None = None
+    reference_name: str = ""
+    goal: str = ""
+    met: bool | None = None  # None: no goal, or nothing to judge it by
+    spread: str = ""  # e.g. "min..max" over the repeats
+    higher_is_better: bool = False  # rates and speed factors; times, sizes and shares are better lower
+
+    @property
+    def ratio(self) -> float | None:
+        """How many times better ours is than the reference (> 1: better; < 1: worse)."""
+        if self.ours is None or self.reference is None or self.ours == 0 or self.reference == 0:
+            return None
+        return self.ours / self.reference if self.higher_is_better else self.reference / self.ours
+
+
+def run_json(script: str, args: list[str], timeout_s: float) -> dict[str, Any]:
+    """Run one benchmark script in its own process with ``--json FILE`` and return what it wrote."""
     with tempfile.TemporaryDirectory() as tmp:
-        for i in range(runs):
-            out = Path(tmp) / f"r{i}"
-            subprocess.run([sys.executable, "-m", "sitl", "run", str(ROOT / "sitl/scenarios/heading-hold.toml"),
-                            "--out", str(out), *(["--in-process"] if in_process else [])], check=True,
-                           capture_output=True)
-            factors.append(json.loads((out / "metrics.json").read_text())["speed_factor"])
-    return factors
+        out = Path(tmp) / "out.json"
+        cmd = [sys.executable, str(SCRIPTS / script), *args, "--json", str(out)]
+        proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=timeout_s, cwd=ROOT)
+        if proc.returncode != 0 or not out.exists():
+            raise RuntimeError(f"{' '.join(cmd)} failed (exit {proc.returncode}):\n{proc.stderr[-3000:]}")
+        data: dict[str, Any] = json.loads(out.read_text(encoding="utf-8"))
+        return data
 
 
-def tracker_step_us(config: str, kind: str, steps: int = 150) -> float:
-    sc = seed2.SCENARIOS["turn"]
-    truth = seed2.simulate_truth(sc)
-    x0 = seed2.true_layout_state(sc, truth.state[0])
-    model = seed2.seed_model(sc, truth) if config == "seed" else seed2.our_model(sc, truth, x0)
-    opts = seed2.ukf_options(config, 4) if kind == "ukf" else {}
-    z = seed2.measurements(sc, truth, np.random.default_rng(0))
-    tracker = make_tracker(kind, model, x0, np.eye(4), **opts)
-    times = []
-    for k in range(1, steps):
-        u = truth.inputs(k - 0.5) if config == "ours" else truth.inputs(k - 1.0)
-        t0 = time.perf_counter()
-        tracker.step(z[k], u, 1.0)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1e6
+def _le(value: float | None, goal: float) -> bool | None:
+    return None if value is None else value <= goal
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", type=int, default=5)
-    args = parser.parse_args()
-    for in_process, how in ((False, "real daemon over UDP"), (True, "companion in process")):
-        factors = sitl_speed(args.runs, in_process)
-        print(f"SITL heading-hold (120 s simulated, 50 Hz loop, {how}), {args.runs} runs: speed factor "
-              f"median {statistics.median(factors):.1f}x (min {min(factors):.1f}, max {max(factors):.1f})")
-    print("\n| tracker, turn model (4 states, 4 measurements) | seed config (us/step) | ours (us/step) | ours/seed |")
-    print("| --- | ---: | ---: | ---: |")
-    for kind in KINDS:
-        s, o = tracker_step_us("seed", kind), tracker_step_us("ours", kind)
-        print(f"| {kind.upper()} | {s:.0f} | {o:.0f} | {o / s:.1f} |")
+def _ge(value: float | None, goal: float) -> bool | None:
+    return None if value is None else value >= goal
+
+
+# -- sections ------------------------------------------------------------------------------------------------------
+def ins_rows(quick: bool) -> list[Row]:
+    d = run_json("bench_ins.py", ["--steps", "300" if quick else "3000"], 900)
+    fast = d.get("numba") or d["plain numpy"]
+    path = "numba" if d.get("numba") else "plain numpy"
+    ref = d["filterpy"]
+    rows = []
+    for name, key, goal_us in (("IMU predict", "IMU predict", 10.0), ("GPS update", "GPS update", 20.0),
+                               ("airspeed update", "airspeed update", None)):
+        ours, fp = fast.get(key), ref.get(key)
+        goal = f"<= {goal_us:.0f} us, >= 10x filterpy" if goal_us else ""
+        met = None
+        if goal_us is not None and ours is not None:
+            met = ours <= goal_us and (fp is None or fp / ours >= 10.0)
+        rows.append(Row("INS filter", f"{name} ({path}, 18 error states)", ours, "us", fp, "filterpy EKF", goal,
+                        met))
+    share = d.get("core_share_250hz", {}).get(path)
+    if share is not None:
+        rows.append(Row("INS filter", f"share of one core at 250 Hz IMU ({path})", 100.0 * share, "%"))
+    return rows
+
+
+def tracker_rows(quick: bool) -> list[Row]:
+    d = run_json("bench_trackers.py", ["--steps", "60" if quick else "150"], 600)
+    return [Row("seed 2 trackers", f"{kind.upper()} step, turn model", v["ours_us"], "us", v["seed_us"],
+                "seed 2's configuration") for kind, v in d.items()]
+
+
+def framer_rows(quick: bool) -> list[Row]:
+    old_kb = 64 if quick else 256
+    d = run_json("bench_framer.py", ["--repeats", "1" if quick else "3", "--old-max-kb", str(old_kb)], 900)
+    rows = [Row("MAVLink in", "framer: valid frames per second (real stream, 997-byte chunks)",
+                d["frames_per_s_new"], "frames/s", d["frames_per_s_old"], "the old framer", higher_is_better=True),
+            Row("MAVLink in", "framer: worst case per byte over adversarial bursts of 64 KB to 1 MB",
+                d["worst_us_per_byte_new"], "us/B", d.get("worst_us_per_byte_old"),
+                f"the old framer, bursts <= {old_kb} KB", "linear: the same per byte at any burst size")]
+    if "decode_frames_per_s" in d:
+        rows.append(Row("MAVLink in", "decoder: frames to typed samples per second", d["decode_frames_per_s"],
+                        "frames/s", higher_is_better=True))
+    return rows
+
+
+def latency_rows(quick: bool) -> list[Row]:
+    """The daemon (INS filter + mission guidance) flying a mission over UDP: input on the wire to setpoint out."""
+    duration = 60.0 if quick else 600.0
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "sitl", "run", str(ROOT / "sitl/scenarios/mission-rectangle.toml"), "--out",
+               tmp, "--duration", str(duration), "--estimator", "ins_ekf", "--no-report"]
+        proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=3600, cwd=ROOT)
+        metrics_file = Path(tmp) / "metrics.json"
+        if not metrics_file.exists():
+            raise RuntimeError(f"{' '.join(cmd)} wrote no metrics (exit {proc.returncode}):\n{proc.stderr[-3000:]}")
+        m = json.loads(metrics_file.read_text(encoding="utf-8"))
+    c = m["control"]
+    what = f"setpoint latency, INS filter + mission guidance, {duration / 60:.0f} min flight over UDP"
+    rows = [Row("closed loop", f"{what}: p50", c.get("setpoint_latency_p50_ms"), "ms"),
+            Row("closed loop", f"{what}: p99", c.get("setpoint_latency_p99_ms"), "ms", goal="<= 2 ms",
+                met=_le(c.get("setpoint_latency_p99_ms"), 2.0)),
+            Row("closed loop", f"{what}: max", c.get("setpoint_latency_max_ms"), "ms"),
+            Row("closed loop", "setpoint rate (configured 25 Hz)", c.get("setpoint_rate_hz"), "Hz",
+                higher_is_better=True, goal="within 5 % of configured", met=None if c.get("setpoint_rate_hz") is None
+                else abs(c["setpoint_rate_hz"] - 25.0) <= 1.25)]
+    return rows
+
+
+def sitl_rows(quick: bool) -> list[Row]:
+    d = run_json("bench_sitl.py", ["--runs", "1" if quick else "3", "--duration", "20" if quick else "120",
+                                   "--no-profile"], 3600)
+    rows = []
+    goals = {("6-DOF", "udp"): 20.0, ("JSBSim", "udp"): 10.0, ("6-DOF", "direct"): 200.0}
+    for plant, by_how in d["speed"].items():
+        for how, v in by_how.items():
+            goal = goals.get((plant, how))
+            rows.append(Row("SITL speed", f"{plant}, {v['label']}", v["median"], "x real time",
+                            goal=f">= {goal:.0f}x" if goal else "", met=_ge(v["median"], goal) if goal else None,
+                            spread=f"{v['min']:.0f}..{v['max']:.0f}", higher_is_better=True))
+        step = d.get("step_us", {}).get(plant)
+        if step is not None:
+            rows.append(Row("SITL speed", f"{plant}: physics step", step, "us"))
+    return rows
+
+
+def recorder_rows(quick: bool) -> list[Row]:
+    args = ["--seconds", "20", "--runs", "1", "--daemon-seconds", "5"] if quick else \
+        ["--seconds", "120", "--runs", "3", "--daemon-seconds", "30"]
+    d = run_json("bench_recorder.py", args, 3600)
+    rows = [Row("recorder", "cost to the caller per record", d["caller_us_per_record"], "us")]
+    for prof in ("arduplane", "px4"):
+        p = d[prof]
+        label = "PX4 rates (250 Hz IMU)" if prof == "px4" else "ArduPlane rates"
+        rows += [
+            Row("recorder", f"{label}: recorder CPU per record", p["recorder_cpu_us_per_record"], "us"),
+            Row("recorder", f"{label}: pipeline's share of a core with recording", 100 * p["pipeline_core_share_with"],
+                "%", 100 * p["pipeline_core_share_without"], "without recording", "recording adds <= 30 %",
+                _le(p["recording_adds_pct"], 30.0) if prof == "px4" else None),
+            Row("recorder", f"{label}: file size per flight hour", p["mb_per_flight_hour"], "MB/h",
+                goal="<= 60 MB/h" if prof == "px4" else "",
+                met=_le(p["mb_per_flight_hour"], 60.0) if prof == "px4" else None),
+            Row("recorder", f"{label}: replay speed", p["replay_x_realtime"], "x real time",
+                goal=">= 100x" if prof == "px4" else "", met=_ge(p["replay_x_realtime"], 100.0) if prof == "px4"
+                else None, higher_is_better=True),
+        ]
+        if "daemon_process_core_share_with" in p:
+            rows.append(Row("recorder", f"{label}: the daemon process's share of a core with recording",
+                            100 * p["daemon_process_core_share_with"], "%",
+                            100 * p["daemon_process_core_share_without"], "without recording"))
+    return rows
+
+
+def footprint_rows(quick: bool) -> list[Row]:
+    d = run_json("footprint.py", ["--runs", "1" if quick else "3"], 1200)
+    rows = []
+    for case in d["cases"]:
+        name = case["name"]
+        idle = case.get("rss_idle_mb")
+        goal_mem = "<= 60 MB" if case.get("goal") else ""
+        rows.append(Row("footprint", f"daemon resident memory idle ({name})", idle, "MB", goal=goal_mem,
+                        met=_le(idle, 60.0) if case.get("goal") else None))
+        if case.get("rss_flight_mb") is not None:
+            rows.append(Row("footprint", f"daemon resident memory in flight ({name})", case["rss_flight_mb"], "MB"))
+        start = case.get("start_to_heartbeat_s")
+        rows.append(Row("footprint", f"start to first heartbeat ({name})", start, "s",
+                        goal="<= 0.5 s" if case.get("goal") else "",
+                        met=_le(start, 0.5) if case.get("goal") else None))
+        if case.get("cpu_share_px4") is not None:
+            rows.append(Row("footprint", f"daemon CPU share at the PX4 profile ({name})", 100 * case["cpu_share_px4"],
+                            "%"))
+    return rows
+
+
+SECTIONS: dict[str, Callable[[bool], list[Row]]] = {
+    "ins": ins_rows,
+    "trackers": tracker_rows,
+    "framer": framer_rows,
+    "latency": latency_rows,
+    "sitl": sitl_rows,
+    "recorder": recorder_rows,
+    "footprint": footprint_rows,
+}
+
+
+# -- output --------------------------------------------------------------------------------------------------------
+def _num(v: float | None) -> str:
+    if v is None:
+        return "-"
+    if abs(v) >= 1000:
+        return f"{v:,.0f}"
+    if abs(v) >= 100:
+        return f"{v:.0f}"
+    return f"{v:.3g}" if abs(v) < 1 else f"{v:.1f}"
+
+
+def markdown(rows: list[Row], failures: dict[str, str]) -> str:
+    lines = ["| section | figure | ours | unit | reference (same run) | ours better by | goal | met |",
+             "| --- | --- | ---: | --- | --- | ---: | --- | --- |"]
+    for r in rows:
+        ref = f"{_num(r.reference)} ({r.reference_name})" if r.reference is not None else ""
+        ours = _num(r.ours) + (f" ({r.spread})" if r.spread else "")
+        ratio = f"{r.ratio:.2f}x" if r.ratio is not None else ""
+        met = {True: "yes", False: "**no**", None: ""}[r.met]
+        lines.append(f"| {r.section} | {r.figure} | {ours} | {r.unit} | {ref} | {ratio} | {r.goal} | {met} |")
+    for name, err in failures.items():
+        lines.append(f"| {name} | (failed: {err.splitlines()[0][:120]}) | | | | | | |")
+    return "\n".join(lines)
+
+
+def machine() -> dict[str, Any]:
+    return {"python": platform.python_version(), "platform": platform.platform(), "cpus": os.cpu_count(),
+            "load_avg_1m": os.getloadavg()[0], "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="short runs: checks that every benchmark runs")
+    ap.add_argument("--only", help=f"comma-separated sections of {', '.join(SECTIONS)}")
+    ap.add_argument("--json", help="also write the rows here")
+    ap.add_argument("--markdown", help="also write the table here")
+    args = ap.parse_args()
+    names = list(SECTIONS) if not args.only else [s.strip() for s in args.only.split(",")]
+    unknown = [n for n in names if n not in SECTIONS]
+    if unknown:
+        ap.error(f"unknown section(s) {', '.join(unknown)}; known: {', '.join(SECTIONS)}")
+    rows: list[Row] = []
+    failures: dict[str, str] = {}
+    for i, name in enumerate(names, 1):
+        t0 = time.monotonic()
+        print(f"[{i}/{len(names)}] {name} ...", file=sys.stderr, flush=True)
+        try:
+            got = SECTIONS[name](args.quick)
+        except Exception as exc:  # one broken section must not hide the others' figures
+            failures[name] = f"{type(exc).__name__}: {exc}"
+            print(f"[{i}/{len(names)}] {name} FAILED: {failures[name]}", file=sys.stderr, flush=True)
+            continue
+        rows += got
+        print(f"[{i}/{len(names)}] {name}: {len(got)} figures in {time.monotonic() - t0:.0f} s", file=sys.stderr,
+              flush=True)
+    m = machine()
+    table = markdown(rows, failures)
+    header = (f"Measured {m['date']} on {m['platform']}, Python {m['python']}, {m['cpus']} CPUs, load average "
+              f"{m['load_avg_1m']:.1f}{' (--quick)' if args.quick else ''}.\n")
+    print(header)
+    print(table)
+    if args.markdown:
+        Path(args.markdown).write_text(header + "\n" + table + "\n", encoding="utf-8")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"machine": m, "quick": args.quick, "failures": failures,
+                                               "rows": [asdict(r) | {"ratio": r.ratio} for r in rows]}, indent=2)
+                                   + "\n", encoding="utf-8")
+    return 1 if failures else 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -14,6 +14,7 @@ Prints a markdown table. The old framer on some 1 MB patterns takes tens of seco
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import random
 import statistics
@@ -138,7 +139,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--old-max-kb", type=int, default=1024, help="skip the old framer on bursts larger than this")
+    ap.add_argument("--json", help="also write the headline figures here (for scripts/bench.py)")
     args = ap.parse_args()
+    figures: dict[str, float] = {}
     frames = real_frames()
     stream = b"".join(frames)
 
@@ -157,6 +160,12 @@ def main() -> None:
         t_new, n_new = time_feed(new, chunks, args.repeats)
         assert n_old == n_new == len(frames), (n_old, n_new)
         print(f"| {label} | {n_old / t_old:,.0f} | {n_new / t_new:,.0f} | {t_old / t_new:.2f} |")
+        if label == "997-byte chunks":
+            figures.update(frames_per_s_old=n_old / t_old, frames_per_s_new=n_new / t_new)
+    figures["decode_frames_per_s"] = decode_rate(frames, args.repeats)
+    print(f"\nDecoder (frames to typed samples, the real stream): {figures['decode_frames_per_s']:,.0f} frames/s")
+    worst_new: list[float] = []
+    worst_old: list[float] = []
 
     print(f"\n## Adversarial bursts, fed at once: us per byte (median of {args.repeats}), work units of the new one\n")
     print("| pattern | size | old us/B | new us/B | old/new | new CRC bytes/B | new candidates/B |")
@@ -165,15 +174,37 @@ def main() -> None:
         for kb in (64, 256, 1024):
             data = make_bytes(kb * 1024)
             t_new, _ = time_feed(new, [data], args.repeats)
+            worst_new.append(t_new / len(data) * 1e6)
             f = new()
             f.feed(data)
             work = f"{f.crc_bytes / len(data):.2f} | {f.candidates / len(data):.2f}"
             if kb <= args.old_max_kb:
                 t_old, _ = time_feed(old, [data], 1 if kb >= 1024 else args.repeats)
+                worst_old.append(t_old / len(data) * 1e6)
                 print(f"| {name} | {kb} KB | {t_old / len(data) * 1e6:.3f} | {t_new / len(data) * 1e6:.3f} "
                       f"| {t_old / t_new:.1f} | {work} |")
             else:
                 print(f"| {name} | {kb} KB | (skipped) | {t_new / len(data) * 1e6:.3f} | | {work} |")
+    figures["worst_us_per_byte_new"] = max(worst_new)
+    if worst_old:
+        figures["worst_us_per_byte_old"] = max(worst_old)
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=2) + "\n", encoding="utf-8")
+
+
+def decode_rate(frames: list[bytes], repeats: int) -> float:
+    """Frames per second through the daemon's decoder (pymavlink message -> typed sample), median of repeats."""
+    from companion.mavlink.decode import Decoder
+
+    msgs = [m for f in [Framer(new_codec(1, 191))] for m in f.feed(b"".join(frames))]
+    times = []
+    for _ in range(repeats):
+        dec = Decoder()
+        t0 = time.perf_counter()
+        for m in msgs:
+            dec.decode(m)
+        times.append(time.perf_counter() - t0)
+    return len(msgs) / statistics.median(times)
 
 
 if __name__ == "__main__":
