@@ -149,8 +149,10 @@ class TecsConfig:
     speed_time_const_s: float = param(2.5, lo=0.5, hi=30.0, unit="s", doc="airspeed error time constant")
     speed_weight: float = param(1.0, lo=0.0, hi=2.0, doc="0 flies height with pitch, 2 airspeed with pitch "
                                 "(TECS_SPDWEIGHT)")
-    climb_max_mps: float = param(5.0, lo=0.5, hi=30.0, unit="m/s", doc="climb at full throttle and the target "
-                                 "airspeed (TECS_CLMB_MAX)")
+    climb_max_mps: float = param(5.0, lo=0.5, hi=50.0, unit="m/s", doc="climb at full throttle and the target "
+                                 "airspeed: scales the throttle (TECS_CLMB_MAX, FW_T_CLMB_MAX)")
+    climb_rate_mps: float = param(5.0, lo=0.2, hi=30.0, unit="m/s", doc="largest climb demanded (FW_T_CLMB_R_SP; "
+                                  "at most climb_max_mps in effect)")
     sink_min_mps: float = param(2.0, lo=0.1, hi=20.0, unit="m/s", doc="sink at idle throttle (TECS_SINK_MIN)")
     sink_max_mps: float = param(5.0, lo=0.5, hi=30.0, unit="m/s", doc="largest sink demanded (TECS_SINK_MAX)")
     vert_accel_max_mps2: float = param(3.0, lo=0.1, hi=20.0, unit="m/s^2",
@@ -163,7 +165,7 @@ class TecsConfig:
                                     "energy-rate range; TECS_THR_DAMP)")
     throttle_integral_per_s: float = param(0.3, lo=0.0, hi=5.0, unit="1/s", doc="integral of the energy-rate "
                                            "error (an energy error) to throttle (TECS_INTEG_GAIN)")
-    pitch_damping: float = param(0.3, lo=0.0, hi=5.0, doc="energy-balance-rate error to flight-path angle")
+    pitch_damping: float = param(0.1, lo=0.0, hi=5.0, doc="energy-balance-rate error to flight-path angle")
     pitch_integral_per_s: float = param(0.2, lo=0.0, hi=5.0, unit="1/s", doc="integral of the energy-balance-rate "
                                         "error (an energy-balance error) to flight-path angle")
     pitch_min_rad: float = param(math.radians(-15.0), key="pitch_min_deg", scale=DEG_TO_RAD, lo=-45.0, hi=0.0,
@@ -175,7 +177,8 @@ class TecsConfig:
                                       "(ArduPilot's TECS_RLL2THR in our units)")
     underspeed_ratio: float = param(0.8, lo=0.3, hi=1.0, doc="below this share of the target airspeed: underspeed "
                                     "protection (full throttle, pitch flies airspeed)")
-    speed_filter_s: float = param(0.5, lo=0.05, hi=5.0, unit="s", doc="low-pass of the airspeed rate estimate")
+    speed_filter_s: float = param(2.5, lo=0.05, hi=10.0, unit="s", doc="time constant of the airspeed and "
+                                  "airspeed-rate filter (critically damped, second order)")
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,7 +19,8 @@ from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
-from companion.geo import quat_to_euler
+from companion.geo import LocalFrame, quat_to_euler
+from companion.guidance.mission import AltFrame, Home, Mission, MissionCommand, MissionItem
 from companion.mavlink.tlog import read_tlog
 from sitl.run.lockstep import Runner
 from sitl.run.port import InProcessDaemonPort, daemon_config
@@ -37,6 +38,25 @@ SETTLE_S = 10.0  # figures are taken from this long after the daemon engaged
 # runs out of phase with the receiver. Our emulator streams GPS_RAW_INT in phase with its receiver, so the replay's
 # receiver latency carries both: 0.165 s gives 0.30 s (asserted in the test).
 LATENCY_S = 0.165
+START_LAT_DEG, START_LON_DEG = -35.363262, 149.165237
+# The mission law on the same flight: TECS for height and airspeed, NPFG on a leg due east (the hold's heading 90)
+# to a waypoint 20 km away at the hold's altitude; [tecs] defaults but the trim throttle, the airspeed per airframe.
+MISSION_EAST_M = 20_000.0
+TECS_SETTLE_S = 30.0  # the 40 m climb to the target (at most 5 m/s) is over by then: figures from here
+
+
+def tecs_guidance(airspeed_mps: float = 22.0, throttle_trim: float = 0.5, **tecs: float) -> dict[str, Any]:
+    """The daemon's configuration sections for flying the skeleton's flight with the mission law (TECS + NPFG)."""
+    return {"guidance": {"law": "mission", "airspeed_mps": airspeed_mps},
+            "tecs": {"throttle_trim": throttle_trim, **tecs}}
+
+
+def east_mission() -> Mission:
+    """One waypoint due east of the start at the skeleton's altitude target."""
+    frame = LocalFrame(START_LAT_DEG, START_LON_DEG, 0.0)
+    lat, lon, _ = frame.to_geodetic(0.0, MISSION_EAST_M, 0.0)
+    item = MissionItem(1, MissionCommand.WAYPOINT, lat, lon, TARGET_ALT_M, AltFrame.AMSL)
+    return Mission((item,), Home(START_LAT_DEG, START_LON_DEG, HOME_ALT_M), "porpoise study")
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,40 +175,46 @@ def gps_climb_lag_s(gps_alt_m: Series, climb_mps: Series, t0: float = SETTLE_S, 
 
 
 def skeleton_scenario(model: str = "arduplane-sitl-plane", duration_s: float = 120.0, seed: int = 1,
-                      engage_alt_m: float = HOME_ALT_M + 60.0) -> Scenario:
+                      engage_alt_m: float = HOME_ALT_M + 60.0, airspeed_mps: float = 22.0) -> Scenario:
     """The recording's flight as a scenario: ArduPilot's plane at 22 m/s in GUIDED ~60 m above home, ArduPilot's
     SITL GPS (5 Hz, about 85 ms latency, nearly noise-free)."""
     data: dict[str, Any] = {
         "scenario": {"name": "skeleton-porpoise", "duration_s": duration_s, "seed": seed, "settle_s": SETTLE_S},
         "aircraft": {"model": model},
-        "start": {"lat_deg": -35.363262, "lon_deg": 149.165237, "alt_m": engage_alt_m, "airspeed_mps": 22.0,
-                  "heading_deg": 90.0, "mode": "GUIDED"},
+        "start": {"lat_deg": START_LAT_DEG, "lon_deg": START_LON_DEG, "alt_m": engage_alt_m,
+                  "airspeed_mps": airspeed_mps, "heading_deg": 90.0, "mode": "GUIDED"},
         "sensors": {"gps": {"rate_hz": 5.0, "h_sigma_m": 0.05, "v_sigma_m": 0.05, "vel_sigma_mps": 0.02,
                             "latency_s": LATENCY_S}},
-        "hold": {"heading_deg": SKELETON_HOLD["heading_deg"], "alt_m": TARGET_ALT_M,
-                 "airspeed_mps": SKELETON_HOLD["airspeed_mps"]},
+        "hold": {"heading_deg": SKELETON_HOLD["heading_deg"], "alt_m": TARGET_ALT_M, "airspeed_mps": airspeed_mps},
     }
     return parse_scenario(data, Path("<skeleton-porpoise>"), frozenset())
 
 
 class _SkeletonPort(InProcessDaemonPort):
-    """The in-process daemon with the recording's [hold] (thrust trim 0.5 is not a scenario key)."""
+    """The in-process daemon with the recording's [hold] (thrust trim 0.5 is not a scenario key), or with the
+    mission law's sections and the east mission handed to its core (as the mission client would)."""
 
-    def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float], hold: dict[str, float]) -> None:
+    def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float], hold: dict[str, float],
+                 guidance: dict[str, Any] | None = None) -> None:
         from companion.config import parse_config
         from companion.service import CompanionService
+        from companion.types import MissionUpdate
 
         super().__init__(sc, out_dir, clock)
         cfg = daemon_config(sc, "udpin:127.0.0.1:0")
         cfg["hold"] = dict(hold)
+        cfg.update(guidance or {})
         self.config = parse_config(cfg, "<skeleton-porpoise>")
         self.service = CompanionService(self.config, transport=self.transport, clock=clock)
+        if guidance is not None:
+            self.service.core.step(MissionUpdate(0, east_mission()))
 
 
 class _Recorder(Runner):
-    def __init__(self, sc: Scenario, out_dir: Path, hold: dict[str, float]) -> None:
+    def __init__(self, sc: Scenario, out_dir: Path, hold: dict[str, float],
+                 guidance: dict[str, Any] | None = None) -> None:
         super().__init__(sc, out_dir, in_process=True)
-        self.port = _SkeletonPort(sc, out_dir, lambda: self.sim.time_s, hold)
+        self.port = _SkeletonPort(sc, out_dir, lambda: self.sim.time_s, hold, guidance)
         self.flight = Flight()
         self.errors = ErrorLog()
         self._t_engage: float | None = None
@@ -217,10 +243,13 @@ class _Recorder(Runner):
 
 
 def simulated_flight(out_dir: Path, model: str = "arduplane-sitl-plane", duration_s: float = 120.0,
-                     hold: dict[str, float] | None = None) -> tuple[Flight, dict[str, Any]]:
+                     hold: dict[str, float] | None = None, guidance: dict[str, Any] | None = None,
+                     airspeed_mps: float = 22.0) -> tuple[Flight, dict[str, Any]]:
     """Fly the real daemon (in process) against our SITL; the flight and the runner's metrics (with the flight
-    controller's estimate errors under ``"fc_estimate"``)."""
-    runner = _Recorder(skeleton_scenario(model, duration_s), out_dir, dict(hold or SKELETON_HOLD))
+    controller's estimate errors under ``"fc_estimate"``). ``guidance``: the mission law's sections
+    (:func:`tecs_guidance`) instead of the hold; ``airspeed_mps``: the start's (the hold's target is the hold's)."""
+    sc = skeleton_scenario(model, duration_s, airspeed_mps=airspeed_mps)
+    runner = _Recorder(sc, out_dir, dict(hold or SKELETON_HOLD), guidance)
     result = runner.run()
     result["fc_estimate"] = runner.errors.result()
     return runner.flight, result

@@ -5,7 +5,7 @@ Energies are per unit weight, in metres: potential ``h``, kinetic ``V^2 / (2 g)`
 of 1 m/s and an acceleration of ``g / V`` m/s^2 are the same energy rate. That makes the law scale-free: one
 configuration flies a 10 m/s and a 22 m/s aircraft.
 
-- Demands: climb rate ``(h_t - h) / time_const`` limited to [-sink_max, climb_max] and rate-limited by
+- Demands: climb rate ``(h_t - h) / time_const`` limited to [-sink_max, min(climb_rate, climb_max)], rate-limited by
   ``vert_accel_max`` (no overshoot from a step); airspeed rate ``(V_t - V) / speed_time_const``, limited.
 - Total energy rate ``h_dot + V V_dot / g`` -> throttle: ``trim + (dem + damping * err + integral) / range`` with the
   throttle's energy-rate range ``climb_max + sink_min`` (full throttle climbs at climb_max, idle sinks at sink_min,
@@ -78,6 +78,7 @@ class Tecs:
         self._speed: float | None = None
         self._speed_rate = 0.0
         self._underspeed = False
+        self._throttle: float | None = None
 
     def update(self, time_us: int, height_m: float, climb_mps: float, airspeed_mps: float | None,
                height_target_m: float, airspeed_target_mps: float, pitch_rad: float, roll_rad: float,
@@ -91,15 +92,28 @@ class Tecs:
         v = max(airspeed_mps if airspeed_mps is not None else airspeed_target_mps, MIN_SPEED_MPS)
         v_t = max(airspeed_target_mps, MIN_SPEED_MPS)
 
-        # airspeed rate: a filtered difference
-        if have_speed and self._speed is not None and dt > 0.0:
-            raw = (v - self._speed) / dt
-            a = dt / (c.speed_filter_s + dt)
-            self._speed_rate += a * (raw - self._speed_rate)
-        elif not have_speed:
-            self._speed_rate = 0.0
-        self._speed = v if have_speed else None
-        v_dot = self._speed_rate
+        # airspeed and its rate: a complementary filter. The fast parts of the airspeed rate are the exchange with
+        # height, -g h_dot / V (from the climb rate), and the last throttle's departure from trim (the throttle range
+        # spans climb_max + sink_min of energy rate, less the turn's induced drag); the slow rest (drag with speed, a
+        # trim that is not quite right) is tracked from the airspeed measurement, critically damped with bandwidth
+        # 1 / speed_filter_s. A difference of raw airspeeds (0.3 m/s of noise at 10 Hz) would be all noise, and a plain
+        # low-pass lags the exchange by its time constant.
+        span = c.climb_max_mps + c.sink_min_mps
+        cos2 = max(math.cos(roll_rad) ** 2, 0.1)
+        turn = (1.0 / cos2 - 1.0) * c.induced_drag_ratio * v
+        last_thr = c.throttle_trim if self._throttle is None else self._throttle
+        model = -G_MPS2 * climb_mps / v + ((last_thr - c.throttle_trim) * span - turn) * G_MPS2 / v
+        if not have_speed or self._speed is None:
+            self._speed, self._speed_rate = (v if have_speed else None), 0.0
+        elif dt > 0.0:
+            omega = 1.0 / c.speed_filter_s
+            predicted = self._speed + (self._speed_rate + model) * dt
+            innovation = v - predicted
+            self._speed = predicted + 2.0 * omega * dt * innovation
+            self._speed_rate += omega * omega * dt * innovation
+        if self._speed is not None:
+            v = max(self._speed, MIN_SPEED_MPS)
+        v_dot = self._speed_rate + model if have_speed else 0.0
 
         # underspeed, with 5 % hysteresis
         if have_speed:
@@ -113,9 +127,10 @@ class Tecs:
         spe_w, ske_w = min(2.0 - w, 1.0), min(w, 1.0)
 
         # demands
-        climb = min(max((height_target_m - height_m) / c.time_const_s, -c.sink_max_mps), c.climb_max_mps)
+        climb_limit = min(c.climb_rate_mps, c.climb_max_mps)
+        climb = min(max((height_target_m - height_m) / c.time_const_s, -c.sink_max_mps), climb_limit)
         if self._climb_dem is None:
-            self._climb_dem = min(max(climb_mps, -c.sink_max_mps), c.climb_max_mps)
+            self._climb_dem = min(max(climb_mps, -c.sink_max_mps), climb_limit)
         step = c.vert_accel_max_mps2 * dt
         self._climb_dem = min(max(climb, self._climb_dem - step), self._climb_dem + step)
         climb_dem = self._climb_dem
@@ -130,9 +145,6 @@ class Tecs:
         seb = spe_w * climb_mps - ske_w * kin * v_dot
 
         # throttle
-        span = c.climb_max_mps + c.sink_min_mps
-        cos2 = max(math.cos(roll_rad) ** 2, 0.1)
-        turn = (1.0 / cos2 - 1.0) * c.induced_drag_ratio * v
         ste_dem_lim = min(max(ste_dem, -c.sink_min_mps), c.climb_max_mps)
         ste_err = ste_dem_lim - ste
         thr_unsat = c.throttle_trim + (ste_dem_lim + turn + c.throttle_damping * ste_err) / span + self._thr_i
@@ -144,6 +156,7 @@ class Tecs:
                 self._thr_i += c.throttle_integral_per_s * ste_err * dt / span
             lim = c.throttle_max - c.throttle_min
             self._thr_i = min(max(self._thr_i, -lim), lim)
+        self._throttle = throttle
 
         # pitch: an energy-balance rate over V is a flight-path angle
         if self._pitch_i is None:  # bumpless: the integrator holds the angle of attack the aircraft flies at

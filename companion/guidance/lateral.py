@@ -151,7 +151,7 @@ class Npfg:
     def air_velocity_ref(self, wind_ne: Vec2, bearing_ne: Vec2, airspeed_mps: float) -> tuple[Vec2, float]:
         """The air velocity (magnitude ``airspeed_mps``) to fly along ``bearing_ne``, and its feasibility."""
         v = airspeed_mps
-        normal = (-bearing_ne[1], bearing_ne[0])  # the bearing turned left
+        normal = (-bearing_ne[1], bearing_ne[0])  # the bearing turned right (east of north)
         w_perp = _dot(wind_ne, normal)
         feas = self.bearing_feasibility(wind_ne, bearing_ne, v)
         wind_speed = math.hypot(*wind_ne)

@@ -16,12 +16,14 @@ import pytest
 
 from studies.porpoise import (
     SKELETON_HOLD,
+    TECS_SETTLE_S,
     Flight,
     PorpoiseFigures,
     gps_climb_lag_s,
     recorded_flight,
     same_failure,
     simulated_flight,
+    tecs_guidance,
 )
 
 pytestmark = pytest.mark.integration
@@ -77,3 +79,41 @@ def test_sitl_replay_of_the_skeleton_hold(tmp_path: Path, recorded: Flight, reco
     else:
         assert why != []
         assert sim.alt_err_rms_m < 10.0 and sim.climb_swing_mps < 2.0  # it holds
+
+
+TECS_CASES = [
+    # (id, airframe, airspeed target and start, trim throttle, climb at full throttle: the per-airframe keys).
+    # ArduPilot's SITL plane has a thrust-to-weight of 1.4 (thrust_scale = m g / 0.7): at 22 m/s and full throttle it
+    # climbs about 15 m/s; the XB-MIA's trim throttle is what the throttle integrator settles at (0.65).
+    ("tecs-on-arduplane-6dof", "arduplane-sitl-plane", 22.0, 0.5, 15.0),
+    ("tecs-on-xb-mia-6dof", "xb-mia-6dof", 10.4, 0.65, 5.0),
+]
+
+
+@pytest.mark.parametrize(("airframe", "airspeed", "trim", "climb_max"), [c[1:] for c in TECS_CASES],
+                         ids=[c[0] for c in TECS_CASES])
+def test_tecs_holds_the_skeletons_flight_without_a_limit_cycle(tmp_path: Path, recording: PorpoiseFigures,
+                                                               airframe: str, airspeed: float, trim: float,
+                                                               climb_max: float) -> None:
+    # GIVEN the same flight (engaged 40 m below the 684 m target, GPS as old as on real ArduPlane), flown by the
+    # mission law ([guidance] law = "mission": TECS + NPFG on a leg due east at 684 m), [tecs] at its defaults
+    guidance = tecs_guidance(airspeed, trim, climb_max_mps=climb_max)
+    flight, result = simulated_flight(tmp_path, model=airframe, guidance=guidance, airspeed_mps=airspeed,
+                                      hold={**SKELETON_HOLD, "airspeed_mps": airspeed})
+    # WHEN measured after the climb by the function the recording is measured by
+    sim = flight.figures(TECS_SETTLE_S)
+    print(f"\nrecording: {recording.row()}\nTECS on {airframe}: {sim.row()}")
+    assert flight.duration_s > 110.0 and flight.engage_alt_m == pytest.approx(644.0, abs=1.0)
+    assert result["link"]["missed_deadlines"] == 0
+    # THEN it holds the altitude (the issue's bar: rms <= 1.5 m) with no limit cycle: the pitch demand stays in a
+    # band of a few degrees, never at its limits, and the climb rate barely moves
+    assert same_failure(sim, recording) != []
+    assert sim.alt_err_rms_m <= 1.5 and abs(sim.alt_err_mean_m) < 0.5
+    assert sim.at_limit_fraction == 0.0
+    assert sim.pitch_demand_p95_deg - sim.pitch_demand_p5_deg < 5.0
+    assert sim.climb_swing_mps < 0.5
+    # and the climb itself: near TECS' demand limit (5 m/s; the ArduPilot plane's 1.4 thrust-to-weight zooms to
+    # about 7 m/s for a second at engagement, when full throttle meets a loose pitch loop), no overshoot beyond 1 m
+    climb = [c for t, c in flight.climb_mps if 0.0 <= t <= TECS_SETTLE_S]
+    assert max(climb) < 7.5
+    assert max(a for _, a in flight.alt_err_m) < 1.0
