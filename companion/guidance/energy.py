@@ -94,7 +94,8 @@ class Tecs:
 
         # airspeed and its rate: a complementary filter. The fast parts of the airspeed rate are the exchange with
         # height, -g h_dot / V (from the climb rate), and the last throttle's departure from trim (the throttle range
-        # spans climb_max + sink_min of energy rate, less the turn's induced drag); the slow rest (drag with speed, a
+        # spans climb_max + sink_min of energy rate at the target airspeed, a thrust of that times g / V_t; less the
+        # turn's induced drag); the slow rest (drag with speed, a
         # trim that is not quite right) is tracked from the airspeed measurement, critically damped with bandwidth
         # 1 / speed_filter_s. A difference of raw airspeeds (0.3 m/s of noise at 10 Hz) would be all noise, and a plain
         # low-pass lags the exchange by its time constant.
@@ -102,7 +103,7 @@ class Tecs:
         cos2 = max(math.cos(roll_rad) ** 2, 0.1)
         turn = (1.0 / cos2 - 1.0) * c.induced_drag_ratio * v
         last_thr = c.throttle_trim if self._throttle is None else self._throttle
-        model = -G_MPS2 * climb_mps / v + ((last_thr - c.throttle_trim) * span - turn) * G_MPS2 / v
+        model = -G_MPS2 * climb_mps / v + ((last_thr - c.throttle_trim) * span - turn) * G_MPS2 / v_t
         if not have_speed or self._speed is None:
             self._speed, self._speed_rate = (v if have_speed else None), 0.0
         elif dt > 0.0:
