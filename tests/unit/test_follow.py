@@ -222,3 +222,33 @@ def test_build_core_with_the_mission_law_steers_towards_the_first_waypoint() -> 
     assert last.setpoint.pitch_rad > 0.0
     assert last.mission_seq is None and any(r.mission_seq == 1 for r in after)
     assert last.diagnostics["guidance.heading_ref_rad"] == pytest.approx(math.pi / 2, abs=0.05)
+
+
+def test_wind_at_80_percent_of_airspeed_every_waypoint_is_still_reached() -> None:
+    # GIVEN 8.3 m/s towards the east at 10.4 m/s airspeed: feasible on every leg (ground speed 2.1 m/s into it)
+    plane = Plane(wind_ne=(0.0, 8.3), h=110.0)
+    law = follower(plane)
+    law.observe(MissionUpdate(0, rectangle(300.0, 150.0, laps=1)))
+    infeasible: list[float] = []
+    flown = fly(plane, law, 400.0, each=lambda t, d: infeasible.append(d["infeasible"]))
+    # THEN it makes progress all the way round, on track after capture, and never calls a bearing infeasible
+    assert flown.seqs == [1, 2, 3, 4] and flown.final_loiter
+    xt = flown.cross_track_m
+    print(f"\n80 % wind: cross-track rms {rms(xt):.2f} m, max {max(map(abs, xt)):.2f} m")
+    assert rms(flown.cross_track_m) < 3.0
+    assert max(infeasible) == 0.0
+
+
+def test_wind_above_airspeed_holds_into_it_and_reports_infeasible() -> None:
+    # GIVEN a leg due north into a 12 m/s head wind at 10.4 m/s airspeed
+    plane = Plane(wind_ne=(-12.0, 0.0), h=110.0)
+    law = follower(plane)
+    law.observe(MissionUpdate(0, Mission((item(1, 1000.0, 0.0),), HOME, "t")))
+    seen: list[Mapping[str, float]] = []
+    fly(plane, law, 60.0, each=lambda t, d: seen.append(dict(d)))
+    # THEN infeasible reported throughout, the aircraft pointed into the wind on the track, losing only the
+    # difference (1.6 m/s: under 100 m in a minute), not control
+    assert all(d["infeasible"] == 1.0 and d["feasibility"] == 0.0 for d in seen[25:])
+    assert abs(math.degrees(plane.psi)) < 2.0
+    assert -110.0 < plane.n < -80.0 and abs(plane.e) < 2.0
+    assert max(abs(d["bank_cmd_rad"]) for d in seen[25:]) < math.radians(5.0)
