@@ -265,3 +265,44 @@ def test_the_mission_samples_are_recorded_and_come_out_the_same_in_a_replay(tmp_
     got, again = records(rec[0]), records(out)
     assert [t for t, _ in got].count(SAMPLE_TOPICS[MissionUpdate]) == 2
     assert got == again
+
+
+class _Guided:
+    """A guidance that flies on the hold's setpoints and reports flying item 2 once a mission has been seen."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner, self.seen = inner, None
+
+    def observe(self, sample: Sample) -> None:
+        if isinstance(sample, MissionUpdate):
+            self.seen = sample.mission
+
+    def not_ready(self) -> str | None:
+        return None if self.seen is not None else "no mission"
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def update(self, nav: Any) -> Any:
+        return self.inner.update(nav)
+
+    def mission_seq(self) -> int | None:
+        return 2 if self.seen is not None else None
+
+
+def test_the_core_waits_for_the_mission_then_its_mission_seq_reaches_the_fc() -> None:
+    sim0 = Simulation(load_scenario(SCENARIOS["arduplane"]))
+    items = square(sim0.server.frame.lat_deg, sim0.server.frame.lon_deg)
+    sim = Simulation(load_scenario(SCENARIOS["arduplane"]))
+    sim.server.mission.load(items)
+    clock, tr = SimClock(), MemoryTransport()
+    sink = Capture()
+    config = CompanionConfig(control=ControlConfig(request_guided=True))
+    service = CompanionService(config, tr, clock, sink=sink)
+    service.core.guidance = _Guided(service.core.guidance)
+    f = Flight(sim, service, clock, tr)
+    f.fly(8.0)
+    seqs = [r.mission_seq for r in sink.results if r.mission_seq is not None]
+    assert seqs == [2]  # announced once
+    assert f.sim.server.mission.current == 2 and service.missions.set_current_sent == 1
+    assert service.summary()["setpoints_sent"] > 0
