@@ -230,3 +230,61 @@ def test_the_core_stops_sending_when_attitude_stops_and_resumes_when_it_comes_ba
     requests = [r.mode_request for r in results if r.mode_request is not None]
     assert [q.mode for q in requests] == [RequestedMode.LOITER]
     assert len([ts for ts in sent if ts >= 5_000_000]) == pytest.approx(75, abs=2)  # 25 Hz again
+
+
+core_events = st.lists(st.one_of(
+    st.tuples(st.just("status"), st.tuples(MOSTLY, MOSTLY)),
+    st.tuples(st.just("gps"), st.none()),
+    *[st.tuples(st.just("attitude"), st.none())] * 4,
+    st.tuples(st.just("silence"), st.sampled_from([100_000, 600_000, 2_500_000])),  # nothing at all, the clock moves
+    st.tuples(st.just("reboot"), st.none()),
+), min_size=4, max_size=120)
+
+
+@settings(max_examples=150, deadline=None)
+@given(seq=core_events, profile=st.sampled_from(["arduplane", "px4"]),
+       on_stop=st.sampled_from(["none", "loiter", "rtl"]))
+def test_the_core_never_sends_a_setpoint_in_a_forbidden_state(seq: list[Event], profile: str, on_stop: str) -> None:
+    from companion.types import FcReboot, Profile
+
+    px4 = profile == "px4"
+    core = build_core(CompanionConfig(control=ControlConfig(profile=Profile(profile), on_stop=on_stop,
+                                                            request_guided=True)))
+    t = 1_000_000
+    last_status: FcStatus | None = None
+    last_gps = last_att = -(10**9)
+    pilot_left = was_external = False
+    fallback_asked = False
+    for kind, arg in seq:
+        t += 40_000
+        if kind == "status":
+            external, armed = arg
+            if was_external and not external:
+                pilot_left = pilot_left or not fallback_asked
+                fallback_asked = False
+            was_external = external
+            last_status = FcStatus(t, Autopilot.PX4 if px4 else Autopilot.ARDUPILOT, "X", 0, armed, external, 4)
+            r = core.step(last_status)
+        elif kind == "gps":
+            last_gps = t
+            r = core.step(GpsFix(t, 3, 0.0, 0.0, 100.0, 12.0, 0.0, 12, 0.8, 1.2))
+        elif kind == "attitude":
+            last_att = t
+            r = core.step(FcAttitude(t, 0.0, 0.05, 0.0, (0.0, 0.0, 0.0)))
+        elif kind == "silence":
+            t += arg
+            continue
+        else:
+            r = core.step(FcReboot(t, t + 10_000_000))
+            last_status, last_gps, last_att = None, -(10**9), -(10**9)
+            continue
+        if r.mode_request is not None:
+            assert not pilot_left, "a mode request after the pilot left"
+            if r.mode_request.mode is not RequestedMode.EXTERNAL:
+                fallback_asked = True
+        if r.setpoint is None:
+            continue
+        assert last_status is not None and last_status.armed and t - last_status.time_us <= STATUS_MAX_AGE_US
+        assert t - last_att <= MAX_INPUT_AGE_US and t - last_gps <= 2_000_000  # attitude and GPS fresh
+        if not last_status.external_control:
+            assert px4 and core.state is EngageState.HOLDING
