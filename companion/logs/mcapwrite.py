@@ -37,6 +37,10 @@ MAGIC = b"\x89MCAP0\r\n"
 _MSG = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
 _MSG_FIXED = 2 + 4 + 8 + 8
 _CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompressed size, uncompressed crc
+# zstd sizes its match tables by the input: above 256 KiB level 9 takes a 5.8 MB context, which the allocator keeps
+# or returns from one chunk to the next (the SITL's truth.mcap, 256 KiB chunks: RSS swung by 5-6 MB over a soak).
+# The parameters are fixed for inputs of at most this size, so the context stays about 1 MB whatever the chunk.
+ZSTD_SOURCE_CAP = 128 * 1024
 
 
 def _bytes(b: RecordBuilder) -> bytes:
@@ -48,7 +52,8 @@ class LeanWriter:
     def __init__(self, stream: IO[bytes], chunk_size: int = 128 * 1024, level: int = 9) -> None:
         self._stream = stream
         self._chunk_size = chunk_size
-        self._zstd = zstandard.ZstdCompressor(level=level)
+        params = zstandard.ZstdCompressionParameters.from_level(level, source_size=min(chunk_size, ZSTD_SOURCE_CAP))
+        self._zstd = zstandard.ZstdCompressor(compression_params=params)
         self._chunk = bytearray()
         self._index: dict[int, list[int]] = {}
         self._start = self._end = 0
