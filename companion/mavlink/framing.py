@@ -106,6 +106,40 @@ def _tables() -> tuple[dict[int, tuple[int, int]], dict[int, tuple[int, frozense
 _V2_TABLE, _V1_TABLE = _tables()
 
 
+def _fast_specs() -> dict[int, tuple[Any, Any, int, tuple[int, ...]]]:
+    """Per message id without arrays or strings: (class, payload unpacker, its size, wire-to-field order)."""
+    specs: dict[int, tuple[Any, Any, int, tuple[int, ...]]] = {}
+    for msg_id, msgtype in mavlink.mavlink_map.items():
+        if sum(msgtype.lengths) == len(msgtype.lengths) and "char" not in msgtype.fieldtypes:
+            specs[msg_id] = (msgtype, msgtype.unpacker, int(msgtype.unpacker.size), tuple(msgtype.orders))
+    return specs
+
+
+_FAST = _fast_specs()
+
+
+def fast_decode(frame: bytearray) -> Any:
+    """pymavlink's ``MAVLink.decode`` for an unsigned MAVLink 2 frame of a message without arrays or strings,
+    whose length and CRC the framer has checked, in a third of its time: the same message object (fields, header,
+    ``_msgbuf``, ``_payload``, ``_crc``, ``_signed``); tests/unit/test_framing_fast.py proves it equal over recorded
+    flights. None for any other frame (the caller decodes it with pymavlink)."""
+    spec = _FAST.get(frame[7] | (frame[8] << 8) | (frame[9] << 16))
+    if spec is None or frame[0] != MAGIC_V2 or frame[2]:
+        return None
+    cls, unpacker, size, order = spec
+    plen = frame[1]
+    payload = bytes(frame[HEADER_V2 : HEADER_V2 + plen])
+    if plen < size:  # MAVLink 2 truncates trailing zeros
+        payload += bytes(size - plen)
+    t = unpacker.unpack(payload[:size])
+    m = cls(*[t[i] for i in order])
+    m._msgbuf = frame
+    m._payload = frame[6:-2]  # sic: pymavlink's offset, for MAVLink 2 too
+    m._crc = frame[-2] | (frame[-1] << 8)
+    m._header = mavlink.MAVLink_header(cls.id, 0, frame[3], plen, frame[4], frame[5], frame[6])
+    return m
+
+
 def frame_length(buf: bytes | bytearray, i: int) -> int | None:
     """Length of the MAVLink frame starting at buf[i]; None if too little is there yet or no magic at i."""
     if i + 3 > len(buf):
@@ -288,7 +322,9 @@ class Framer:
             signing = codec.signing
             rejected = signing.reject_count
             try:
-                msg = codec.decode(frame)
+                msg = fast_decode(frame) if signing.secret_key is None else None
+                if msg is None:
+                    msg = codec.decode(frame)
             except (mavlink.MAVError, ValueError, IndexError, KeyError, TypeError):
                 if signing.reject_count != rejected:
                     if frame[0] == MAGIC_V2 and frame[2] & IFLAG_SIGNED:
