@@ -146,9 +146,13 @@ class RecordConfig:
     queue_size: int = param(20_000, lo=100, hi=10_000_000,
                             doc="records waiting for the writer thread; more are dropped (and counted)")
     raw: bool = param(True, doc="record every MAVLink frame in and out (needed for replay)")
-    sample_max_hz: float = param(50.0, lo=0.0, hi=1000.0, unit="Hz",
-                                 doc="typed input samples kept per type and instance at most this often (0 = all; "
-                                 "/mavlink/in keeps every frame, so replay is exact)")
+    sample_max_hz: float = param(12.5, lo=0.0, hi=1000.0, unit="Hz",
+                                 doc="typed input samples kept per type and instance at most this often, for viewing "
+                                 "(0 = all; /mavlink/in keeps every frame, so replay is exact and `log convert` "
+                                 "decodes them all); 12.5 Hz takes every 2nd, 4th, 8th, 20th of a 25, 50, 100, "
+                                 "250 Hz stream")
+    zstd_level: int = param(3, lo=1, hi=19, doc="chunk compression level (3: a few % larger than 9 at a fifth of "
+                            "its CPU)")
     foxglove_hz: float = param(10.0, lo=0.5, hi=100.0, unit="Hz",
                                doc="rate of the Foxglove views of our estimate (/tf, /foxglove/pose, "
                                "/foxglove/estimate); /nav/estimate keeps every estimate")

@@ -288,7 +288,7 @@ class Recorder:
         path = self._new_path()
         f = self._open(path)
         self._file, self._path = f, path
-        self._lw = LogWriter(f, self.cfg.chunk_bytes, self._metadata)
+        self._lw = LogWriter(f, self.cfg.chunk_bytes, self._metadata, self.cfg.zstd_level)
         self._lw.close_chunk()
         self._opened_at_s = self._clock()
         self._chunk_started = time.monotonic()

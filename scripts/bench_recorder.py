@@ -233,7 +233,7 @@ def size_per_hour(cfg: CompanionConfig, batches: list[bytes], seconds: float, tm
     thin = Thinning(cfg.record.sample_max_hz, cfg.record.foxglove_hz)
     path = tmp / "size.mcap"
     with open(path, "wb") as f:
-        lw = LogWriter(f, cfg.record.chunk_bytes, metadata_for(cfg))
+        lw = LogWriter(f, cfg.record.chunk_bytes, metadata_for(cfg), cfg.record.zstd_level)
         next_close = chunk_s = cfg.record.chunk_s
         for k, data in enumerate(batches):
             log_ns = round((1000 + k * BATCH_S) * 1e9)

@@ -128,7 +128,8 @@ def replay(src: Path | str, out: Path | str, config: CompanionConfig | None = No
     else:
         assert result.source is not None
         frames = _mcap_frames(src, result.source, progress)
-    thin = Thinning(config.record.sample_max_hz, config.record.foxglove_hz)
+    # a replay thins as the recorder did; a conversion (offline, nothing to spare) keeps every decoded sample
+    thin = Thinning(config.record.sample_max_hz if run_core else 0.0, config.record.foxglove_hz)
     with open(out, "wb") as f:
         lw = LogWriter(f, 1024 * 1024, metadata_for(config), zstd_level=3)
         if run_core:

@@ -59,7 +59,7 @@ def test_info_reports_channels_and_engagement(flight: Path, capsys: pytest.Captu
     d = json.loads(capsys.readouterr().out)
     assert d["complete"] and d["lost_bytes"] == 0 and d["recorder_dropped"] == 0
     chans = {c["topic"]: c for c in d["channels"]}
-    assert chans["/fc/attitude"]["rate_hz"] == pytest.approx(25.0, rel=0.02)
+    assert chans["/fc/attitude"]["rate_hz"] == pytest.approx(12.5, rel=0.02)  # 25 Hz thinned to sample_max_hz
     assert chans["/samples/gps"]["rate_hz"] == pytest.approx(5.0, rel=0.05)
     assert chans["/fc/attitude"]["gaps"] == 0
     assert d["duration_s"] == pytest.approx(40.0, abs=0.2)
