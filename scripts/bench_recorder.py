@@ -6,7 +6,7 @@
    recorder's cost per record: on the caller's side (the control loop) and in all;
 2. the log's size in MB per flight hour, with chunks closed every ``[record] chunk_s`` of flight time, as the
    recorder does at real time;
-3. replay speed: flight seconds replayed per wall second (``companion log replay``);
+3. replay speed: flight seconds replayed per wall second and per CPU second (``companion log replay``);
 4. the real daemon process (``companion run``) fed the same stream over loopback UDP at real time: its share of one
    core (utime + stime from /proc) without and with recording.
 
@@ -270,7 +270,7 @@ def main() -> None:
         cfg, batches = make(args.seconds)
         with tempfile.TemporaryDirectory() as tmpd:
             tmp = Path(tmpd)
-            without, with_rec, rep = [], [], []
+            without, with_rec, rep, rep_cpu = [], [], [], []
             last: dict[str, Any] = {}
             for i in range(args.runs):
                 without.append(run_pipeline(cfg, batches, None)["cpu_s"])
@@ -278,9 +278,10 @@ def main() -> None:
                 last = run_pipeline(cfg, batches, d)
                 with_rec.append(last["cpu_s"])
                 (log,) = d.glob("*.mcap")
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 replay(log, tmp / f"replayed{i}.mcap")
                 rep.append(args.seconds / (time.perf_counter() - t0))
+                rep_cpu.append(args.seconds / (time.process_time() - c0))
             base, rec = statistics.median(without), statistics.median(with_rec)
             frames = sum(1 for _ in Framer_count(batches))
             results[name] = {
@@ -294,6 +295,7 @@ def main() -> None:
                 "recorder_cpu_us_per_record": (rec - base) / last["records"] * 1e6,
                 "mb_per_flight_hour": size_per_hour(cfg, batches, args.seconds, tmp),
                 "replay_x_realtime": statistics.median(rep),
+                "replay_x_per_cpu_second": statistics.median(rep_cpu),  # the same, per CPU second (a loaded machine)
             }
             if args.daemon_seconds > 0:
                 off = daemon_share(cfg, batches, args.daemon_seconds, None)

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from mcap.reader import make_reader
 
 REPO = Path(__file__).resolve().parents[2]
 HEADING_HOLD = REPO / "sitl" / "scenarios" / "heading-hold.toml"
@@ -42,9 +43,9 @@ def test_two_simulated_hours_over_udp_memory_stays_flat_and_no_deadline_is_misse
     scenario = tmp_path / "soak.toml"
     scenario.write_text(HEADING_HOLD.read_text().replace("duration_s = 120", f"duration_s = {DURATION_S:.0f}"))
     out = tmp_path / "run"
-    # --no-truth-mcap: the simulator's own truth.mcap (the logs issue's) grew the SITL by 5.7 MB over the two hours in
-    # CI (open there); this soak holds the daemon (recording its own log) and the simulation loop to < 5 MB.
-    proc = subprocess.Popen([sys.executable, "-m", "sitl", "run", str(scenario), "--out", str(out), "--no-truth-mcap"],
+    # Both record: the daemon its log, the simulator its truth.mcap (whose zstd context once swung the SITL's RSS by
+    # 5-6 MB between chunks: companion/logs/mcapwrite.py fixes its parameters now).
+    proc = subprocess.Popen([sys.executable, "-m", "sitl", "run", str(scenario), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env={**os.environ, "PYTHONPATH": str(REPO)})
     samples: dict[str, dict[str, int]] = {}
@@ -76,6 +77,11 @@ def test_two_simulated_hours_over_udp_memory_stays_flat_and_no_deadline_is_misse
     link, control = metrics["link"], metrics["control"]
     assert link["missed_deadlines"] == 0 and link["stale_setpoints"] == 0 and control["setpoints_stale"] == 0
     assert control["setpoint_gap_max_s"] < 0.1
+    with open(out / "truth.mcap", "rb") as f:  # the simulator's log is whole: every loop's truth, with its summary
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    truth_ids = [c.id for c in summary.channels.values() if c.topic == "/truth/state"]
+    assert [summary.statistics.channel_message_counts[i] for i in truth_ids] == [round(DURATION_S * 50)]
     assert report["growth_kb"] is not None, samples
     assert report["growth_kb"]["daemon_kb"] < MAX_GROWTH_KB
     assert report["growth_kb"]["sitl_kb"] < MAX_GROWTH_KB
