@@ -7,12 +7,15 @@ else its ellipsoidal one): only north and east are tracked, and those barely dep
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from companion.geo import LocalFrame
-from companion.nav.trackers import Kind, Tracker, constant_velocity_ne, make_tracker
 from companion.types import GpsFix, HeightDatum, NavOrigin, TrackerKind, TrackEstimate
+
+if TYPE_CHECKING:  # the filters (filterpy, and scipy under it) are imported only when a tracker is built
+    from companion.nav.trackers import Kind, Tracker
 
 MAX_GAP_US = 5_000_000  # a longer gap restarts the track
 
@@ -24,6 +27,8 @@ class GpsTracker:
     def __init__(self, kind: TrackerKind, accel_sigma_mps2: float, pos_sigma_m: float, vel_sigma_mps: float) -> None:
         if kind not in FILTERS:
             raise ValueError(f"no tracker filter for {kind}")
+        from companion.nav.trackers import constant_velocity_ne
+
         self.kind: Kind = FILTERS[kind]
         self._frame: tuple[NavOrigin, LocalFrame] | None = None
         self._model = constant_velocity_ne(accel_sigma_mps2, pos_sigma_m, vel_sigma_mps)
@@ -45,6 +50,8 @@ class GpsTracker:
         v = fix.ground_speed_mps
         z = np.array([n, e, v * math.cos(fix.course_rad), v * math.sin(fix.course_rad)])
         if self._tracker is None or not 0 < fix.time_us - self._last_us <= MAX_GAP_US:
+            from companion.nav.trackers import make_tracker
+
             self._tracker = make_tracker(self.kind, self._model, z, np.diag([4.0, 4.0, 1.0, 1.0]))
         else:
             self._tracker.step(z, np.zeros(0), (fix.time_us - self._last_us) * 1e-6)
