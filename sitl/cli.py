@@ -38,6 +38,13 @@ def _run(args: argparse.Namespace) -> int:
     print(summary_text(metrics), flush=True)
     logs = ", ".join(str(p) for p in sorted(out.glob("*.mcap")))
     print(f"sitl: wrote {out / 'metrics.json'}, {out / 'truth.csv'}, {logs}", flush=True)
+    if not args.no_report:
+        from sitl.run.report import ReportError, write_report
+
+        try:
+            print(f"sitl: wrote {write_report(out, scenario, runner.sim.frame)}", flush=True)
+        except ReportError as exc:  # the flight's verdict stands without its pictures
+            print(f"sitl: no report: {exc}", file=sys.stderr, flush=True)
     return 0 if metrics["pass"] else 1
 
 
@@ -52,6 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="fly against a daemon already listening there (udpin) instead of starting one")
     run.add_argument("--no-truth-mcap", action="store_true",
                      help="write truth.csv only, no truth.mcap (and so no nav.* metrics from the logs)")
+    run.add_argument("--no-report", action="store_true",
+                     help="skip report.png (the plots need matplotlib, the 'plot' extra)")
     run.add_argument("--in-process", action="store_true",
                      help="run the companion's service in this process on a memory link (no sockets; fast)")
     run.add_argument("--gcs-port", type=int, metavar="PORT",
