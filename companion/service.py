@@ -199,6 +199,13 @@ class CompanionService:
         self.link.housekeeping(self.decoder.fc_time_us)
         self._report()
 
+    def step_messages(self, messages: list[Any]) -> None:
+        """One iteration on messages handed over whole instead of read from the link (the simulator's in-process
+        driver, sitl/run/port.py): the same handling, in order, then the same housekeeping as :meth:`step`."""
+        self.link.deliver(messages, self.handle)
+        self.link.housekeeping(self.decoder.fc_time_us)
+        self._report()
+
     def handle(self, msg: Any) -> None:
         """One message, in arrival order: the link and its services (TIMESYNC answered here), then, if the flight
         controller sent it, its samples."""

@@ -33,7 +33,7 @@ def _run(args: argparse.Namespace) -> int:
     print(f"sitl: flying {scenario.scenario.name} ({scenario.scenario.duration_s:.0f} s simulated) -> {out}/",
           flush=True)
     runner = Runner(scenario, out, realtime=args.realtime, companion=args.companion, in_process=args.in_process,
-                    progress=sys.stdout, gcs_port=args.gcs_port, truth_mcap=not args.no_truth_mcap)
+                    direct=args.direct, progress=sys.stdout, gcs_port=args.gcs_port, truth_mcap=not args.no_truth_mcap)
     metrics = runner.run()
     print(summary_text(metrics), flush=True)
     logs = ", ".join(str(p) for p in sorted(out.glob("*.mcap")))
@@ -63,6 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="skip report.png (the plots need matplotlib, the 'plot' extra)")
     run.add_argument("--in-process", action="store_true",
                      help="run the companion's service in this process on a memory link (no sockets; fast)")
+    run.add_argument("--direct", action="store_true",
+                     help="--in-process without MAVLink bytes: the messages handed over whole (fastest; no raw "
+                          "frames in the logs, no packet faults)")
     run.add_argument("--gcs-port", type=int, metavar="PORT",
                      help="also serve a ground station listening at 127.0.0.1:PORT (udpin), paced to the wall clock")
     run.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])

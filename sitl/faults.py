@@ -285,6 +285,21 @@ class FaultSeam:
         self.counts.uplink_bytes += len(data)
         return self._bytes(data, down=False)
 
+    @property
+    def acts_on_bytes(self) -> bool:
+        """A packet fault is configured: it needs the frames themselves (the in-process driver without bytes
+        cannot carry it)."""
+        return any(isinstance(f, PacketFault) for f in self.faults)
+
+    def link_passes(self, *, down: bool) -> bool:
+        """Whether messages get through this loop without bytes (no link loss that way, no reboot in progress): the
+        in-process driver's seam; a packet fault needs bytes (:attr:`acts_on_bytes`)."""
+        active = self._active()
+        if any(isinstance(f, FcReboot) for _, f in active):
+            return False
+        return not any(isinstance(f, LinkLoss) and f.direction in ("both", "down" if down else "up")
+                       for _, f in active)
+
     def _bytes(self, data: bytes, *, down: bool) -> bytes:
         active = self._active()
         if not active or not data:

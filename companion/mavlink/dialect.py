@@ -15,4 +15,11 @@ def new_codec(system_id: int, component_id: int) -> mavlink.MAVLink:
     return codec
 
 
-__all__ = ["MAVLink", "MAVLinkMessage", "mavlink", "new_codec"]
+def stamp_header(msg: mavlink.MAVLink_message, seq: int, system_id: int, component_id: int) -> None:
+    """Give a message the header ``pack`` would (sequence, sender), without packing it: for messages handed over
+    whole between the simulator and the daemon in one process (no bytes)."""
+    msg._header = mavlink.MAVLink_header(msg._header.msgId, 0, 0, 0, seq, system_id, component_id)  # (not msg.id:
+    # a field of some messages, RAW_IMU's instance)
+
+
+__all__ = ["MAVLink", "MAVLinkMessage", "mavlink", "new_codec", "stamp_header"]

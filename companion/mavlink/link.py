@@ -43,7 +43,7 @@ from typing import Any
 
 from companion.errors import LinkError
 from companion.mavlink import encode
-from companion.mavlink.dialect import mavlink, new_codec
+from companion.mavlink.dialect import mavlink, new_codec, stamp_header
 from companion.mavlink.framing import Framer
 from companion.mavlink.services import LinkService
 from companion.mavlink.signing import Signing
@@ -151,6 +151,9 @@ class Link:
         # be cheap and not raise.
         self.frame_taps: list[Callable[[str, bytes], None]] = []
         self.state_taps: list[Callable[[str], None]] = []
+        # The simulator's in-process driver (sitl/run/port.py, DirectDaemonPort): when set, what send() would pack
+        # and write is handed over whole instead, its header stamped as pack would (no bytes, no frame taps).
+        self.message_out: Callable[[Any], None] | None = None
 
     # -- transport ----------------------------------------------------------------------------------------------
     def _ensure_open(self, now: float) -> bool:
@@ -185,6 +188,13 @@ class Link:
 
     def send(self, msg: Any) -> None:
         if not self.is_open:
+            return
+        if self.message_out is not None:
+            codec = self._codec
+            stamp_header(msg, codec.seq, codec.srcSystem, codec.srcComponent)
+            codec.seq = (codec.seq + 1) % 256
+            self.message_out(msg)
+            self.counters["sent_" + msg.get_type()] += 1
             return
         try:
             data = msg.pack(self._codec)
@@ -226,6 +236,16 @@ class Link:
                 handle(msg)
         self._msg_addr = None
         return messages
+
+    def deliver(self, messages: list[Any], handle: Callable[[Any], None]) -> None:
+        """Messages handed over whole, not read as bytes (the simulator's in-process driver): each handled as
+        :meth:`poll` hands them out (``handle`` observes), in order, from no address; no frame taps (no bytes)."""
+        now = self._poll_wall_s = self._clock()
+        if not self._ensure_open(now):
+            return
+        self._msg_addr = None
+        for msg in messages:
+            handle(msg)
 
     def _read(self, timeout_s: float, now: float) -> bool:
         """Read from the transport unless a poll's worth of bytes is already waiting; False if it failed."""

@@ -20,10 +20,11 @@ from typing import Any, TextIO
 
 from companion.geo import wrap_pi
 from companion.logs.layout import RAW_IN, RAW_OUT
+from companion.mavlink.dialect import stamp_header
 from sitl.run.gcs import GCS_LINK, GcsPort
 from sitl.run.metrics import MetricsRecorder, nav_errors_from_logs
 from sitl.run.outputs import TruthLog, TruthWriter, write_metrics
-from sitl.run.port import DaemonPort, InProcessDaemonPort, SitlError, UdpDaemonPort
+from sitl.run.port import DaemonPort, DirectDaemonPort, InProcessDaemonPort, SitlError, UdpDaemonPort
 from sitl.run.simulation import LOOP_HZ, Simulation
 from sitl.scenario import Scenario
 
@@ -41,7 +42,8 @@ __all__ = ["DEADLINE_S", "Runner", "SitlError"]
 class Runner:
     def __init__(self, sc: Scenario, out_dir: Path, *, realtime: bool = False, companion: str | None = None,
                  in_process: bool = False, progress: TextIO | None = None, gcs_port: int | None = None,
-                 truth_mcap: bool = True) -> None:
+                 truth_mcap: bool = True, direct: bool = False) -> None:
+        in_process = in_process or direct
         if in_process and (companion or realtime):
             raise SitlError("--in-process runs the companion in this process, in lockstep: "
                             "it takes neither --companion nor --realtime")
@@ -52,7 +54,13 @@ class Runner:
         self.progress = progress
         self.sim = Simulation(sc)
         self.metrics = MetricsRecorder(settle_s=sc.scenario.settle_s)
-        self.port: DaemonPort = (InProcessDaemonPort(sc, out_dir, lambda: self.sim.time_s) if in_process
+        if direct and self.sim.faults.acts_on_bytes:
+            raise SitlError("--direct hands MAVLink messages over without bytes: a packet fault needs them "
+                            "(use --in-process)")
+        self._direct: DirectDaemonPort | None = (DirectDaemonPort(sc, out_dir, lambda: self.sim.time_s) if direct
+                                                 else None)
+        self.port: DaemonPort = (self._direct if self._direct is not None
+                                 else InProcessDaemonPort(sc, out_dir, lambda: self.sim.time_s) if in_process
                                  else UdpDaemonPort(sc, out_dir, companion))
         # a ground station's port: it is sent the streams and answered; the flight is then paced to the wall clock
         self.gcs = GcsPort(gcs_port, system_id=sc.autopilot.system_id) if gcs_port is not None else None
@@ -67,6 +75,12 @@ class Runner:
 
     # -- bytes ----------------------------------------------------------------------------------------------------
     def _send(self, msgs: list[Any]) -> None:
+        if self._direct is not None:  # no bytes: the messages themselves, stamped as packing would
+            mav = self.sim.server.mav
+            for m in msgs:
+                stamp_header(m, mav.seq, mav.srcSystem, mav.srcComponent)
+            self._direct.send_messages(msgs if self.sim.faults.link_passes(down=True) else [])
+            return
         if msgs:
             server = self.sim.server
             data = self.sim.faults.on_downlink(b"".join(server.pack(m) for m in msgs))
@@ -76,6 +90,13 @@ class Runner:
 
     def _receive(self, timeout_s: float, until_ts1: int | None = None) -> bool:
         """Handle what arrives within the timeout; True as soon as the TIMESYNC answer ``until_ts1`` is in."""
+        if self._direct is not None:  # everything the daemon said is in already
+            msgs = self._direct.receive_messages()
+            done = False
+            if self.sim.faults.link_passes(down=False):
+                for msg in msgs:
+                    done = self._on_message(msg, until_ts1) or done
+            return done
         deadline = time.monotonic() + timeout_s
         while True:
             remaining = deadline - time.monotonic()

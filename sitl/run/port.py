@@ -4,7 +4,10 @@
   listening at HOST:PORT), exactly as in flight;
 - :class:`InProcessDaemonPort`: a :class:`companion.service.CompanionService` in this process on a
   :class:`MemoryTransport` and the simulation's clock. After each loop's bytes it steps the service once
-  (``step(0.0)``) and collects what it wrote: no sockets, no second process, for fast campaigns.
+  (``step(0.0)``) and collects what it wrote: no sockets, no second process, for fast campaigns;
+- :class:`DirectDaemonPort`: the same service, handed the flight controller's messages whole (no packing, framing
+  or parsing either way: the headers stamped as packing would), its messages handed back whole; the same core,
+  decoder and link logic fly. No bytes: no raw frames in either log, and no packet faults (refused).
 
 The daemon's configuration for a scenario is built as data (:func:`daemon_config`) and written with a TOML writer.
 """
@@ -214,3 +217,32 @@ class InProcessDaemonPort:
 
     def log_tail(self) -> str:
         return self._tail
+
+
+class DirectDaemonPort(InProcessDaemonPort):
+    """The in-process companion without MAVLink bytes: messages in, messages out (``Runner`` checks ``direct``)."""
+
+    direct = True
+
+    def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float]) -> None:
+        super().__init__(sc, out_dir, clock)
+        self.description = "companion in process, direct (no MAVLink bytes)"
+        self._out: list[Any] = []
+        self.service.link.message_out = self._out.append
+
+    def start(self) -> None:
+        self.send_messages([])  # opens the transport
+
+    def send_messages(self, msgs: list[Any]) -> None:
+        if self.died_of is not None:
+            return
+        try:
+            self.service.step_messages(msgs)
+        except Exception as exc:  # as InProcessDaemonPort: the daemon would have died of it
+            self.died_of = exc
+            self._tail = "".join(traceback.format_exception(exc))
+
+    def receive_messages(self) -> list[Any]:
+        out = self._out[:]
+        self._out.clear()
+        return out
