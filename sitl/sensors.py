@@ -204,16 +204,19 @@ class SensorSuite:
         root = math.sqrt(max(dt, 0.0))
         self.gyro_walk += p.gyro_bias_walk_radps_rts * root * self.err_rng.standard_normal(3)
         self.accel_walk += p.accel_bias_walk_mps2_rts * root * self.err_rng.standard_normal(3)
-        specific = self.accel_m @ np.array(s.specific_force_frd_mps2)
-        rates = self.gyro_m @ np.array(s.body_rates_frd_radps)
-        accel = (specific + p.accel_bias_mps2 + self.accel_bias_on + self.accel_walk
-                 + self.rng.normal(0.0, p.accel_sigma_mps2, 3))
-        gyro = (rates + p.gyro_bias_radps + self.gyro_bias_on + self.gyro_walk
-                + self.rng.normal(0.0, p.gyro_sigma_radps, 3))
-        accel = np.clip(accel, -p.accel_range_mps2, p.accel_range_mps2)
-        gyro = np.clip(gyro, -p.gyro_range_radps, p.gyro_range_radps)
-        return ImuReading(s.time_s, (float(accel[0]), float(accel[1]), float(accel[2])),
-                          (float(gyro[0]), float(gyro[1]), float(gyro[2])))
+        na = self.rng.normal(0.0, p.accel_sigma_mps2, 3).tolist()
+        ng = self.rng.normal(0.0, p.gyro_sigma_radps, 3).tolist()
+        # plain floats from here (numpy on 3-vectors costs more than the arithmetic), in numpy's order of operations
+        am, gm = self.accel_m.tolist(), self.gyro_m.tolist()
+        a_on, a_walk = self.accel_bias_on.tolist(), self.accel_walk.tolist()
+        g_on, g_walk = self.gyro_bias_on.tolist(), self.gyro_walk.tolist()
+        f, w = s.specific_force_frd_mps2, s.body_rates_frd_radps
+        ab, gb, ar, gr = p.accel_bias_mps2, p.gyro_bias_radps, p.accel_range_mps2, p.gyro_range_radps
+        accel = [max(-ar, min(ar, (am[i][0] * f[0] + am[i][1] * f[1] + am[i][2] * f[2]) + ab + a_on[i] + a_walk[i]
+                               + na[i])) for i in range(3)]
+        gyro = [max(-gr, min(gr, (gm[i][0] * w[0] + gm[i][1] * w[1] + gm[i][2] * w[2]) + gb + g_on[i] + g_walk[i]
+                              + ng[i])) for i in range(3)]
+        return ImuReading(s.time_s, (accel[0], accel[1], accel[2]), (gyro[0], gyro[1], gyro[2]))
 
     def _gps(self, t: float) -> GpsReading:
         p = self.gps_p

@@ -24,6 +24,7 @@ rolls right, positive rudder yaws the nose right.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -214,6 +215,7 @@ class SixDofPlant:
         max_step_s: float = 0.005,
         aero: bool = True,
         thrust: bool = True,
+        compiled: bool = True,
     ) -> None:
         if not 0.0 < max_step_s <= 0.005:
             raise ConfigError(f"max_step_s = {max_step_s}: the RK4 step must be in (0, 0.005] s")
@@ -228,6 +230,10 @@ class SixDofPlant:
         self.wind_ned: Vec3 = (0.0, 0.0, 0.0)
         self.trim_result: TrimResult | None = None
         self.substeps = 0  # RK4 steps taken, for cost measurements
+        # step() runs the numba kernel (sitl/plant/six_dof_kernel.py) when numba is there, else the Python model;
+        # the model's constants are read into the kernel on the first step (the model is not changed after)
+        self.compiled = compiled
+        self._kernel: tuple[Callable[..., None], np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # --- set-up -----------------------------------------------------------------------------------------------
     def rho(self) -> float:
@@ -309,6 +315,19 @@ class SixDofPlant:
         x = self.x
         tau = self.model.servo_lag_s
         lag = 1.0 - math.exp(-h / tau) if tau > 0.0 else 1.0
+        kernel = self._compiled_kernel() if self.compiled else None
+        if kernel is not None:
+            fn, p, travel, rates = kernel
+            xa, sa = np.array(x), np.array(self.surf_rad)
+            pg, qg, rg = self.model.gust_rates_frd_radps
+            fn(xa, sa, np.array(cmd), travel, rates, p, n, h, lag, self.throttle, wind_ned_mps[0], wind_ned_mps[1],
+               wind_ned_mps[2], rho, pg, qg, rg, self.model.aero_on, self.model.thrust_on)
+            self.x = xa.tolist()
+            s0, s1, s2 = sa.tolist()
+            self.surf_rad = (s0, s1, s2)
+            self.substeps += n
+            self.time_s += dt_s
+            return self.truth
         for _ in range(n):
             s = self.surf_rad
             self.surf_rad = (
@@ -326,6 +345,18 @@ class SixDofPlant:
         self.substeps += n
         self.time_s += dt_s
         return self.truth
+
+    def _compiled_kernel(self) -> tuple[Callable[..., None], np.ndarray, np.ndarray, np.ndarray] | None:
+        if self._kernel is None:
+            from sitl.plant.six_dof_kernel import compiled_step, params
+
+            fn = compiled_step()
+            if fn is None:
+                self.compiled = False
+                return None
+            m = self.model
+            self._kernel = (fn, params(m), np.array(m.travel_rad), np.array(m.rate_radps))
+        return self._kernel
 
     @property
     def truth(self) -> Truth:
