@@ -4,13 +4,14 @@
 1. speed factor (simulated s per wall s of flight) of the heading hold, per plant: the point mass (``xb-mia``), the
    built-in 6-DOF (``xb-mia-6dof``) on sitl/scenarios/heading-hold.toml, JSBSim's C172 (``jsbsim:c172p``) on
    sitl/scenarios/jsbsim-c172.toml; with the real daemon over UDP in lockstep and with the companion in process;
-   "in process/CPU" is the in-process run's simulated seconds per CPU second of this process (what an idle core
-   would give; the wall figures count the other users of a shared machine);
+   and with the in-process driver that hands the MAVLink messages over without bytes (``direct``: the campaigns'
+   driver); "/CPU" figures are simulated seconds per CPU second of this process and the daemon child (what an idle
+   core would give; the wall figures count the other users of a shared machine);
 2. the physics step cost per plant: CPU microseconds per 20 ms loop of flight (``plant.step``, which builds the
    truth record) and per internal integration step;
-3. a cProfile of one 6-DOF in-process run: the top functions by own time.
+3. a cProfile of one 6-DOF direct in-process run: the top functions by own time.
 
-    python scripts/bench_sitl.py [--runs 3] [--duration 120] [--no-profile]
+    python scripts/bench_sitl.py [--runs 3] [--duration 120] [--no-profile] [--plants "6-DOF,JSBSim c172p"]
 
 Goals (issue "physics", Speed): 6-DOF over UDP >= 20x, JSBSim over UDP >= 10x, in process >= 200x on the built-in
 plant. The machine is shared: compare figures from one run only.
@@ -22,6 +23,7 @@ import argparse
 import cProfile
 import dataclasses
 import io
+import os
 import pstats
 import statistics
 import sys
@@ -51,13 +53,22 @@ def scenario(model: str, file: str, duration_s: float) -> Scenario:
                                scenario=dataclasses.replace(sc.scenario, duration_s=duration_s, settle_s=settle))
 
 
-def speed_factor(sc: Scenario, in_process: bool) -> tuple[float, bool, float]:
-    """(simulated s per wall s of flight, passed, simulated s per CPU s of this process for the whole run)."""
+MODES = ("UDP", "in process", "direct")
+
+
+def _cpu_s() -> float:
+    """CPU time of this process and of its waited-for children (the UDP daemon)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def speed_factor(sc: Scenario, mode: str) -> tuple[float, bool, float]:
+    """(simulated s per wall s of flight, passed, simulated s per CPU s, simulator and daemon, for the whole run)."""
     with tempfile.TemporaryDirectory() as tmp:
-        runner = Runner(sc, Path(tmp), in_process=in_process)
-        cpu0 = time.process_time()
+        runner = Runner(sc, Path(tmp), in_process=mode != "UDP", direct=mode == "direct")
+        cpu0 = _cpu_s()
         m = runner.run()
-        cpu = time.process_time() - cpu0
+        cpu = _cpu_s() - cpu0
     return float(m["speed_factor"]), bool(m["pass"]), float(m["sim_time_s"]) / cpu
 
 
@@ -71,12 +82,14 @@ def step_cost_us(model: str, alt_m: float, airspeed_mps: float, loops: int = 100
     if surfaces is None:
         surfaces = tr.controls if tr is not None else Surfaces(0.0, 0.0, 0.0, 0.5)
     per_loop, dt = (2, 0.01) if model == "xb-mia" else (1, 0.02)  # the point mass: SUBSTEPS steps per loop
+    plant.step(dt, surfaces, (0.0, 0.0, 0.0))  # warm-up: the 6-DOF's kernel compiled (or loaded) outside the timing
+    base = getattr(plant, "substeps", None) or getattr(plant, "fdm_steps", None) or 0
     t0 = time.process_time()  # CPU time: the machine is shared, wall time counts the other users too
     for _ in range(loops):
         for _ in range(per_loop):
             plant.step(dt, surfaces, (0.0, 0.0, 0.0))
     wall = time.process_time() - t0
-    internal = getattr(plant, "substeps", None) or getattr(plant, "fdm_steps", None) or loops * per_loop
+    internal = (getattr(plant, "substeps", None) or getattr(plant, "fdm_steps", None) or 0) - base or loops * per_loop
     return wall / loops * 1e6, wall / internal * 1e6
 
 
@@ -84,7 +97,7 @@ def profile_six_dof(duration_s: float, top: int = 15) -> str:
     sc = scenario("xb-mia-6dof", "heading-hold.toml", duration_s)
     prof = cProfile.Profile()
     with tempfile.TemporaryDirectory() as tmp:
-        runner = Runner(sc, Path(tmp), in_process=True)
+        runner = Runner(sc, Path(tmp), direct=True)
         prof.enable()
         runner.run()
         prof.disable()
@@ -99,30 +112,31 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--duration", type=float, default=120.0, help="simulated seconds per flight")
     ap.add_argument("--no-profile", action="store_true")
+    ap.add_argument("--plants", default=",".join(PLANTS), help="comma-separated labels of the plants to run")
     args = ap.parse_args()
-    plants = {k: v for k, v in PLANTS.items() if not v[0].startswith("jsbsim:") or jsbsim_available()}
+    wanted = set(args.plants.split(","))
+    plants = {k: v for k, v in PLANTS.items() if k in wanted and (not v[0].startswith("jsbsim:") or jsbsim_available())}
     if len(plants) < len(PLANTS):
         print("(jsbsim is not installed: no JSBSim row; pip install '.[jsbsim]')")
     print(f"heading hold, {args.duration:.0f} s simulated, median of {args.runs} (min..max); pass = scenario passed")
-    print(f"{'plant':<14} {'UDP (x real time)':>24} {'in process (x real time)':>28} {'in process/CPU':>15} "
-          f"{'us / 20 ms loop':>16} {'us / step':>10}")
+    print("x real time: wall (min..max) / per CPU second")
+    print(f"{'plant':<14}" + "".join(f" {m:>30}" for m in MODES) + f" {'us / 20 ms loop':>16} {'us / step':>10}")
     for label, (model, file) in plants.items():
         sc = scenario(model, file, args.duration)
         cells = []
-        cpu_factor = 0.0
-        for in_process in (False, True):
-            results = [speed_factor(sc, in_process) for _ in range(args.runs)]
+        for mode in MODES:
+            results = [speed_factor(sc, mode) for _ in range(args.runs)]
             f = [r[0] for r in results]
             ok = all(r[1] for r in results)
-            cells.append(f"{statistics.median(f):7.1f} ({min(f):.0f}..{max(f):.0f}) {'pass' if ok else 'FAIL'}")
             cpu_factor = statistics.median(r[2] for r in results)
+            cells.append(f"{statistics.median(f):6.1f} ({min(f):.0f}..{max(f):.0f}) / {cpu_factor:5.1f} "
+                         f"{'pass' if ok else 'FAIL'}")
         costs = [step_cost_us(model, sc.start.alt_m, sc.start.airspeed_mps) for _ in range(args.runs)]
         loop_us = statistics.median(c[0] for c in costs)
         step_us = statistics.median(c[1] for c in costs)
-        print(f"{label:<14} {cells[0]:>24} {cells[1]:>28} {cpu_factor:14.1f}x {loop_us:16.0f} {step_us:10.1f}",
-              flush=True)
+        print(f"{label:<14}" + "".join(f" {c:>30}" for c in cells) + f" {loop_us:16.0f} {step_us:10.1f}", flush=True)
     if not args.no_profile:
-        print(f"\ncProfile of one 6-DOF in-process run ({args.duration:.0f} s simulated), top 15 by own time:")
+        print(f"\ncProfile of one 6-DOF direct in-process run ({args.duration:.0f} s simulated), top 15 by own time:")
         print(profile_six_dof(args.duration))
 
 
