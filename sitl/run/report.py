@@ -29,6 +29,7 @@ from sitl.scenario import Scenario, mission_items
 
 REPORT_NAME = "report.png"
 MAX_POINTS = 4000  # per series: a two-hour flight is 360,000 loops
+RELATIVE_FRAMES = frozenset({3, 6})  # MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT)
 PANELS = ("ground track", "altitude vs target", "airspeed", "roll vs setpoint", "pitch vs setpoint", "wind",
           "companion position error vs truth", "companion velocity error vs truth",
           "companion attitude error vs truth")
@@ -136,6 +137,8 @@ def write_report(out_dir: Path, sc: Scenario, frame: LocalFrame, name: str = REP
     if est is not None:
         ax.plot(est["e"][es], est["n"][es], "b--", lw=0.8, label="companion")
     items = [i for i in mission_items(sc.mission, sc.path) if i.x or i.y]
+    # AMSL altitudes of the legs: relative frames are taken above the start point (the home a GCS would set)
+    leg_alts = [i.z + (sc.start.alt_m if i.frame in RELATIVE_FRAMES else 0.0) for i in items]
     if items:
         wp = np.array([frame.to_ned(i.lat_deg, i.lon_deg, i.z)[:2] for i in items])
         ax.plot(wp[:, 1], wp[:, 0], "o:", color="tab:orange", label="mission legs")
@@ -151,8 +154,8 @@ def write_report(out_dir: Path, sc: Scenario, frame: LocalFrame, name: str = REP
     if est is not None:
         ax.plot(est["t"][es], est["alt"][es], "b--", lw=0.8, label="companion")
     if items:
-        for i in items:
-            ax.axhline(i.z, color="tab:orange", ls=":", lw=0.8)
+        for alt in sorted(set(leg_alts)):
+            ax.axhline(alt, color="tab:orange", ls=":", lw=0.8)
         ax.plot([], [], color="tab:orange", ls=":", label="mission altitudes")
     else:
         ax.axhline(sc.hold_alt_m, color="tab:red", ls=":", label="target")

@@ -77,3 +77,21 @@ def test_nothing_to_draw_is_an_error(flown: tuple[Path, Runner], tmp_path: Path)
     _, runner = flown
     with pytest.raises(ReportError, match=r"no truth\.mcap or truth\.csv"):
         write_report(tmp_path, runner.sc, runner.sim.frame)
+
+
+def test_report_with_a_mission_draws_its_legs(tmp_path: Path) -> None:
+    sc = load_scenario(REPO / "sitl" / "scenarios" / "heading-hold.toml")
+    lat, lon = sc.start.lat_deg, sc.start.lon_deg
+    text = (REPO / "sitl" / "scenarios" / "heading-hold.toml").read_text(encoding="utf-8")
+    text = text.replace('mode = "CRUISE"', 'mode = "AUTO"') + (
+        f"\n[mission]\nwaypoints = [[{lat + 0.002}, {lon}, 700.0], [{lat + 0.002}, {lon + 0.003}, 700.0]]\n")
+    path = tmp_path / "mission.toml"
+    path.write_text(text, encoding="utf-8")
+    sc = load_scenario(path)
+    sc = dataclasses.replace(sc, scenario=dataclasses.replace(sc.scenario, duration_s=6.0, settle_s=2.0))
+    assert sc.start.mode == "AUTO" and len(sc.mission.waypoints) == 2
+    out = tmp_path / "run"
+    runner = Runner(sc, out, direct=True)
+    runner.run()
+    report = write_report(out, sc, runner.sim.frame)
+    assert png_chunks(report)[0][0] == b"IHDR"
