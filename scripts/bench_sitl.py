@@ -9,7 +9,7 @@
    core would give; the wall figures count the other users of a shared machine);
 2. the physics step cost per plant: CPU microseconds per 20 ms loop of flight (``plant.step``, which builds the
    truth record) and per internal integration step;
-3. a cProfile of one 6-DOF direct in-process run: the top functions by own time.
+3. a cProfile (CPU time) of one 6-DOF direct in-process run: the top functions by own time.
 
     python scripts/bench_sitl.py [--runs 3] [--duration 120] [--no-profile] [--plants "6-DOF,JSBSim c172p"]
 
@@ -95,7 +95,7 @@ def step_cost_us(model: str, alt_m: float, airspeed_mps: float, loops: int = 100
 
 def profile_six_dof(duration_s: float, top: int = 15) -> str:
     sc = scenario("xb-mia-6dof", "heading-hold.toml", duration_s)
-    prof = cProfile.Profile()
+    prof = cProfile.Profile(time.process_time)  # CPU time: on a shared machine wall time counts the others
     with tempfile.TemporaryDirectory() as tmp:
         runner = Runner(sc, Path(tmp), direct=True)
         prof.enable()
@@ -116,7 +116,7 @@ def main() -> None:
     args = ap.parse_args()
     wanted = set(args.plants.split(","))
     plants = {k: v for k, v in PLANTS.items() if k in wanted and (not v[0].startswith("jsbsim:") or jsbsim_available())}
-    if len(plants) < len(PLANTS):
+    if any(k in wanted and v[0].startswith("jsbsim:") for k, v in PLANTS.items()) and not jsbsim_available():
         print("(jsbsim is not installed: no JSBSim row; pip install '.[jsbsim]')")
     print(f"heading hold, {args.duration:.0f} s simulated, median of {args.runs} (min..max); pass = scenario passed")
     print("x real time: wall (min..max) / per CPU second")
