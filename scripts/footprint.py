@@ -5,7 +5,8 @@ Per configuration (the default pass-through; the INS filter with numba's kernels
 path, ``nav.compiled = false``):
 
 - start-up: wall time from spawning ``python -m companion run`` (interpreter, imports, configuration, service) to
-  its first HEARTBEAT on the wire (a ``udpout`` link to a socket of ours);
+  its first HEARTBEAT on the wire (a ``udpout`` link to a socket of ours), and the daemon's CPU time by then (what
+  an idle core would take: the wall time counts the other users of a shared machine);
 - resident memory (VmRSS) idle: 3 s after that heartbeat, nobody answering;
 - resident memory in flight: the peak VmRSS (VmHWM) of the same daemon flying the 6-DOF heading hold over UDP in
   lockstep for ``--duration`` simulated seconds (the sitl's ``--companion HOST:PORT``), and the modules it loaded.
@@ -54,6 +55,12 @@ def proc_status_kb(pid: int, key: str) -> int:
     raise RuntimeError(f"no {key} for {pid}")
 
 
+def proc_cpu_s(pid: int) -> float:
+    """utime + stime of a process so far (s): what start-up costs an idle core, whatever the others are doing."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def write_config(tmp: Path, sc: Scenario, url: str, nav: dict[str, Any]) -> Path:
     data = daemon_config(sc, url)
     if nav:
@@ -69,8 +76,8 @@ def spawn(cfg: Path, log: Path) -> subprocess.Popen[bytes]:
                                 stdout=logf, stderr=subprocess.STDOUT)
 
 
-def startup_and_idle(sc: Scenario, nav: dict[str, Any]) -> tuple[float, float]:
-    """(s from spawn to the first HEARTBEAT, idle VmRSS in MB 3 s later)."""
+def startup_and_idle(sc: Scenario, nav: dict[str, Any]) -> tuple[float, float, float]:
+    """(wall s from spawn to the first HEARTBEAT, the daemon's CPU s by then, idle VmRSS in MB 3 s later)."""
     with tempfile.TemporaryDirectory() as tmp_s, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         tmp = Path(tmp_s)
         sock.bind(("127.0.0.1", 0))
@@ -85,12 +92,13 @@ def startup_and_idle(sc: Scenario, nav: dict[str, Any]) -> tuple[float, float]:
                 if len(data) >= 10 and data[0] == 0xFD and data[7:10] == b"\0\0\0":
                     break
             startup_s = time.perf_counter() - t0
+            startup_cpu_s = proc_cpu_s(proc.pid)
             time.sleep(3.0)
             rss_mb = proc_status_kb(proc.pid, "VmRSS") / 1024
         finally:
             proc.terminate()
             proc.wait(10)
-    return startup_s, rss_mb
+    return startup_s, startup_cpu_s, rss_mb
 
 
 def in_flight(sc: Scenario, nav: dict[str, Any]) -> float:
@@ -120,16 +128,19 @@ def main() -> None:
                              scenario=dataclasses.replace(sc.scenario, duration_s=args.duration,
                                                           settle_s=min(sc.scenario.settle_s, args.duration / 2)))
     print(f"companion daemon footprint, median of {args.runs} (min..max); {os.cpu_count()} CPUs, shared")
-    print(f"{'configuration':<26} {'start to heartbeat (s)':>24} {'RSS idle (MB)':>20} {'RSS in flight peak (MB)':>26}")
+    print(f"{'configuration':<26} {'start to heartbeat (s)':>24} {'its CPU (s)':>20} {'RSS idle (MB)':>20} "
+          f"{'RSS in flight peak (MB)':>26}")
     for label, nav in CONFIGS.items():
         su = [startup_and_idle(sc, nav) for _ in range(args.runs)]
         t = [x[0] for x in su]
-        r = [x[1] for x in su]
+        cpu = [x[1] for x in su]
+        r = [x[2] for x in su]
         flight = "-"
         if not args.no_flight:
             f = [in_flight(sc, nav) for _ in range(args.runs)]
             flight = f"{statistics.median(f):.1f} ({min(f):.1f}..{max(f):.1f})"
         print(f"{label:<26} {statistics.median(t):>10.3f} ({min(t):.2f}..{max(t):.2f}) "
+              f"{statistics.median(cpu):>8.3f} ({min(cpu):.2f}..{max(cpu):.2f}) "
               f"{statistics.median(r):>8.1f} ({min(r):.1f}..{max(r):.1f}) {flight:>26}", flush=True)
     print("goals: start to heartbeat <= 0.5 s; RSS idle <= 60 MB with the INS filter (and mission guidance)")
 
