@@ -108,6 +108,16 @@ class HoldSection:
 
 
 @dataclass(frozen=True, slots=True)
+class CompanionSection:
+    """How the companion daemon is configured for the flight."""
+
+    estimator: str = param("passthrough", choices=("passthrough", "ins_ekf"),
+                           doc="its [nav] estimator (on the PX4 profile ins_ekf is told the IMU is bias-corrected)")
+    engage: bool = param(True, doc="ask for GUIDED/OFFBOARD and fly; false: passive (the flight controller flies, "
+                         "the companion only estimates; the metrics window starts settle_s after the start)")
+
+
+@dataclass(frozen=True, slots=True)
 class MissionSection:
     """A mission loaded into the emulated flight controller at start, as a ground station would upload it: the
     companion downloads it as in the field; the flight controller flies it in AUTO (start.mode = "AUTO" /
@@ -133,6 +143,7 @@ class Scenario:
     thresholds: dict[str, float]
     faults: tuple[Fault, ...] = ()
     mission: MissionSection = field(default_factory=MissionSection)
+    companion: CompanionSection = field(default_factory=CompanionSection)
 
     @property
     def hold_alt_m(self) -> float:
@@ -146,6 +157,7 @@ class Scenario:
 SECTIONS: dict[str, type[Any]] = {
     "scenario": ScenarioMeta, "aircraft": AircraftSection, "autopilot": AutopilotSection, "start": StartSection,
     "wind": WindSection, "sensors": SensorsSection, "hold": HoldSection, "mission": MissionSection,
+    "companion": CompanionSection,
 }
 
 

@@ -41,6 +41,11 @@ class GpsParams:
     tau_s: float = param(60.0, lo=1.0, hi=3600.0, unit="s", doc="correlation time of the position error")
     satellites: int = param(12, lo=0, hi=40)
     hdop: float = param(0.8, lo=0.3, hi=50.0)
+    white_h_sigma_m: float | None = param(None, lo=0.0, hi=100.0, unit="m",
+                                          doc="white noise on each horizontal axis, on top of the correlated "
+                                          "error (1 sigma); default: 5 % of h_sigma_m")
+    white_v_sigma_m: float | None = param(None, lo=0.0, hi=100.0, unit="m",
+                                          doc="white noise on the height; default: 5 % of v_sigma_m")
 
 
 @dataclass(frozen=True, slots=True)
@@ -224,7 +229,9 @@ class SensorSuite:
         a = math.exp(-1.0 / (p.rate_hz * p.tau_s))
         sig = np.array([p.h_sigma_m, p.h_sigma_m, p.v_sigma_m])
         self._gps_err = a * self._gps_err + math.sqrt(1.0 - a * a) * sig * self.rng.standard_normal(3)
-        white = 0.05 * sig * self.rng.standard_normal(3)
+        white_h = p.white_h_sigma_m if p.white_h_sigma_m is not None else 0.05 * p.h_sigma_m
+        white_v = p.white_v_sigma_m if p.white_v_sigma_m is not None else 0.05 * p.v_sigma_m
+        white = np.array([white_h, white_h, white_v]) * self.rng.standard_normal(3)
         err = self._gps_err + white
         lat, lon, alt = self.frame.to_geodetic(n + err[0], e + err[1], d + err[2])
         v = np.array(vel) + self.rng.normal(0.0, p.vel_sigma_mps, 3)
@@ -232,7 +239,7 @@ class SensorSuite:
         now_n, now_e = self._history[-1][1], self._history[-1][2]
         err_h = math.hypot(n + err[0] - now_n, e + err[1] - now_e)
         # what it says of itself: the 1-sigma of its error model (Gauss-Markov and white) per axis
-        h_acc, v_acc = p.h_sigma_m * math.sqrt(1.0 + 0.05**2), p.v_sigma_m * math.sqrt(1.0 + 0.05**2)
+        h_acc, v_acc = math.hypot(p.h_sigma_m, white_h), math.hypot(p.v_sigma_m, white_v)
         return GpsReading(t, lat, lon, alt, (float(v[0]), float(v[1]), float(v[2])), err_h, p.satellites, p.hdop,
                           h_acc, v_acc, p.vel_sigma_mps)
 

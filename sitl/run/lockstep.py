@@ -20,6 +20,7 @@ from typing import Any, TextIO
 
 from companion.geo import wrap_pi
 from companion.logs.layout import RAW_IN, RAW_OUT
+from sitl.faults import GpsDropout
 from sitl.run.gcs import GCS_LINK, GcsPort
 from sitl.run.metrics import MetricsRecorder, nav_errors_from_logs
 from sitl.run.outputs import TruthLog, TruthWriter, write_metrics
@@ -52,6 +53,8 @@ class Runner:
         self.progress = progress
         self.sim = Simulation(sc)
         self.metrics = MetricsRecorder(settle_s=sc.scenario.settle_s)
+        if not sc.companion.engage:
+            self.metrics.engaged(0.0)  # passive: the window is the flight's, from settle_s after the start
         self.port: DaemonPort = (InProcessDaemonPort(sc, out_dir, lambda: self.sim.time_s) if in_process
                                  else UdpDaemonPort(sc, out_dir, companion))
         # a ground station's port: it is sent the streams and answered; the flight is then paced to the wall clock
@@ -261,8 +264,10 @@ class Runner:
             "daemon_exit_code": daemon_code,
             "daemon_died_at_s": self.daemon_died_at_s,
         }
+        dropout = next((f for f in self.sc.faults if isinstance(f, GpsDropout) and f.duration_s is not None), None)
+        outage = (dropout.at_s, dropout.at_s + (dropout.duration_s or 0.0)) if dropout is not None else None
         self.metrics.nav_measured = nav_errors_from_logs(self.out, self.sim.frame, self.metrics.window_start_s,
-                                                         self.metrics.window_end_s)
+                                                         self.metrics.window_end_s, outage)
         result = self.metrics.result(
             scenario=self.sc.scenario.name, seed=self.sc.scenario.seed, sim_time_s=self.sim.time_s,
             wall_time_s=flight_wall_s, thresholds=self.sc.thresholds, extra_failures=failures, extra=extra,

@@ -23,11 +23,18 @@ from typing import Any
 import numpy as np
 
 from companion.geo import LocalFrame, wrap_pi
-from companion.logs.layout import NAV, TRUTH
+from companion.logs.layout import DIAGNOSTICS, NAV, SAMPLE_TOPICS, TRUTH
 from companion.logs.mcapio import scan
+from companion.types import FcAttitude, FcPosition
 
-NAV_KEYS = ("pos_err_h_rms_m", "pos_err_v_rms_m", "vel_err_rms_mps", "roll_err_rms_deg", "pitch_err_rms_deg",
-            "yaw_err_rms_deg", "wind_err_rms_mps", "gps_err_h_rms_m")
+ERROR_KEYS = ("pos_err_h_rms_m", "pos_err_v_rms_m", "vel_err_rms_mps", "roll_err_rms_deg", "pitch_err_rms_deg",
+              "yaw_err_rms_deg")
+FC_KEYS = tuple(f"fc_{k}" for k in ERROR_KEYS)  # the flight controller's own estimate, scored the same way
+RATIO_TOPICS = ("gps_vel", "gps_pos", "gps_hgt", "tas", "beta", "baro")
+RATIO_KEYS = tuple(f"tr_{k}_p95" for k in RATIO_TOPICS)  # innovation test ratios (ins_ekf), 95th percentile
+OUTAGE_KEYS = ("outage_drift_h_m", "outage_reconverge_s", "outage_jump_m")  # the first gps_dropout fault
+NAV_KEYS = (*ERROR_KEYS, "wind_err_rms_mps", "gps_err_h_rms_m", "pos_err_h_over_gps", "pos_err_h_max_m", *FC_KEYS,
+            *RATIO_KEYS, *OUTAGE_KEYS)
 GUIDANCE_KEYS = ("xtrack_rms_m", "xtrack_max_m", "alt_err_rms_m", "airspeed_err_rms_mps", "waypoints_reached",
                  "waypoints_total", "heading_err_rms_deg", "heading_err_max_deg", "alt_err_max_m")
 CONTROL_KEYS = ("setpoint_rate_hz", "setpoint_latency_p50_ms", "setpoint_latency_p99_ms", "setpoint_latency_max_ms",
@@ -126,7 +133,9 @@ class MetricsRecorder:
         span = end - start if start is not None and end is not None else 0.0
         nav: dict[str, float | None] = dict.fromkeys(NAV_KEYS)
         nav.update(self.nav_measured)
-        nav["gps_err_h_rms_m"] = self.gps_err_h.rms()
+        nav["gps_err_h_rms_m"] = gps = self.gps_err_h.rms()
+        ours = nav["pos_err_h_rms_m"]
+        nav["pos_err_h_over_gps"] = ours / gps if ours is not None and gps else None
         guidance: dict[str, float | int | None] = dict.fromkeys(GUIDANCE_KEYS)
         guidance.update(
             alt_err_rms_m=self.alt_err.rms(),
@@ -186,18 +195,30 @@ def daemon_logs(out_dir: Path) -> list[Path]:
     return sorted([*out_dir.glob("companion-*.mcap"), *out_dir.glob("companion-*.mcap.part")])
 
 
-def nav_errors(estimates: list[dict[str, Any]], truth: list[dict[str, Any]], frame: LocalFrame,
-               window: tuple[float, float] | None) -> dict[str, float | None]:
-    """RMS errors of recorded estimates against recorded truth (both as JSON records), on the FC clock."""
-    out: dict[str, float | None] = {}
-    if not estimates or len(truth) < 2:
-        return out
+RECONVERGED_FOR_S = 5.0  # re-converged: the error stays below the threshold this long
+
+
+@dataclass(frozen=True, slots=True)
+class ErrorSeries:
+    """Per-estimate errors against the interpolated truth, on the FC clock (s, m, m/s, deg)."""
+
+    t_s: np.ndarray
+    err_ne_m: np.ndarray  # (n, 2)
+    err_v_m: np.ndarray
+    err_vel_mps: np.ndarray
+    err_att_deg: np.ndarray  # (n, 3) roll, pitch, yaw
+    err_wind_mps: np.ndarray | None  # None when the estimates carry no wind
+
+
+def error_series(estimates: list[dict[str, Any]], truth: list[dict[str, Any]], frame: LocalFrame) -> ErrorSeries:
+    """The errors of each estimate (JSON records: lat_deg, lon_deg, alt_msl_m, vel_ned_mps, roll/pitch/yaw_rad,
+    optionally wind_ne_mps) inside the truth's span, truth interpolated linearly (angles across the wrap)."""
     t_truth = [r["time_us"] for r in truth]
-    h, v, vel, roll, pitch, yaw = [], [], [], [], [], []
-    for e in estimates:
+    rows: list[list[float]] = []
+    wind: list[float] = []
+    has_wind = bool(estimates) and all(e.get("wind_ne_mps") is not None for e in estimates)
+    for e in estimates if len(truth) >= 2 else ():
         t = e["time_us"]
-        if window is not None and not window[0] * 1e6 <= t <= window[1] * 1e6:
-            continue
         k = bisect.bisect_right(t_truth, t)
         if k == 0 or k >= len(truth):
             continue
@@ -212,30 +233,128 @@ def nav_errors(estimates: list[dict[str, Any]], truth: list[dict[str, Any]], fra
 
         n_t, e_t, _ = frame.to_ned(lerp("lat_deg"), lerp("lon_deg"), lerp("alt_msl_m"))
         n_e, e_e, _ = frame.to_ned(e["lat_deg"], e["lon_deg"], e["alt_msl_m"])
-        h.append(math.hypot(n_e - n_t, e_e - e_t))
-        v.append(e["alt_msl_m"] - lerp("alt_msl_m"))
         vt = [a["vel_ned_mps"][i] + w * (b["vel_ned_mps"][i] - a["vel_ned_mps"][i]) for i in range(3)]
-        vel.append(math.dist(e["vel_ned_mps"], vt))
-        roll.append(math.degrees(wrap_pi(e["roll_rad"] - angle("roll_rad"))))
-        pitch.append(math.degrees(wrap_pi(e["pitch_rad"] - angle("pitch_rad"))))
-        yaw.append(math.degrees(wrap_pi(e["yaw_rad"] - angle("yaw_rad"))))
-    if not h:
-        return out
-    def rms(values: list[float]) -> float:
-        return math.sqrt(math.fsum(x * x for x in values) / len(values))
+        rows.append([t * 1e-6, n_e - n_t, e_e - e_t, e["alt_msl_m"] - lerp("alt_msl_m"),
+                     math.dist(e["vel_ned_mps"], vt),
+                     math.degrees(wrap_pi(e["roll_rad"] - angle("roll_rad"))),
+                     math.degrees(wrap_pi(e["pitch_rad"] - angle("pitch_rad"))),
+                     math.degrees(wrap_pi(e["yaw_rad"] - angle("yaw_rad")))])
+        if has_wind:
+            if "wind_ned_mps" in a and "wind_ned_mps" in b:
+                wt = [a["wind_ned_mps"][i] + w * (b["wind_ned_mps"][i] - a["wind_ned_mps"][i]) for i in range(2)]
+                wind.append(math.dist(e["wind_ne_mps"], wt))
+            else:
+                has_wind = False
+    m = np.array(rows, dtype=float).reshape(-1, 8)
+    return ErrorSeries(m[:, 0], m[:, 1:3], m[:, 3], m[:, 4], m[:, 5:8],
+                       np.array(wind) if has_wind and len(wind) == len(rows) else None)
 
-    out.update(pos_err_h_rms_m=rms(h), pos_err_v_rms_m=rms(v), vel_err_rms_mps=rms(vel),
-               roll_err_rms_deg=rms(roll), pitch_err_rms_deg=rms(pitch), yaw_err_rms_deg=rms(yaw))
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
+def nav_errors(estimates: list[dict[str, Any]], truth: list[dict[str, Any]], frame: LocalFrame,
+               window: tuple[float, float] | None, prefix: str = "") -> dict[str, float | None]:
+    """RMS errors of recorded estimates against recorded truth (both as JSON records), on the FC clock; the wind
+    error and the largest horizontal error too when ``prefix`` is empty (our estimate)."""
+    s = error_series(estimates, truth, frame)
+    sel = np.ones(s.t_s.shape, dtype=bool) if window is None else (s.t_s >= window[0]) & (s.t_s <= window[1])
+    if not sel.any():
+        return {}
+    h = np.hypot(s.err_ne_m[sel, 0], s.err_ne_m[sel, 1])
+    out: dict[str, float | None] = {
+        f"{prefix}pos_err_h_rms_m": _rms(h), f"{prefix}pos_err_v_rms_m": _rms(s.err_v_m[sel]),
+        f"{prefix}vel_err_rms_mps": _rms(s.err_vel_mps[sel]), f"{prefix}roll_err_rms_deg": _rms(s.err_att_deg[sel, 0]),
+        f"{prefix}pitch_err_rms_deg": _rms(s.err_att_deg[sel, 1]),
+        f"{prefix}yaw_err_rms_deg": _rms(s.err_att_deg[sel, 2])}
+    if not prefix:
+        out["pos_err_h_max_m"] = float(np.max(h))
+        if s.err_wind_mps is not None:
+            out["wind_err_rms_mps"] = _rms(s.err_wind_mps[sel])
     return out
 
 
-def nav_errors_from_logs(out_dir: Path, frame: LocalFrame, start_s: float | None,
-                         end_s: float | None) -> dict[str, float | None]:
-    """``nav.*`` from the daemon's MCAP logs and ``truth.mcap`` in a run folder ({} when either is missing)."""
+def outage_errors(s: ErrorSeries, start_s: float, end_s: float) -> dict[str, float | None]:
+    """A GPS outage from ``start_s`` to ``end_s``: the horizontal error at its end (the drift), the time after the
+    GPS's return until the error falls below the threshold and stays there ``RECONVERGED_FOR_S`` (threshold: twice
+    the RMS over the 60 s before the outage, at least 1 m; None if never), and the largest change of the error vector
+    between two consecutive estimates in the 10 s after the return (a jump)."""
+    h = np.hypot(s.err_ne_m[:, 0], s.err_ne_m[:, 1])
+    before = (s.t_s >= start_s - 60.0) & (s.t_s < start_s)
+    during = (s.t_s >= start_s) & (s.t_s <= end_s)
+    after = (s.t_s > end_s) & (s.t_s <= end_s + 60.0)
+    if not before.any() or not during.any() or not after.any():
+        return {}
+    drift = float(h[during][-1])
+    threshold = max(1.0, 2.0 * _rms(h[before]))
+    t_after, h_after = s.t_s[after], h[after]
+    reconverge: float | None = None
+    bad = h_after >= threshold
+    for i in range(t_after.size):  # the first estimate from which the error stays below for RECONVERGED_FOR_S
+        hold = (t_after >= t_after[i]) & (t_after <= t_after[i] + RECONVERGED_FOR_S)
+        if not bad[hold].any():
+            reconverge = float(t_after[i] - end_s)
+            break
+    near = (s.t_s >= end_s - 1.0) & (s.t_s <= end_s + 10.0)
+    idx = np.nonzero(near)[0]
+    jump = float(np.max(np.hypot(*np.diff(s.err_ne_m[idx], axis=0).T))) if idx.size > 1 else None
+    return {"outage_drift_h_m": drift, "outage_reconverge_s": reconverge, "outage_jump_m": jump}
+
+
+def ratio_p95(diagnostics: list[dict[str, Any]], window: tuple[float, float] | None) -> dict[str, float | None]:
+    """95th percentile of each innovation test ratio in the recorded diagnostics (``nav.tr_*``), over the window;
+    ratios are held between fusions, so each distinct value counts once."""
+    out: dict[str, float | None] = {}
+    for name in RATIO_TOPICS:
+        values: list[float] = []
+        last: float | None = None
+        for d in diagnostics:
+            if window is not None and not window[0] * 1e6 <= d["time_us"] <= window[1] * 1e6:
+                continue
+            v = d["values"].get(f"nav.tr_{name}")
+            if v is not None and v != last:
+                values.append(float(v))
+            last = v
+        if values:
+            out[f"tr_{name}_p95"] = float(np.percentile(values, 95))
+    return out
+
+
+def fc_estimates(attitudes: list[dict[str, Any]], positions: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The flight controller's estimate as estimate records: each GLOBAL_POSITION_INT with the newest ATTITUDE."""
+    t_att = [a["time_us"] for a in attitudes]
+    out = []
+    for p in positions:
+        k = bisect.bisect_right(t_att, p["time_us"])
+        if k == 0:
+            continue
+        a = attitudes[k - 1]
+        out.append({"time_us": p["time_us"], "lat_deg": p["lat_deg"], "lon_deg": p["lon_deg"],
+                    "alt_msl_m": p["alt_msl_m"], "vel_ned_mps": p["vel_ned_mps"], "roll_rad": a["roll_rad"],
+                    "pitch_rad": a["pitch_rad"], "yaw_rad": a["yaw_rad"]})
+    return out
+
+
+def nav_errors_from_logs(out_dir: Path, frame: LocalFrame, start_s: float | None, end_s: float | None,
+                         outage_s: tuple[float, float] | None = None) -> dict[str, float | None]:
+    """``nav.*`` from the daemon's MCAP logs and ``truth.mcap`` in a run folder ({} when either is missing): ours,
+    the flight controller's (``fc_*``), the test ratios' p95 and, given a GPS outage (start, end), its figures."""
     truth_path = out_dir / "truth.mcap"
     logs = daemon_logs(out_dir)
     if not truth_path.exists() or not logs:
         return {}
-    estimates = [e for p in logs for e in _records(p, NAV)]
+    topics = frozenset((NAV, DIAGNOSTICS, SAMPLE_TOPICS[FcAttitude], SAMPLE_TOPICS[FcPosition]))
+    recs: dict[str, list[dict[str, Any]]] = {t: [] for t in topics}
+    for p in logs:
+        for r in scan(p, topics=topics):
+            recs[r.topic].append(json.loads(r.data))
+    truth = _records(truth_path, TRUTH)
     window = (start_s, end_s) if start_s is not None and end_s is not None else None
-    return nav_errors(estimates, _records(truth_path, TRUTH), frame, window)
+    out = nav_errors(recs[NAV], truth, frame, window)
+    fc = fc_estimates(recs[SAMPLE_TOPICS[FcAttitude]], recs[SAMPLE_TOPICS[FcPosition]])
+    out.update(nav_errors(fc, truth, frame, window, prefix="fc_"))
+    out.update(ratio_p95(recs[DIAGNOSTICS], window))
+    if outage_s is not None:
+        out.update(outage_errors(error_series(recs[NAV], truth, frame), *outage_s))
+    return out

@@ -60,11 +60,18 @@ class DaemonPort(Protocol):
 
 def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
     """The companion configuration for flying this scenario, as data."""
-    return {
+    data: dict[str, Any] = {
         "link": {"url": url, "fc_system_id": sc.autopilot.system_id},  # the daemon's FC: locked on its first heartbeat
-        "control": {"profile": sc.autopilot.profile, "request_guided": True},
+        "control": {"profile": sc.autopilot.profile, "request_guided": sc.companion.engage,
+                    "offboard_hold": sc.companion.engage},
         "hold": {"heading_deg": sc.hold.heading_deg, "alt_msl_m": sc.hold_alt_m, "airspeed_mps": sc.hold_airspeed_mps},
     }
+    if sc.companion.estimator != "passthrough":
+        # the receiver's lag is known to whoever installs it (EK3_GPS_DELAY): the filter is told the simulated one
+        data["nav"] = {"estimator": sc.companion.estimator, "gps_delay_s": sc.sensors.gps.latency_s}
+        if sc.autopilot.profile == "px4":
+            data["nav"]["imu_bias_corrected"] = True  # HIGHRES_IMU has PX4's biases removed
+    return data
 
 
 def record_section(out_dir: Path) -> dict[str, Any]:

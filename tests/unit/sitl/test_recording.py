@@ -15,7 +15,7 @@ from companion.logs.info import log_info
 from companion.logs.mcapio import scan
 from companion.logs.plot import plot, truth_beside
 from sitl.run import Runner
-from sitl.run.metrics import NAV_KEYS, nav_errors
+from sitl.run.metrics import ERROR_KEYS, FC_KEYS, NAV_KEYS, OUTAGE_KEYS, RATIO_KEYS, nav_errors
 from sitl.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -38,8 +38,12 @@ def test_a_run_records_both_sides_and_measures_the_estimate(tmp_path: Path) -> N
     up, answered = frames(daemon_log, "/mavlink/out"), frames(tmp_path / "truth.mcap", "/mavlink/in")
     assert up[-len(answered):] == answered and len(up) - len(answered) < 20
     nav = m["nav"]
-    assert all(nav[k] is not None for k in NAV_KEYS if k != "wind_err_rms_mps")
+    assert all(nav[k] is not None for k in (*ERROR_KEYS, *FC_KEYS, "gps_err_h_rms_m", "pos_err_h_over_gps"))
     assert nav["wind_err_rms_mps"] is None  # the pass-through estimator does not estimate wind
+    assert all(nav[k] is None for k in (*RATIO_KEYS, *OUTAGE_KEYS))  # no test ratios; no outage in this flight
+    assert set(nav) == set(NAV_KEYS)
+    # the pass-through's attitude is the FC's: scored the same way, the same figures (to the sampling of each)
+    assert nav["roll_err_rms_deg"] == pytest.approx(nav["fc_roll_err_rms_deg"], rel=0.2)
     # the pass-through passes on the emulated FC's own attitude estimate: off the truth by its estimator's error
     assert 0.0 < nav["roll_err_rms_deg"] < 2.0 and 0.0 < nav["pitch_err_rms_deg"] < 2.0
     assert 0.5 * nav["gps_err_h_rms_m"] < nav["pos_err_h_rms_m"] < 4.0 * nav["gps_err_h_rms_m"]
