@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from companion.errors import ConfigError
@@ -113,6 +115,7 @@ class CompanionSection:
 
     estimator: str = param("passthrough", choices=("passthrough", "ins_ekf"),
                            doc="its [nav] estimator (on the PX4 profile ins_ekf is told the IMU is bias-corrected)")
+    # [companion.nav]: keys of the daemon's [nav] (docs/configuration.md), passed on as written
     engage: bool = param(True, doc="ask for GUIDED/OFFBOARD and fly; false: passive (the flight controller flies, "
                          "the companion only estimates; the metrics window starts settle_s after the start)")
 
@@ -144,6 +147,7 @@ class Scenario:
     faults: tuple[Fault, ...] = ()
     mission: MissionSection = field(default_factory=MissionSection)
     companion: CompanionSection = field(default_factory=CompanionSection)
+    companion_nav: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))  # [companion.nav]: as is
 
     @property
     def hold_alt_m(self) -> float:
@@ -168,7 +172,13 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
         raise ConfigError(f"{path}: unknown section [{unknown[0]}]; known: {', '.join(sorted(known))}")
     if "scenario" not in data:
         raise ConfigError(f"{path}: the [scenario] section is required (name, duration_s, seed)")
-    sections = {name: load_section(cls, data.get(name, {}), path, name) for name, cls in SECTIONS.items()}
+    companion = dict(data.get("companion", {})) if isinstance(data.get("companion", {}), dict) else {}
+    nav_table = companion.pop("nav", {})
+    tables = {**data, "companion": companion} if "companion" in data else data
+    sections = {name: load_section(cls, tables.get(name, {}), path, name) for name, cls in SECTIONS.items()}
+    from companion.config import NavConfig
+
+    load_section(NavConfig, nav_table, path, "companion.nav")  # every key and value checked as the daemon will
     from sitl.fc import PROFILES
     from sitl.plant.factory import read_airframe
 
@@ -196,7 +206,8 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
         raise ConfigError(f"{path}: scenario.duration_s = {meta.duration_s:g} is not longer than scenario.settle_s = "
                           f"{meta.settle_s:g}: nothing would be measured")
     faults = parse_faults(data.get("faults", []), path, sections["autopilot"].profile, PROFILES[profile].modes)
-    return Scenario(path=path, thresholds=thresholds, faults=faults, **sections)
+    return Scenario(path=path, thresholds=thresholds, faults=faults, companion_nav=MappingProxyType(dict(nav_table)),
+                    **sections)
 
 
 def parse_faults(entries: Any, path: Path, profile: str, modes: Any) -> tuple[Fault, ...]:

@@ -66,13 +66,16 @@ def _log_replay(args: argparse.Namespace) -> int:
 
         config = load_config(args.config)
     bar = _progress(args, "replaying")
-    res = replay(args.file, args.out, config, bar)
+    from companion.logs.dataflash_replay import is_dataflash, replay_dataflash
+
+    dataflash = is_dataflash(args.file)
+    res = replay_dataflash(args.file, args.out, config, bar) if dataflash else replay(args.file, args.out, config, bar)
     if bar:
         bar.end()
     print(f"replayed {res.frames_in} frames, {res.samples} samples ({res.faults} faults) into {args.out}")
     if args.compare:
-        if str(args.file).lower().endswith(".tlog"):
-            print("--compare: a .tlog holds no recorded outputs to compare with")
+        if str(args.file).lower().endswith(".tlog") or dataflash:
+            print("--compare: a .tlog or DataFlash log holds no recorded outputs of ours to compare with")
         else:
             report = compare(args.file, args.out)
             print(compare_text(report))
@@ -125,7 +128,8 @@ def add_log_commands(sub: Any) -> None:
     export = add("export", "one table per channel", _log_export, "folder for the tables")
     export.add_argument("--format", choices=["csv", "parquet"], default="csv")
     replay = add("replay", "re-run the core over the recorded MAVLink and write a new log", _log_replay,
-                 "the new .mcap", "the flight log (.mcap) or a MAVLink .tlog")
+                 "the new .mcap", "the flight log (.mcap), a MAVLink .tlog or an ArduPilot DataFlash .bin/.log "
+                 "(its raw IMU/GPS/ARSP/BARO; the ins_ekf estimator unless --config)")
     replay.add_argument("--config", help="replay with this configuration instead of the recorded one")
     replay.add_argument("--compare", action="store_true",
                         help="print the largest difference per output channel (exit 1 if any, without --config)")

@@ -15,6 +15,7 @@ import collections
 import contextlib
 import ctypes
 import json
+import math
 import signal
 import socket
 import subprocess
@@ -67,8 +68,10 @@ def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
         "hold": {"heading_deg": sc.hold.heading_deg, "alt_msl_m": sc.hold_alt_m, "airspeed_mps": sc.hold_airspeed_mps},
     }
     if sc.companion.estimator != "passthrough":
-        # the receiver's lag is known to whoever installs it (EK3_GPS_DELAY): the filter is told the simulated one
-        data["nav"] = {"estimator": sc.companion.estimator, "gps_delay_s": sc.sensors.gps.latency_s}
+        # the receiver's lag is known to whoever installs it (EK3_GPS_DELAY): the filter is told the simulated one,
+        # as the sensor model has it: the state of the loop at or before the fix's time of validity (50 Hz loops)
+        lag_s = math.ceil(sc.sensors.gps.latency_s * 50.0 - 1e-6) / 50.0
+        data["nav"] = {"estimator": sc.companion.estimator, "gps_delay_s": lag_s, **sc.companion_nav}
         if sc.autopilot.profile == "px4":
             data["nav"]["imu_bias_corrected"] = True  # HIGHRES_IMU has PX4's biases removed
     return data
