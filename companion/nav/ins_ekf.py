@@ -47,6 +47,7 @@ from companion.types import AirData, BaroSample, GpsFix, ImuSample, NavState, Sa
 SOURCE = "ins_ekf"
 G_MPS2 = 9.80665
 MAX_IMU_GAP_S = 0.25
+REPEAT_WINDOW_US = 250_000  # a fix identical to the last one within this is a repeat of the stream, not a fix
 OBS_GPS, OBS_TAS, OBS_BARO = 0, 1, 2
 FROZEN_BEFORE_YAW = (TH + 2, DBA, DBA + 1)
 UNALIGNED_YAW_VAR = 1.0  # rad^2, held while the yaw is frozen
@@ -123,6 +124,7 @@ class InsEkf:
         self._obs: list[tuple[int, int, int, object]] = []  # (t_valid, seq, kind, payload) sorted
         self._seq = 0
         self._gps_last_us = 0
+        self._gps_last_key: tuple[float, float, float, float | None, float | None] | None = None
         self._gps: GpsMeasurement | None = None
         self._air: AirData | None = None
         self._pressure_pa: float | None = None
@@ -209,6 +211,13 @@ class InsEkf:
     def _on_gps(self, fix: GpsFix) -> None:
         if not fix.has_3d_fix or fix.instance != 0 or fix.time_us <= self._gps_last_us:
             return
+        # a stream faster than the receiver repeats its last fix (PX4's GPS_RAW_INT at 8 Hz over a 5 Hz receiver,
+        # stamped on arrival): the same position and velocity again soon after is not a new measurement (a
+        # receiver at rest that repeats itself for longer is still heard at least every REPEAT_WINDOW_US)
+        key = (fix.lat_deg, fix.lon_deg, fix.alt_msl_m, fix.ground_speed_mps, fix.course_rad)
+        if key == self._gps_last_key and fix.time_us - self._gps_last_us < REPEAT_WINDOW_US:
+            return
+        self._gps_last_key = key
         self._gps_last_us = fix.time_us
         if self._origin is None:
             self._origin = self._origin_avg.add(fix)

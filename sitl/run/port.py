@@ -31,6 +31,9 @@ from companion.errors import CompanionError
 from sitl.scenario import Scenario
 
 
+PX4_GPS_STREAM_HZ = 8.0  # sitl/fc/px4.py: GPS_RAW_INT's default rate
+
+
 class SitlError(CompanionError):
     """The simulation could not run (the daemon did not start, a port was taken)."""
 
@@ -71,6 +74,10 @@ def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
         # the receiver's lag is known to whoever installs it (EK3_GPS_DELAY): the filter is told the simulated one,
         # as the sensor model has it: the state of the loop at or before the fix's time of validity (50 Hz loops)
         lag_s = math.ceil(sc.sensors.gps.latency_s * 50.0 - 1e-6) / 50.0
+        if sc.autopilot.profile == "px4":
+            # PX4's GPS_RAW_INT carries no fix time (SIH: time_usec 0): a fix is stamped when it arrives, on average
+            # half a period of the stream (8 Hz) after the receiver made it
+            lag_s += 0.5 / PX4_GPS_STREAM_HZ
         data["nav"] = {"estimator": sc.companion.estimator, "gps_delay_s": lag_s, **sc.companion_nav}
         if sc.autopilot.profile == "px4":
             data["nav"]["imu_bias_corrected"] = True  # HIGHRES_IMU has PX4's biases removed

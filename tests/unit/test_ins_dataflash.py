@@ -52,3 +52,34 @@ def test_the_score_function_scores_the_truth_as_perfect(flight: DataFlashFlight)
     s = score(flight.truth, flight.truth, start, end)
     assert max(s.horizontal_rms_m, s.height_rms_m, s.roll_rms_deg, s.pitch_rms_deg, s.yaw_rms_deg) < 1e-9
     assert s.samples > 5000
+
+
+def test_log_replay_of_the_dataflash_log_writes_the_estimate_as_mcap_and_csv(shared_data: Path, tmp_path: Path,
+                                                                             flight: DataFlashFlight) -> None:
+    """`companion log replay FLIGHT.log` runs the core over the raw sensors; `log export` gives the CSV whose
+    columns docs/navigation.md lists; scored against the log's SIM truth it is the filter's own figure."""
+    import csv
+
+    from companion.cli import main
+    from companion.logs.dataflash_replay import dataflash_config
+    from companion.nav.score import track_of
+
+    out = tmp_path / "replayed.mcap"
+    config_file = tmp_path / "replay.toml"
+    config_file.write_text(f'[nav]\nestimator = "ins_ekf"\ngps_delay_s = {LOG_GPS_DELAY_S}\ncompiled = false\n')
+    assert main(["log", "replay", str(shared_data / LOG), "--out", str(out), "--config", str(config_file)]) == 0
+    assert main(["log", "export", str(out), "--out", str(tmp_path / "csv")]) == 0
+    with open(tmp_path / "csv" / "nav.estimate.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) > 6000  # 25 Hz over 250 s
+    for col in ("time_us", "lat_deg", "lon_deg", "alt_msl_m", "vel_ned_mps.0", "roll_rad", "pitch_rad", "yaw_rad",
+                "wind_ne_mps.0", "wind_ne_mps.1", "healthy", "source"):
+        assert col in rows[0], col
+    assert {r["source"] for r in rows} == {"ins_ekf"}
+    track = track_of([(int(r["time_us"]), float(r["lat_deg"]), float(r["lon_deg"]), float(r["alt_msl_m"]),
+                       float(r["roll_rad"]), float(r["pitch_rad"]), float(r["yaw_rad"])) for r in rows])
+    start, end = airborne_window(flight.truth)
+    s = score(flight.truth, track, start, end)
+    assert s.horizontal_rms_m < 0.25 * QUOTED_EKF2.horizontal_rms_m  # 0.10 m measured by compare_ekf2.py
+    assert s.roll_rms_deg < QUOTED_EKF2.roll_rms_deg * 1.25 and s.yaw_rms_deg < QUOTED_EKF2.yaw_rms_deg * 1.25
+    assert dataflash_config().nav.estimator == "ins_ekf"
