@@ -30,7 +30,6 @@ import tomli_w
 from companion.errors import CompanionError
 from sitl.scenario import Scenario
 
-
 PX4_GPS_STREAM_HZ = 8.0  # sitl/fc/px4.py: GPS_RAW_INT's default rate
 
 
