@@ -23,7 +23,8 @@ from sitl.run.metrics import daemon_logs
 from sitl.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "sitl" / "scenarios"
-pytestmark = pytest.mark.integration
+# about 30 s of wall time a flight on a quiet machine; several times that on a loaded one (2 shared cores)
+pytestmark = [pytest.mark.integration, pytest.mark.timeout(1200)]
 
 
 def fly(name: str, tmp_path: Path, duration_s: float | None = None) -> dict[str, Any]:
