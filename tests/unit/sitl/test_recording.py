@@ -7,6 +7,7 @@ import dataclasses
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from companion.geo import LocalFrame
@@ -15,7 +16,17 @@ from companion.logs.info import log_info
 from companion.logs.mcapio import scan
 from companion.logs.plot import plot, truth_beside
 from sitl.run import Runner
-from sitl.run.metrics import ERROR_KEYS, FC_KEYS, NAV_KEYS, OUTAGE_KEYS, RATIO_KEYS, nav_errors
+from sitl.run.metrics import (
+    ERROR_KEYS,
+    FC_KEYS,
+    NAV_KEYS,
+    OUTAGE_KEYS,
+    RATIO_KEYS,
+    ErrorSeries,
+    nav_errors,
+    outage_errors,
+    ratio_p95,
+)
 from sitl.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -76,3 +87,22 @@ def test_nav_errors_interpolate_truth_and_wrap_angles() -> None:
     assert out["roll_err_rms_deg"] == pytest.approx(math.degrees(0.02), abs=1e-9)
     assert out["yaw_err_rms_deg"] == pytest.approx(0.0, abs=1e-6)  # pi is exactly between the two, across the wrap
     assert nav_errors([est], truth, frame, (2.0, 3.0)) == {}  # outside the window: nothing measured
+
+
+def test_outage_figures_and_test_ratio_percentiles() -> None:
+    """Drift at the end of the outage, re-convergence after it, the largest jump; p95 of each distinct ratio."""
+    t = np.arange(0.0, 200.0, 0.1)
+    err_n = np.full(t.shape, 0.5)
+    during = (t >= 100.0) & (t <= 130.0)
+    err_n[during] = 0.5 + 0.4 * (t[during] - 100.0)  # 12.5 m at 130 s
+    after = (t > 130.0) & (t < 133.0)
+    err_n[after] = 3.0  # one jump down to 3 m, then below the threshold (max(1, 2 x 0.5)) from 133 s
+    s = ErrorSeries(t, np.column_stack([err_n, np.zeros_like(t)]), np.zeros_like(t), np.zeros_like(t),
+                    np.zeros((t.size, 3)), None)
+    out = outage_errors(s, 100.0, 130.0)
+    assert out["outage_drift_h_m"] == pytest.approx(12.5, abs=1e-9)
+    assert out["outage_reconverge_s"] == pytest.approx(3.0, abs=1e-6)
+    assert out["outage_jump_m"] == pytest.approx(9.5, abs=1e-9)
+    diags = [{"time_us": k * 100_000, "values": {"nav.tr_gps_pos": float(k // 2)}} for k in range(200)]
+    p95 = ratio_p95(diags, None)
+    assert p95 == {"tr_gps_pos_p95": pytest.approx(float(np.percentile(np.arange(100.0), 95)))}
