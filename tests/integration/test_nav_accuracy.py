@@ -4,7 +4,8 @@ and a 50 m GPS glitch, seeded, the companion passive (the emulated flight contro
 
 Shortened for CI (the figures of the full flights are in docs/navigation.md): the standard flights to 240 s (the
 goals hold after the first 60 s, so 180 s are scored of the 540 of the 10-minute file), the outage flight 180 s
-(outage 100-130 s), the glitch flight 150 s (glitch 90-95 s): in process, about 100 s of wall time in all.
+(outage 100-130 s), the glitch flight 150 s (glitch 90-95 s): in process, about 100 s of wall time in all on a
+quiet machine (372 s measured under heavy load).
 """
 
 from __future__ import annotations
