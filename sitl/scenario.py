@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from companion.errors import ConfigError
@@ -108,6 +110,17 @@ class HoldSection:
 
 
 @dataclass(frozen=True, slots=True)
+class CompanionSection:
+    """How the companion daemon is configured for the flight."""
+
+    estimator: str = param("passthrough", choices=("passthrough", "ins_ekf"),
+                           doc="its [nav] estimator (on the PX4 profile ins_ekf is told the IMU is bias-corrected)")
+    # [companion.nav]: keys of the daemon's [nav] (docs/configuration.md), passed on as written
+    engage: bool = param(True, doc="ask for GUIDED/OFFBOARD and fly; false: passive (the flight controller flies, "
+                         "the companion only estimates; the metrics window starts settle_s after the start)")
+
+
+@dataclass(frozen=True, slots=True)
 class MissionSection:
     """A mission loaded into the emulated flight controller at start, as a ground station would upload it: the
     companion downloads it as in the field; the flight controller flies it in AUTO (start.mode = "AUTO" /
@@ -133,6 +146,8 @@ class Scenario:
     thresholds: dict[str, float]
     faults: tuple[Fault, ...] = ()
     mission: MissionSection = field(default_factory=MissionSection)
+    companion: CompanionSection = field(default_factory=CompanionSection)
+    companion_nav: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))  # [companion.nav]: as is
 
     @property
     def hold_alt_m(self) -> float:
@@ -146,6 +161,7 @@ class Scenario:
 SECTIONS: dict[str, type[Any]] = {
     "scenario": ScenarioMeta, "aircraft": AircraftSection, "autopilot": AutopilotSection, "start": StartSection,
     "wind": WindSection, "sensors": SensorsSection, "hold": HoldSection, "mission": MissionSection,
+    "companion": CompanionSection,
 }
 
 
@@ -156,7 +172,13 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
         raise ConfigError(f"{path}: unknown section [{unknown[0]}]; known: {', '.join(sorted(known))}")
     if "scenario" not in data:
         raise ConfigError(f"{path}: the [scenario] section is required (name, duration_s, seed)")
-    sections = {name: load_section(cls, data.get(name, {}), path, name) for name, cls in SECTIONS.items()}
+    companion = dict(data.get("companion", {})) if isinstance(data.get("companion", {}), dict) else {}
+    nav_table = companion.pop("nav", {})
+    tables = {**data, "companion": companion} if "companion" in data else data
+    sections = {name: load_section(cls, tables.get(name, {}), path, name) for name, cls in SECTIONS.items()}
+    from companion.config import NavConfig
+
+    load_section(NavConfig, nav_table, path, "companion.nav")  # every key and value checked as the daemon will
     from sitl.fc import PROFILES
     from sitl.plant.factory import read_airframe
 
@@ -184,7 +206,8 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
         raise ConfigError(f"{path}: scenario.duration_s = {meta.duration_s:g} is not longer than scenario.settle_s = "
                           f"{meta.settle_s:g}: nothing would be measured")
     faults = parse_faults(data.get("faults", []), path, sections["autopilot"].profile, PROFILES[profile].modes)
-    return Scenario(path=path, thresholds=thresholds, faults=faults, **sections)
+    return Scenario(path=path, thresholds=thresholds, faults=faults, companion_nav=MappingProxyType(dict(nav_table)),
+                    **sections)
 
 
 def parse_faults(entries: Any, path: Path, profile: str, modes: Any) -> tuple[Fault, ...]:

@@ -18,6 +18,7 @@ import collections
 import contextlib
 import ctypes
 import json
+import math
 import signal
 import socket
 import subprocess
@@ -31,6 +32,8 @@ import tomli_w
 
 from companion.errors import CompanionError
 from sitl.scenario import Scenario
+
+PX4_GPS_STREAM_HZ = 8.0  # sitl/fc/px4.py: GPS_RAW_INT's default rate
 
 
 class SitlError(CompanionError):
@@ -63,11 +66,24 @@ class DaemonPort(Protocol):
 
 def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
     """The companion configuration for flying this scenario, as data."""
-    return {
+    data: dict[str, Any] = {
         "link": {"url": url, "fc_system_id": sc.autopilot.system_id},  # the daemon's FC: locked on its first heartbeat
-        "control": {"profile": sc.autopilot.profile, "request_guided": True},
+        "control": {"profile": sc.autopilot.profile, "request_guided": sc.companion.engage,
+                    "offboard_hold": sc.companion.engage},
         "hold": {"heading_deg": sc.hold.heading_deg, "alt_msl_m": sc.hold_alt_m, "airspeed_mps": sc.hold_airspeed_mps},
     }
+    if sc.companion.estimator != "passthrough":
+        # the receiver's lag is known to whoever installs it (EK3_GPS_DELAY): the filter is told the simulated one,
+        # as the sensor model has it: the state of the loop at or before the fix's time of validity (50 Hz loops)
+        lag_s = math.ceil(sc.sensors.gps.latency_s * 50.0 - 1e-6) / 50.0
+        if sc.autopilot.profile == "px4":
+            # PX4's GPS_RAW_INT carries no fix time (SIH: time_usec 0): a fix is stamped when it arrives, on average
+            # half a period of the stream (8 Hz) after the receiver made it
+            lag_s += 0.5 / PX4_GPS_STREAM_HZ
+        data["nav"] = {"estimator": sc.companion.estimator, "gps_delay_s": lag_s, **sc.companion_nav}
+        if sc.autopilot.profile == "px4":
+            data["nav"]["imu_bias_corrected"] = True  # HIGHRES_IMU has PX4's biases removed
+    return data
 
 
 def record_section(out_dir: Path) -> dict[str, Any]:
