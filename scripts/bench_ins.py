@@ -19,10 +19,12 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
+import json
 import math
 import statistics
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
@@ -192,6 +194,7 @@ def filterpy_costs(cfg: NavConfig, steps: int) -> dict[str, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--json", help="also write the figures here (for scripts/bench.py)")
     args = ap.parse_args()
     cfg = NavConfig(estimator="ins_ekf", gps_delay_s=0.22)
     cols: dict[str, dict[str, float]] = {"filterpy": filterpy_costs(cfg, args.steps)}
@@ -212,12 +215,16 @@ def main() -> None:
                   ("plain numpy", "numba")]
         print(f"| {name} | " + " | ".join("-" if v is None else f"{v:.1f}" for v in vals) + " | "
               + " | ".join(ratios) + " |")
+    shares: dict[str, float] = {}
     for c, v in cols.items():
         if c == "filterpy":
             continue
-        share = (250 * v["IMU sample"] + 5 * v["GPS update"] + 10 * v["airspeed update"]
-                 + 10 * 0.5 * v["GPS update"]) * 1e-6
+        share = shares[c] = (250 * v["IMU sample"] + 5 * v["GPS update"] + 10 * v["airspeed update"]
+                             + 10 * 0.5 * v["GPS update"]) * 1e-6
         print(f"{c}: share of one core at 250 Hz IMU (+ 5 Hz GPS, 10 Hz airspeed, 10 Hz baro): {100 * share:.1f} %")
+    if args.json:
+        Path(args.json).write_text(json.dumps({**cols, "core_share_250hz": shares}, indent=2) + "\n",
+                                   encoding="utf-8")
 
 
 if __name__ == "__main__":
