@@ -1,4 +1,5 @@
-"""``sitl run SCENARIO.toml --out DIR [--realtime] [--companion HOST:PORT | --in-process] [--gcs-port PORT]``."""
+"""``sitl run SCENARIO.toml --out DIR [--realtime] [--companion HOST:PORT | --in-process] [--gcs-port PORT]
+[--autopilot-only]``."""
 
 from __future__ import annotations
 
@@ -30,6 +31,13 @@ def _run(args: argparse.Namespace) -> int:
     from sitl.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
+    if args.autopilot_only:
+        import dataclasses
+
+        scenario = dataclasses.replace(
+            scenario, companion=dataclasses.replace(scenario.companion, guidance="passive", kill_at_s=None),
+            thresholds={k: v for k, v in scenario.thresholds.items()  # no setpoints: nothing of ours to judge
+                        if not k.startswith("setpoint") and k != "fallback_s"})
     print(f"sitl: flying {scenario.scenario.name} ({scenario.scenario.duration_s:.0f} s simulated) -> {out}/",
           flush=True)
     runner = Runner(scenario, out, realtime=args.realtime, companion=args.companion, in_process=args.in_process,
@@ -56,6 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="run the companion's service in this process on a memory link (no sockets; fast)")
     run.add_argument("--gcs-port", type=int, metavar="PORT",
                      help="also serve a ground station listening at 127.0.0.1:PORT (udpin), paced to the wall clock")
+    run.add_argument("--autopilot-only", action="store_true",
+                     help="the companion passive ([companion] guidance = \"passive\"): the flight controller flies "
+                     "its own mode (the mission in AUTO: the baseline for the mission metrics)")
     run.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     run.set_defaults(func=_run)
     return parser

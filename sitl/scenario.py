@@ -1,7 +1,8 @@
 """Scenario files (TOML): what to fly, in what air, with which sensors, and what counts as a pass.
 
 Implemented: [scenario], [aircraft], [autopilot], [start], [wind] (steady, turbulence, gusts, shear), [sensors.*],
-[hold], [mission] (loaded into the emulated flight controller at start, flown by it in AUTO), [[faults]]
+[hold], [mission] (loaded into the emulated flight controller at start, flown by it in AUTO, or by the companion:
+[companion]), [companion] (what the daemon is told to fly, its estimator, a kill mid-flight), [[faults]]
 (sitl/faults.py: one table per fault, its ``kind`` one of ``sitl.faults.KINDS``), [pass]. docs/scenarios.md lists
 every key.
 """
@@ -118,6 +119,32 @@ class MissionSection:
     file: str | None = param(None, doc="a QGC .plan or QGC WPL 110 file instead (relative to the scenario file); "
                                        "its home entry is not uploaded")
     loop: bool = param(False, doc="after the last item start again at the first (else ArduPlane RTLs and PX4 holds)")
+    acceptance_radius_m: float | None = param(None, lo=1.0, hi=1000.0, unit="m",
+                                              doc="set as the emulated FC's WP_RADIUS (ArduPlane) / NAV_ACC_RAD "
+                                              "(PX4), where its own AUTO switches; default: the FC's (90 m, 10 m). "
+                                              "The mission metrics use an item's param2 where it is not 0, else "
+                                              "this radius (docs/scenarios.md, mission metrics)")
+
+
+GUIDANCE_MODES = ("hold", "mission", "passive")
+
+
+@dataclass(frozen=True, slots=True)
+class CompanionSection:
+    """What the companion daemon the runner starts is told to do (the daemon's configuration it writes)."""
+
+    guidance: str = param("hold", choices=GUIDANCE_MODES,
+                          doc="hold: fly [hold] (the daemon's [hold]); mission: fly the flight controller's mission "
+                          "(the daemon's [guidance] law = \"mission\"; it downloads the mission the FC was loaded "
+                          "with); passive: the daemon runs but never asks for the guided mode, so the FC flies its "
+                          "own mode (start.mode = AUTO: the autopilot's own navigation, the baseline); the metrics' "
+                          "window then counts from the start, not from the companion's engagement")
+    estimator: str = param("passthrough", choices=("passthrough", "ins_ekf"),
+                           doc="the daemon's [nav] estimator")
+    kill_at_s: float | None = param(None, lo=0.0, hi=86400.0, unit="s",
+                                    doc="SIGKILL the daemon at this simulated time (in process: it stops answering); "
+                                    "the flight goes on with the flight controller alone and guidance.fallback_s "
+                                    "records how long it took to fall back")
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,6 +160,7 @@ class Scenario:
     thresholds: dict[str, float]
     faults: tuple[Fault, ...] = ()
     mission: MissionSection = field(default_factory=MissionSection)
+    companion: CompanionSection = field(default_factory=CompanionSection)
 
     @property
     def hold_alt_m(self) -> float:
@@ -146,6 +174,7 @@ class Scenario:
 SECTIONS: dict[str, type[Any]] = {
     "scenario": ScenarioMeta, "aircraft": AircraftSection, "autopilot": AutopilotSection, "start": StartSection,
     "wind": WindSection, "sensors": SensorsSection, "hold": HoldSection, "mission": MissionSection,
+    "companion": CompanionSection,
 }
 
 
@@ -183,6 +212,9 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
     if meta.duration_s <= meta.settle_s:
         raise ConfigError(f"{path}: scenario.duration_s = {meta.duration_s:g} is not longer than scenario.settle_s = "
                           f"{meta.settle_s:g}: nothing would be measured")
+    if sections["companion"].guidance == "mission" and not (sections["mission"].waypoints or sections["mission"].file):
+        raise ConfigError(f"{path}: companion.guidance = \"mission\" needs a [mission] (waypoints or file) for the "
+                          "flight controller to hold and the companion to download")
     faults = parse_faults(data.get("faults", []), path, sections["autopilot"].profile, PROFILES[profile].modes)
     return Scenario(path=path, thresholds=thresholds, faults=faults, **sections)
 

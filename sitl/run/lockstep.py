@@ -18,14 +18,16 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
+from companion.config import ControlConfig
 from companion.geo import wrap_pi
 from companion.logs.layout import RAW_IN, RAW_OUT
 from sitl.run.gcs import GCS_LINK, GcsPort
-from sitl.run.metrics import MetricsRecorder, nav_errors_from_logs
+from sitl.run.metrics import MetricsRecorder, infeasible_fraction_from_logs, nav_errors_from_logs
+from sitl.run.mission_metrics import MissionTracker, legs_from_items
 from sitl.run.outputs import TruthLog, TruthWriter, write_metrics
 from sitl.run.port import DaemonPort, InProcessDaemonPort, SitlError, UdpDaemonPort
 from sitl.run.simulation import LOOP_HZ, Simulation
-from sitl.scenario import Scenario
+from sitl.scenario import Scenario, mission_items
 
 log = logging.getLogger(__name__)
 
@@ -51,7 +53,9 @@ class Runner:
         self.realtime = realtime
         self.progress = progress
         self.sim = Simulation(sc)
-        self.metrics = MetricsRecorder(settle_s=sc.scenario.settle_s)
+        self.metrics = MetricsRecorder(settle_s=sc.scenario.settle_s,
+                                       setpoint_rate_configured_hz=ControlConfig().setpoint_rate_hz)
+        self.metrics.mission = self._mission_tracker()
         self.port: DaemonPort = (InProcessDaemonPort(sc, out_dir, lambda: self.sim.time_s) if in_process
                                  else UdpDaemonPort(sc, out_dir, companion))
         # a ground station's port: it is sent the streams and answered; the flight is then paced to the wall clock
@@ -62,6 +66,10 @@ class Runner:
         self.stale_setpoints = 0
         self.daemon_died_at_s: float | None = None
         self.daemon_heard = False
+        self.killed_at_s: float | None = None  # [companion] kill_at_s: when the daemon was killed
+        self.fallback_at_s: float | None = None  # then: when the flight controller fell back
+        self.fallback_mode: str | None = None
+        self._last_taken_s: float | None = None  # the newest setpoint the flight controller took
         self._stop = False
         self._truth_log: TruthLog | None = None
 
@@ -106,6 +114,7 @@ class Runner:
             accepted_before = stats.set_attitude_targets
             self.sim.server.handle(msg, t)
             if stats.set_attitude_targets > accepted_before:
+                self._last_taken_s = t
                 self.metrics.engaged(t)
                 sent = self._att_sent_wall.get(int(msg.time_boot_ms))
                 latency_s = time.monotonic() - sent if sent is not None else None
@@ -169,10 +178,27 @@ class Runner:
         next_progress = 0.0
         n_loops = round(self.sc.scenario.duration_s * LOOP_HZ)
         self._truth_log = truth_log = TruthLog(self.out / "truth.mcap", sim.frame) if self.truth_mcap else None
+        if self.sc.companion.guidance == "passive":  # the FC flies: the window counts from the start
+            self.metrics.engaged(0.0)
+        kill_at = self.sc.companion.kill_at_s
         with open(self.out / "truth.csv", "w", newline="", encoding="utf-8") as tf, \
                 contextlib.closing(truth_log) if truth_log is not None else contextlib.nullcontext():
             truth = TruthWriter(tf, sim.frame)
             while sim.loop < n_loops and not self._stop:
+                if kill_at is not None and self.killed_at_s is None and sim.time_s >= kill_at:
+                    self.port.kill()
+                    self.killed_at_s = sim.time_s
+                    log.warning("t=%.2f s: the %s killed (companion.kill_at_s); the FC flies on alone", sim.time_s,
+                                self.port.description)
+                if self.killed_at_s is not None:  # no daemon: the flight controller alone, as fast as it goes
+                    sim.step()
+                    self._after_kill(sim.time_s)
+                    self._record(sim.time_s)
+                    if truth_log is not None:
+                        truth_log.truth(sim.truth)
+                    if sim.loop % TRUTH_EVERY == 0:
+                        truth.write(sim.time_s, sim.truth, sim.fc.demands, sim.fc.mode)
+                    continue
                 if not self.port.alive():  # noticed within one loop; the flight ends here, as a failure
                     self.daemon_died_at_s = sim.time_s
                     log.error("t=%.2f s: the %s died (exit code %s); the flight ends here", sim.time_s,
@@ -212,8 +238,28 @@ class Runner:
                     next_progress += PROGRESS_EVERY_S
                     self._print_progress(t, time.monotonic() - wall0)
 
+    def _after_kill(self, t: float) -> None:
+        """The first loop the flight controller no longer flies the companion's setpoints: its fallback."""
+        fc = self.sim.fc
+        if self.fallback_at_s is None and (not fc.in_guided or not fc.axes):
+            self.fallback_at_s = t
+            self.fallback_mode = fc.mode if not fc.in_guided else f"{fc.mode} (own loiter)"
+
+    def _mission_tracker(self) -> MissionTracker | None:
+        items = mission_items(self.sc.mission, self.sc.path)
+        if not items:
+            return None
+        server = self.sim.server
+        accept = self.sc.mission.acceptance_radius_m
+        if accept is None:
+            accept = next(server.params.get(n) for n in ("WP_RADIUS", "NAV_ACC_RAD") if n in server.params)
+        legs = legs_from_items(items, self.sim.frame, server.mission.home.z, accept, server.p.nav.loiter_radius_m)
+        return MissionTracker(legs, self.sc.hold_airspeed_mps, loop=self.sc.mission.loop)
+
     def _record(self, t: float) -> None:
         s = self.sim.truth
+        if self.metrics.mission is not None:
+            self.metrics.mission.sample(t, s, self.metrics.in_window(t))
         heading_err = wrap_pi(math.radians(self.sc.hold.heading_deg) - s.yaw_rad)
         self.metrics.sample(t, s.alt_msl_m - self.sc.hold_alt_m, s.airspeed_cas_mps - self.sc.hold_airspeed_mps,
                             heading_err, self.sim.fc.demands.rudder)
@@ -237,6 +283,10 @@ class Runner:
             last_words = (self.port.log_tail().strip().splitlines() or ["(no log)"])[-1]
             failures.append(f"the companion daemon died at t = {self.daemon_died_at_s:.2f} s "
                             f"(exit code {daemon_code}): {last_words}")
+        elif self.killed_at_s is not None:
+            if self.fallback_at_s is None:
+                failures.append(f"the daemon was killed at t = {self.killed_at_s:.2f} s and the flight controller "
+                                "never fell back")
         elif daemon_code not in (None, 0, -signal.SIGTERM):
             failures.append(f"the companion daemon exited with {daemon_code}")
         if self._stop:
@@ -260,7 +310,18 @@ class Runner:
             },
             "daemon_exit_code": daemon_code,
             "daemon_died_at_s": self.daemon_died_at_s,
+            "daemon_killed_at_s": self.killed_at_s,
+            "fallback_at_s": self.fallback_at_s,
+            "fallback_mode": self.fallback_mode,
         }
+        if self.metrics.mission is not None:
+            self.metrics.mission.finish(self.sim.time_s, self.sim.truth)
+        measured: dict[str, float | None] = {
+            "infeasible_fraction": infeasible_fraction_from_logs(self.out, self.metrics.window_start_s,
+                                                                 self.metrics.window_end_s)}
+        if self.fallback_at_s is not None and self._last_taken_s is not None:
+            measured["fallback_s"] = self.fallback_at_s - self._last_taken_s
+        self.metrics.guidance_measured = measured
         self.metrics.nav_measured = nav_errors_from_logs(self.out, self.sim.frame, self.metrics.window_start_s,
                                                          self.metrics.window_end_s)
         result = self.metrics.result(

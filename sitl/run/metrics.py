@@ -1,8 +1,14 @@
 """Truth against what the companion achieved: the metrics.json of the contract (docs/scenarios.md).
 
 Every number is measured over the evaluated window (from ``settle_s`` after the companion first engages, to the
-end), in SI units; ``None`` where nothing can be measured yet (the companion's own estimate is not visible to the
-simulator until the MCAP recorder lands; there is no path to cross-track while missions are not flown).
+end), in SI units; ``None`` where nothing can be measured (no path to cross-track on a hold; no held heading on a
+mission).
+
+On a scenario with a ``[mission]``, ``guidance.*`` is the mission's (sitl/run/mission_metrics.py: legs, capture,
+waypoints reached, loiter radius, progress), from the truth; ``guidance.infeasible_fraction`` from the daemon's
+recorded diagnostics; ``guidance.fallback_s`` (``[companion] kill_at_s``) from the last setpoint the flight
+controller took before the kill to its fallback (ArduPlane: the GUIDED lapse into its own loiter; PX4: the
+offboard-loss mode change).
 
 ``nav.*`` is measured from the files: the daemon's recorded estimate (``/nav/estimate`` in its MCAP log in the run
 folder) against the truth the simulator recorded (``truth.mcap``), aligned on the flight controller's clock (the
@@ -23,18 +29,23 @@ from typing import Any
 import numpy as np
 
 from companion.geo import LocalFrame, wrap_pi
-from companion.logs.layout import NAV, TRUTH
+from companion.logs.layout import DIAGNOSTICS, NAV, TRUTH
 from companion.logs.mcapio import scan
+from sitl.run.mission_metrics import MissionTracker
 
 NAV_KEYS = ("pos_err_h_rms_m", "pos_err_v_rms_m", "vel_err_rms_mps", "roll_err_rms_deg", "pitch_err_rms_deg",
             "yaw_err_rms_deg", "wind_err_rms_mps", "gps_err_h_rms_m")
 GUIDANCE_KEYS = ("xtrack_rms_m", "xtrack_max_m", "alt_err_rms_m", "airspeed_err_rms_mps", "waypoints_reached",
-                 "waypoints_total", "heading_err_rms_deg", "heading_err_max_deg", "alt_err_max_m")
+                 "waypoints_total", "heading_err_rms_deg", "heading_err_max_deg", "alt_err_max_m",
+                 # missions (sitl/run/mission_metrics.py): None on a hold
+                 "waypoints_missed", "legs_captured", "loiter_radius_err_rms_m", "loiter_radius_err_max_m",
+                 "progress_min_mps", "bank_max_deg", "airspeed_min_mps", "infeasible_fraction", "fallback_s")
 CONTROL_KEYS = ("setpoint_rate_hz", "setpoint_latency_p50_ms", "setpoint_latency_p99_ms", "setpoint_latency_max_ms",
-                "setpoint_gap_max_s", "setpoints_stale", "rudder_max_abs")
+                "setpoint_gap_max_s", "setpoints_stale", "rudder_max_abs", "setpoint_rate_err_pct")
 TOP_KEYS = ("sim_time_s", "wall_time_s", "speed_factor")
 METRIC_KEYS = frozenset(NAV_KEYS + GUIDANCE_KEYS + CONTROL_KEYS + TOP_KEYS)
-AT_LEAST = frozenset({"setpoint_rate_hz", "speed_factor", "waypoints_reached"})  # thresholds that are minimums
+AT_LEAST = frozenset({"setpoint_rate_hz", "speed_factor", "waypoints_reached", "legs_captured", "progress_min_mps",
+                      "airspeed_min_mps", "infeasible_fraction"})  # thresholds that are minimums
 
 
 @dataclass
@@ -76,6 +87,9 @@ class MetricsRecorder:
     window_end_s: float | None = None
     latency_max_ms: float | None = None  # exact (the array holds float32)
     nav_measured: dict[str, float | None] = field(default_factory=dict)  # nav.* from the recorded logs
+    mission: MissionTracker | None = None  # a mission scenario: guidance.* from the legs
+    guidance_measured: dict[str, float | None] = field(default_factory=dict)  # from the logs, the fallback
+    setpoint_rate_configured_hz: float | None = None  # the daemon's; setpoint_rate_err_pct against it
 
     def engaged(self, t: float) -> None:
         if self.engaged_at_s is None:
@@ -135,6 +149,9 @@ class MetricsRecorder:
             heading_err_rms_deg=self.heading_err_deg.rms(),
             heading_err_max_deg=self.heading_err_deg.max(),
         )
+        if self.mission is not None:
+            guidance.update(self.mission.result())
+        guidance.update(self.guidance_measured)
         lat = np.frombuffer(self.latencies_ms, dtype=np.float32).astype(np.float64) if self.latencies_ms else None
         if end is not None:
             self._gap_to(end)  # a daemon that fell silent before the end has a gap up to the end
@@ -146,7 +163,11 @@ class MetricsRecorder:
             "setpoint_gap_max_s": self.gap_max_s if span > 0 else None,
             "setpoints_stale": self.setpoints_stale if span > 0 else None,
             "rudder_max_abs": self.rudder.max(),
+            "setpoint_rate_err_pct": None,
         }
+        rate, configured = control["setpoint_rate_hz"], self.setpoint_rate_configured_hz
+        if rate is not None and configured:
+            control["setpoint_rate_err_pct"] = abs(rate - configured) / configured * 100.0
         out: dict[str, Any] = {
             "scenario": scenario,
             "seed": seed,
@@ -239,3 +260,18 @@ def nav_errors_from_logs(out_dir: Path, frame: LocalFrame, start_s: float | None
     estimates = [e for p in logs for e in _records(p, NAV)]
     window = (start_s, end_s) if start_s is not None and end_s is not None else None
     return nav_errors(estimates, _records(truth_path, TRUTH), frame, window)
+
+
+def infeasible_fraction_from_logs(out_dir: Path, start_s: float | None, end_s: float | None) -> float | None:
+    """The share of the daemon's recorded diagnostics in the window that carry ``guidance.infeasible`` >= 0.5 (the
+    path cannot be flown in this wind); None when no record in the window carries the key."""
+    n = flagged = 0
+    for p in daemon_logs(out_dir):
+        for rec in _records(p, DIAGNOSTICS):
+            value = rec.get("values", {}).get("guidance.infeasible")
+            t = rec.get("time_us", 0) / 1e6
+            if value is None or (start_s is not None and t < start_s) or (end_s is not None and t > end_s):
+                continue
+            n += 1
+            flagged += value >= 0.5
+    return flagged / n if n else None

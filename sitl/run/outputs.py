@@ -56,6 +56,13 @@ def summary_text(m: dict[str, Any]) -> str:
         f"{link['missed_deadlines']} ({link['stale_setpoints']} stale setpoints); GPS error rms "
         f"{f(m['nav']['gps_err_h_rms_m'], ' m')}",
     ]
+    if g.get("waypoints_total") is not None:  # a mission (sitl/run/mission_metrics.py)
+        lines.insert(3, f"  mission: waypoints reached {g['waypoints_reached']}/{g['waypoints_total']} (missed "
+                     f"{g['waypoints_missed']}), legs captured {g['legs_captured']}; cross-track rms "
+                     f"{f(g['xtrack_rms_m'], ' m')} max {f(g['xtrack_max_m'], ' m')}; loiter radius error rms "
+                     f"{f(g['loiter_radius_err_rms_m'], ' m')}; progress min {f(g['progress_min_mps'], ' m/s')}; "
+                     f"bank max {f(g['bank_max_deg'], ' deg', '.1f')}; infeasible "
+                     f"{f(g['infeasible_fraction'], '', '.0%')}; fallback {f(g['fallback_s'], ' s')}")
     lines += [f"  failure: {x}" for x in m["failures"]]
     return "\n".join(lines)
 

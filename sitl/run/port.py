@@ -57,14 +57,28 @@ class DaemonPort(Protocol):
 
     def log_tail(self) -> str: ...
 
+    def kill(self) -> None:
+        """Kill the daemon at once, as a crash would (the scenario's ``[companion] kill_at_s``)."""
+        ...
+
 
 def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
     """The companion configuration for flying this scenario, as data."""
-    return {
+    c = sc.companion
+    data: dict[str, Any] = {
         "link": {"url": url, "fc_system_id": sc.autopilot.system_id},  # the daemon's FC: locked on its first heartbeat
-        "control": {"profile": sc.autopilot.profile, "request_guided": True},
+        # passive: the daemon never asks for the guided mode (the FC flies its own, the baseline)
+        "control": {"profile": sc.autopilot.profile, "request_guided": c.guidance != "passive"},
         "hold": {"heading_deg": sc.hold.heading_deg, "alt_msl_m": sc.hold_alt_m, "airspeed_mps": sc.hold_airspeed_mps},
     }
+    if c.guidance == "mission":  # fly the mission the FC was loaded with (the daemon downloads it)
+        guidance: dict[str, Any] = {"law": "mission", "airspeed_mps": sc.hold_airspeed_mps}
+        if sc.mission.acceptance_radius_m is not None:
+            guidance["acceptance_radius_m"] = sc.mission.acceptance_radius_m
+        data["guidance"] = guidance
+    if c.estimator != "passthrough":
+        data["nav"] = {"estimator": c.estimator}
+    return data
 
 
 def record_section(out_dir: Path) -> dict[str, Any]:
@@ -156,6 +170,12 @@ class UdpDaemonPort:
             if self._logf is not None:
                 self._logf.close()
 
+    def kill(self) -> None:
+        if self.daemon is None:
+            raise SitlError("--companion: the daemon is not ours to kill (companion.kill_at_s)")
+        self.daemon.send_signal(signal.SIGKILL)
+        self.daemon.wait(10.0)
+
     def log_tail(self) -> str:
         path = self.out / "companion.log"
         return path.read_text(errors="replace")[-2000:] if path.exists() else ""
@@ -211,6 +231,10 @@ class InProcessDaemonPort:
         summary = self.out / "companion-summary.json"
         summary.write_text(json.dumps(self.service.summary(), indent=2), encoding="utf-8")
         return self.exit_code()
+
+    def kill(self) -> None:
+        self.died_of = SitlError("killed by the scenario (companion.kill_at_s)")
+        self._inbox.clear()
 
     def log_tail(self) -> str:
         return self._tail

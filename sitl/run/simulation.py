@@ -74,6 +74,10 @@ class Simulation:
         self.fc.imu_bias_est = self.sensors.imu_bias  # a converged estimator's, at switch-on (PX4 removes them)
         self.server = MavlinkServer(self.fc, self.frame, system_id=sc.autopilot.system_id)
         self.server.navigator.loop = sc.mission.loop
+        if sc.mission.acceptance_radius_m is not None:  # the FC's own switching radius, as a GCS would set it
+            for name in ("WP_RADIUS", "NAV_ACC_RAD"):
+                if name in self.server.params:
+                    self.server.params.set(name, sc.mission.acceptance_radius_m)
         items = mission_items(sc.mission, sc.path)
         if items:
             self.server.mission.load(items)  # as a ground station would have uploaded it

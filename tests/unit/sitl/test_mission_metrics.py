@@ -1,0 +1,131 @@
+"""The mission metrics in numbers: GIVEN a flight drawn by hand against a mission, WHEN the tracker walks it, THEN these
+cross-track, altitude, radius and progress figures, these waypoints reached and missed (sitl/run/mission_metrics.py)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from sitl.plant import Truth
+from sitl.run.mission_metrics import CAPTURE_S, Leg, MissionTracker
+
+DT = 0.02
+ALT = 100.0
+RECT = [(0.0, 0.0), (300.0, 0.0), (300.0, 200.0), (0.0, 200.0)]  # north 300 m, east 200 m
+
+
+def truth(t: float, n: float, e: float, vn: float, ve: float, alt: float = ALT, tas: float = 12.0,
+          roll: float = 0.0) -> Truth:
+    return Truth(t, (n, e, -alt), alt, (vn, ve, 0.0), (0.0, 0.0, 0.0), roll, 0.0, math.atan2(ve, vn), (0.0,) * 3,
+                 tas, 0.05, 0.0, 0.0, math.atan2(ve, vn), (0.0, 0.0, 0.0))
+
+
+def rectangle(accept_m: float = 10.0) -> list[Leg]:
+    return [Leg(k, ne, ALT, accept_m) for k, ne in enumerate(RECT)]
+
+
+def fly_polyline(tracker: MissionTracker, points: list[tuple[float, float]], speed: float, offset_m: float,
+                 t0: float = 0.0, alt: float = ALT, in_window: bool = True) -> float:
+    """Fly each segment at ``speed``, ``offset_m`` to its right, with an instant turn at each corner."""
+    t = t0
+    for (an, ae), (bn, be) in itertools.pairwise(points):
+        length = math.hypot(bn - an, be - ae)
+        un, ue = (bn - an) / length, (be - ae) / length
+        s = 0.0
+        while s <= length:
+            n, e = an + un * s - ue * offset_m, ae + ue * s + un * offset_m  # right of the leg: (-ue, un)
+            tracker.sample(t, truth(t, n, e, un * speed, ue * speed, alt), in_window)
+            s += speed * DT
+            t += DT
+    return t
+
+
+def test_a_rectangle_flown_2_m_right_of_every_leg_and_1_5_m_high_gives_2_m_and_1_5_m() -> None:
+    tracker = MissionTracker(rectangle(), airspeed_target_mps=12.0)
+    tracker.sample(0.0, truth(0.0, -100.0, 0.0, 12.0, 0.0), True)  # the entry leg starts on the line
+    t = fly_polyline(tracker, [(-100.0, 0.0), *RECT, RECT[0]], 12.0, 2.0, alt=ALT + 1.5)
+    tracker.finish(t, truth(t, 0.0, 0.0, 0.0, -12.0))
+    r = tracker.result()
+    assert r["xtrack_rms_m"] == pytest.approx(2.0, abs=1e-9)
+    assert r["xtrack_max_m"] == pytest.approx(2.0, abs=1e-9)
+    assert r["alt_err_rms_m"] == pytest.approx(1.5, abs=1e-9)
+    assert r["waypoints_reached"] == 4 and r["waypoints_total"] == 4 and r["waypoints_missed"] == 0
+    assert r["legs_captured"] == 4  # the entry leg to the first waypoint, then three sides (no loop: done at the 4th)
+    # the east leg: reached 10 m early (190 m gained), after the polyline has flown 10 m more across it from the
+    # switch at the last corner: 190 m in 200 m / 12 m/s = 11.4 m/s (the 2 m offset takes a little more)
+    assert r["progress_min_mps"] == pytest.approx(11.4, abs=0.1)
+    assert r["loiter_radius_err_rms_m"] is None
+
+
+def test_nothing_is_sampled_before_capture_nor_in_the_turn_zone_at_the_leg_end() -> None:
+    """8 m off the leg (outside the 5 m capture band) for 20 s, then 1 m off: only the 1 m counts, and only once it
+    has held for the capture time; the last acceptance radius before the waypoint is not sampled."""
+    tracker = MissionTracker([Leg(0, (600.0, 0.0), ALT, 30.0)], airspeed_target_mps=12.0)
+    t, n = 0.0, 0.0
+    tracker.sample(t, truth(t, 0.0, 0.0, 12.0, 0.0), True)  # the leg starts here
+    samples = []
+    while n < 600.0:
+        off = 8.0 if t < 20.0 else 1.0
+        tracker.sample(t, truth(t, n, off, 12.0, 0.0), True)
+        if t >= 20.0 + CAPTURE_S and 600.0 - n >= 30.0:
+            samples.append(off)
+        n += 12.0 * DT
+        t += DT
+    r = tracker.result()
+    assert r["xtrack_max_m"] == pytest.approx(1.0, abs=1e-9)
+    assert tracker.xtrack.n == pytest.approx(len(samples), abs=2)
+    assert r["waypoints_reached"] == 1
+
+
+def test_course_off_the_leg_blocks_capture() -> None:
+    """On the line but crabbing 20 deg over the ground (course, not heading, is judged): never captured."""
+    tracker = MissionTracker([Leg(0, (600.0, 0.0), ALT, 30.0)], airspeed_target_mps=12.0)
+    c = math.radians(20.0)
+    for k in range(1000):
+        t = k * DT
+        tracker.sample(t, truth(t, 12.0 * t, 0.0, 12.0 * math.cos(c), 12.0 * math.sin(c)), True)
+    assert tracker.result()["legs_captured"] == 0 and tracker.result()["xtrack_rms_m"] is None
+
+
+def test_a_corner_cut_wide_of_the_acceptance_radius_is_a_miss_and_the_tracker_follows_onto_the_next_leg() -> None:
+    tracker = MissionTracker(rectangle(accept_m=10.0), airspeed_target_mps=12.0)
+    # from the start to the first waypoint, then 60 m short of the second corner straight across to the next leg (it
+    # crosses the first leg's end plane 60 m wide of its line: not reached)
+    t = fly_polyline(tracker, [(-50.0, 0.0), (0.0, 0.0), (240.0, 0.0), (300.0, 60.0), (300.0, 200.0)], 12.0, 0.0)
+    r = tracker.result()
+    assert r["waypoints_missed"] == 1
+    assert r["waypoints_reached"] == 2  # the first and the third (the east corner), not the one cut
+    assert tracker.idx == 3  # on to the south leg
+    # the cut is cross-track of the leg it left, up to where the turn zone (the last 10 m) begins: 50 m off
+    assert r["xtrack_max_m"] == pytest.approx(50.0, abs=0.3)
+    assert t > 0
+
+
+def test_a_loiter_flown_1_m_outside_its_radius() -> None:
+    leg = Leg(0, (0.0, 0.0), ALT, 30.0, radius_m=60.0, command=mavlink.MAV_CMD_NAV_LOITER_TURNS, turns=1.0)
+    tracker = MissionTracker([leg, Leg(1, (500.0, 0.0), ALT, 30.0)], airspeed_target_mps=12.0)
+    r_fly, w = 61.0, 12.0 / 61.0
+    t = 0.0
+    while t < 60.0:
+        a = w * t
+        n, e = r_fly * math.cos(a), r_fly * math.sin(a)
+        tracker.sample(t, truth(t, n, e, -12.0 * math.sin(a), 12.0 * math.cos(a), roll=0.2), True)
+        t += DT
+    r = tracker.result()
+    assert r["loiter_radius_err_rms_m"] == pytest.approx(1.0, abs=1e-9)
+    assert 0 in tracker.reached
+    assert tracker.idx == 1  # one turn swept after capture (32 s a turn): on to the next item
+    assert r["bank_max_deg"] == pytest.approx(math.degrees(0.2))
+
+
+def test_progress_into_a_strong_wind_is_the_along_track_ground_speed() -> None:
+    tracker = MissionTracker([Leg(0, (600.0, 0.0), ALT, 30.0)], airspeed_target_mps=12.0)
+    t = 0.0
+    while t < 60.0:
+        tracker.sample(t, truth(t, 2.4 * t, 0.0, 2.4, 0.0), True)
+        t += DT
+    tracker.finish(t, truth(t, 2.4 * t, 0.0, 2.4, 0.0))
+    assert tracker.result()["progress_min_mps"] == pytest.approx(2.4, rel=1e-3)
