@@ -69,6 +69,7 @@ class Runner:
         self.killed_at_s: float | None = None  # [companion] kill_at_s: when the daemon was killed
         self.fallback_at_s: float | None = None  # then: when the flight controller fell back
         self.fallback_mode: str | None = None
+        self._in_control_at_kill = False  # the FC was flying the companion's setpoints when it was killed
         self._last_taken_s: float | None = None  # the newest setpoint the flight controller took
         self._stop = False
         self._truth_log: TruthLog | None = None
@@ -188,6 +189,7 @@ class Runner:
                 if kill_at is not None and self.killed_at_s is None and sim.time_s >= kill_at:
                     self.port.kill()
                     self.killed_at_s = sim.time_s
+                    self._in_control_at_kill = sim.fc.in_guided and bool(sim.fc.axes)
                     log.warning("t=%.2f s: the %s killed (companion.kill_at_s); the FC flies on alone", sim.time_s,
                                 self.port.description)
                 if self.killed_at_s is not None:  # no daemon: the flight controller alone, as fast as it goes
@@ -241,7 +243,7 @@ class Runner:
     def _after_kill(self, t: float) -> None:
         """The first loop the flight controller no longer flies the companion's setpoints: its fallback."""
         fc = self.sim.fc
-        if self.fallback_at_s is None and (not fc.in_guided or not fc.axes):
+        if self._in_control_at_kill and self.fallback_at_s is None and (not fc.in_guided or not fc.axes):
             self.fallback_at_s = t
             self.fallback_mode = fc.mode if not fc.in_guided else f"{fc.mode} (own loiter)"
 
@@ -284,7 +286,10 @@ class Runner:
             failures.append(f"the companion daemon died at t = {self.daemon_died_at_s:.2f} s "
                             f"(exit code {daemon_code}): {last_words}")
         elif self.killed_at_s is not None:
-            if self.fallback_at_s is None:
+            if not self._in_control_at_kill:
+                failures.append(f"the daemon was killed at t = {self.killed_at_s:.2f} s while the flight controller "
+                                "was not flying its setpoints: no fallback to measure")
+            elif self.fallback_at_s is None:
                 failures.append(f"the daemon was killed at t = {self.killed_at_s:.2f} s and the flight controller "
                                 "never fell back")
         elif daemon_code not in (None, 0, -signal.SIGTERM):
