@@ -1,0 +1,80 @@
+"""The closed-loop mission regression suite: the companion flies the missions of sitl/scenarios/mission-*.toml
+through the emulated ArduPlane and PX4, each judged against its own ``[pass]`` (the issue's goals).
+
+The real daemon over loopback UDP (a child process) where the UDP path is the point: the calm rectangles (their
+setpoint latency and rate), and the kill (a SIGKILLed process). The others in process (the same service on a memory
+link: the same seed flies the same truth), without their latency thresholds (in process the latency is this
+process's, not the link's).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sitl.run import Runner
+from sitl.scenario import Scenario, load_scenario
+
+REPO = Path(__file__).resolve().parents[2]
+SCENARIOS = REPO / "sitl" / "scenarios"
+pytestmark = pytest.mark.integration
+
+
+def scenario(name: str, *, in_process: bool) -> Scenario:
+    sc = load_scenario(SCENARIOS / f"{name}.toml")
+    if in_process:
+        sc = dataclasses.replace(sc, thresholds={k: v for k, v in sc.thresholds.items()
+                                                 if not k.startswith("setpoint_latency")})
+    return sc
+
+
+def fly(name: str, tmp_path: Path, *, in_process: bool) -> dict[str, Any]:
+    m = Runner(scenario(name, in_process=in_process), tmp_path, in_process=in_process, truth_mcap=False).run()
+    assert m["pass"], (name, m["failures"], m["guidance"], m["control"])
+    return m
+
+
+@pytest.mark.parametrize("name", ["mission-rectangle", "mission-rectangle-px4"])
+def test_the_calm_rectangle_over_udp(name: str, tmp_path: Path) -> None:
+    m = fly(name, tmp_path, in_process=False)
+    g, c = m["guidance"], m["control"]
+    assert g["waypoints_reached"] == g["waypoints_total"] == 5 and g["waypoints_missed"] == 0
+    assert g["legs_captured"] >= 4  # every side of the rectangle (the 100 m entry leg may not capture)
+    assert c["setpoint_rate_hz"] == pytest.approx(25.0, rel=0.05)
+    assert m["link"]["guided_lapses"] == 0 and m["link"]["setpoint_losses"] == 0
+    assert m["companion"].startswith("companion child process")
+
+
+@pytest.mark.parametrize("name", ["mission-crosswind-turbulence", "mission-crosswind-turbulence-px4"])
+def test_the_rectangle_in_cross_wind_and_light_turbulence(name: str, tmp_path: Path) -> None:
+    g = fly(name, tmp_path, in_process=True)["guidance"]
+    assert g["waypoints_reached"] == 5 and g["waypoints_missed"] == 0
+
+
+def test_the_loiters(tmp_path: Path) -> None:
+    g = fly("mission-loiter", tmp_path, in_process=True)["guidance"]
+    assert g["loiter_radius_err_rms_m"] is not None and g["waypoints_reached"] == 4
+
+
+def test_wind_at_80_percent_of_airspeed_keeps_control_and_progress(tmp_path: Path) -> None:
+    g = fly("mission-wind-80pct", tmp_path, in_process=True)["guidance"]
+    assert g["progress_min_mps"] > 0.5  # into wind too: 12 - 9.6 = 2.4 m/s at best
+    assert g["airspeed_min_mps"] > 9.0
+
+
+def test_a_30_s_gps_dropout_is_flown_through_on_dead_reckoning(tmp_path: Path) -> None:
+    m = fly("mission-gps-dropout", tmp_path, in_process=True)
+    assert m["link"]["guided_lapses"] == 0 and m["link"]["setpoint_losses"] == 0  # no fallback: it flew on
+
+
+@pytest.mark.parametrize(("name", "timeout_s", "in_process"), [("mission-daemon-killed", 3.0, False),
+                                                               ("mission-daemon-killed-px4", 1.0, True)])
+def test_a_daemon_killed_mid_leg_hands_the_aircraft_back(name: str, timeout_s: float, in_process: bool,
+                                                         tmp_path: Path) -> None:
+    m = fly(name, tmp_path, in_process=in_process)
+    assert m["daemon_killed_at_s"] == pytest.approx(20.0, abs=0.05)
+    assert m["guidance"]["fallback_s"] == pytest.approx(timeout_s + 0.03, abs=0.05)
+    assert m["sim_time_s"] == pytest.approx(40.0)
