@@ -7,8 +7,8 @@ current), so it judges both the same way:
   the item's waypoint. Its waypoint is **reached** when the aircraft comes within the acceptance radius (the item's
   param2 where it is not 0, else the scenario's, else the FC's WP_RADIUS / NAV_ACC_RAD) or passes the leg's end
   plane (along-track beyond the leg's length) within that radius of the leg's line. A leg whose waypoint is never
-  reached, while the aircraft is captured on the next leg for the capture time, is **missed** (counted, and the
-  tracker moves on);
+  reached, while the aircraft flies the next leg (within the acceptance radius of its line, on its course) for the
+  capture time, is **missed** (counted, and the tracker moves on);
 - **capture**: cross-track within ``CAPTURE_XTRACK_M`` and ground course within ``CAPTURE_COURSE_DEG`` of the leg's
   bearing, both for ``CAPTURE_S`` without a break. From capture to the point where the remaining along-track
   distance falls below the acceptance radius (where a turn may begin), every loop is a sample of cross-track,
@@ -223,7 +223,7 @@ class MissionTracker:
             self.next_since_s = None
             return False
         along, xt, length, bearing = self._line(leg.ne_m, self.legs[nxt].ne_m, pos)
-        on_next = abs(xt) < CAPTURE_XTRACK_M and self._course_ok(course, bearing) and 0.0 < along < length
+        on_next = abs(xt) < leg.accept_m and self._course_ok(course, bearing) and 0.0 < along < length
         if not on_next:
             self.next_since_s = None
             return False
