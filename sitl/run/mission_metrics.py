@@ -15,7 +15,9 @@ current), so it judges both the same way:
   altitude error (to the waypoint's altitude) and airspeed error (calibrated, to the target airspeed);
 - a **loiter** (NAV_LOITER_UNLIM / TURNS / TIME) is captured when the radius error (distance to the centre minus the
   radius) stays within ``CAPTURE_XTRACK_M`` for ``CAPTURE_S``; then it samples the radius error, altitude and
-  airspeed. It is reached when captured; TURNS end after the turns swept since capture, TIME after the time;
+  airspeed. It is reached when captured, and left when the aircraft is farther than the acceptance radius off the
+  circle (its turns or time as the flyer counted them: the tracker does not judge them); the next leg starts at the
+  last point where it was on the circle (within ``CAPTURE_XTRACK_M``);
 - **progress**: on each straight leg the tracker spent at least ``PROGRESS_MIN_S`` on, the along-track distance
   gained per second on it (the wind-80% case: into wind it must stay positive, or near zero when holding);
 - bank and airspeed extremes over every sample in the window, captured or not (loss of control).
@@ -54,8 +56,6 @@ class Leg:
     radius_m: float | None = None
     clockwise: bool = True
     command: int = mavlink.MAV_CMD_NAV_WAYPOINT
-    turns: float = 0.0  # LOITER_TURNS
-    time_s: float = 0.0  # LOITER_TIME
 
 
 def legs_from_items(items: list[Any], frame: LocalFrame, home_alt_msl_m: float, accept_m: float,
@@ -71,8 +71,7 @@ def legs_from_items(items: list[Any], frame: LocalFrame, home_alt_msl_m: float, 
             out.append(Leg(seq, (n, e), alt, it.params[1] if it.params[1] > 0 else accept_m))
         else:
             r = it.params[2]
-            out.append(Leg(seq, (n, e), alt, accept_m, abs(r) or loiter_radius_m, r >= 0.0, it.command,
-                           turns=it.params[0], time_s=it.params[0]))
+            out.append(Leg(seq, (n, e), alt, accept_m, abs(r) or loiter_radius_m, r >= 0.0, it.command))
     return out
 
 
@@ -107,9 +106,9 @@ class MissionTracker:
     next_since_s: float | None = None  # captured on the next leg while this one is not reached (a miss)
     entered_s: float | None = None
     entered_along_m: float = 0.0
-    loiter_swept_rad: float = 0.0
-    loiter_bearing: float | None = None
     loiter_captured_s: float | None = None
+    loiter_exit: tuple[float, float] | None = None  # the last point on the circle
+    loiter_pending: list[tuple[float, float, float]] = field(default_factory=list)
     reached: set[int] = field(default_factory=set)
     missed: int = 0
     legs_captured: int = 0
@@ -155,7 +154,7 @@ class MissionTracker:
         self.idx = nxt
         self.captured = self.ending = False
         self.capture_since_s = self.next_since_s = self.entered_s = self.loiter_captured_s = None
-        self.loiter_swept_rad, self.loiter_bearing = 0.0, None
+        self.loiter_exit = None
 
     def _close_progress(self, t: float, pos: tuple[float, float]) -> None:
         leg = self.legs[self.idx]
@@ -246,23 +245,35 @@ class MissionTracker:
             else:
                 self.capture_since_s = None
             return
-        bearing = math.atan2(de, dn)
-        if self.loiter_bearing is not None:
-            self.loiter_swept_rad += abs(wrap_pi(bearing - self.loiter_bearing))
-        self.loiter_bearing = bearing
-        if in_window:
-            self.loiter_err.add(err)
-            self.alt_err.add(s.alt_msl_m - leg.alt_msl_m)
-            self.airspeed_err.add(s.airspeed_cas_mps - self.airspeed_target_mps)
-        done = ((leg.command == mavlink.MAV_CMD_NAV_LOITER_TURNS
-                 and self.loiter_swept_rad >= 2 * math.pi * leg.turns)
-                or (leg.command == mavlink.MAV_CMD_NAV_LOITER_TIME and t - self.loiter_captured_s >= leg.time_s))
-        if done:
+        sample = (err, s.alt_msl_m - leg.alt_msl_m, s.airspeed_cas_mps - self.airspeed_target_mps)
+        if abs(err) < CAPTURE_XTRACK_M:
+            self.loiter_exit = pos
+            self._flush_loiter()
+        elif abs(err) > leg.accept_m and self._next_index() is not None:
+            # it has left the circle (after its turns or time, as the flyer counted them): the way out is no error
+            # of the circle's, and the next leg starts where it was last on the circle
+            self.loiter_pending.clear()
+            exit_ne = self.loiter_exit or pos
             self._advance(t, pos, reached=True)
+            self.leg_from = exit_ne
+            return
+        if in_window:  # off the band: held until it is back on the circle (an error) or gone (the way out)
+            (self.loiter_pending.append(sample) if abs(err) >= CAPTURE_XTRACK_M else self._add_loiter(sample))
+
+    def _add_loiter(self, sample: tuple[float, float, float]) -> None:
+        self.loiter_err.add(sample[0])
+        self.alt_err.add(sample[1])
+        self.airspeed_err.add(sample[2])
+
+    def _flush_loiter(self) -> None:
+        for sample in self.loiter_pending:
+            self._add_loiter(sample)
+        self.loiter_pending.clear()
 
     def finish(self, t: float, s: Truth) -> None:
         """The flight's end: the leg being flown closes its progress."""
         if self.legs and not self.done:
+            self._flush_loiter()  # still on the circle at the end: its errors are the circle's
             self._close_progress(t, (s.north_m, s.east_m))
             self.done = True
 

@@ -104,20 +104,30 @@ def test_a_corner_cut_wide_of_the_acceptance_radius_is_a_miss_and_the_tracker_fo
     assert t > 0
 
 
-def test_a_loiter_flown_1_m_outside_its_radius() -> None:
-    leg = Leg(0, (0.0, 0.0), ALT, 30.0, radius_m=60.0, command=mavlink.MAV_CMD_NAV_LOITER_TURNS, turns=1.0)
+def test_a_loiter_flown_1_m_outside_its_radius_then_left_on_a_tangent() -> None:
+    leg = Leg(0, (0.0, 0.0), ALT, 30.0, radius_m=60.0, command=mavlink.MAV_CMD_NAV_LOITER_TURNS)
     tracker = MissionTracker([leg, Leg(1, (500.0, 0.0), ALT, 30.0)], airspeed_target_mps=12.0)
     r_fly, w = 61.0, 12.0 / 61.0
     t = 0.0
-    while t < 60.0:
+    while t < 2 * math.pi / w:  # one turn, from the north point clockwise
         a = w * t
         n, e = r_fly * math.cos(a), r_fly * math.sin(a)
         tracker.sample(t, truth(t, n, e, -12.0 * math.sin(a), 12.0 * math.cos(a), roll=0.2), True)
         t += DT
+    assert 0 in tracker.reached and tracker.idx == 0  # reached, and still on it
+    t_exit = t
+    while t < t_exit + 20.0:  # away east along the tangent at the north point: off the circle, then gone
+        e = 12.0 * (t - t_exit)
+        tracker.sample(t, truth(t, r_fly, e, 0.0, 12.0), True)
+        t += DT
     r = tracker.result()
+    assert tracker.idx == 1  # on to the next item
+    # the next leg starts at the last point within 5 m of the circle: sqrt(65^2 - 61^2) = 22.4 m along the tangent
+    assert tracker.leg_from is not None
+    assert tracker.leg_from == pytest.approx((r_fly, math.sqrt(65.0**2 - r_fly**2)), abs=0.25)
+    # the way out (5 to 30 m off the circle) is not the circle's error: exactly the 1 m flown on it
     assert r["loiter_radius_err_rms_m"] == pytest.approx(1.0, abs=1e-9)
-    assert 0 in tracker.reached
-    assert tracker.idx == 1  # one turn swept after capture (32 s a turn): on to the next item
+    assert r["loiter_radius_err_max_m"] == pytest.approx(1.0, abs=1e-9)
     assert r["bank_max_deg"] == pytest.approx(math.degrees(0.2))
 
 
