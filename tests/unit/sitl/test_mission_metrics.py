@@ -125,9 +125,12 @@ def test_a_loiter_flown_1_m_outside_its_radius_then_left_on_a_tangent() -> None:
     # the next leg starts at the last point within 5 m of the circle: sqrt(65^2 - 61^2) = 22.4 m along the tangent
     assert tracker.leg_from is not None
     assert tracker.leg_from == pytest.approx((r_fly, math.sqrt(65.0**2 - r_fly**2)), abs=0.25)
-    # the way out (5 to 30 m off the circle) is not the circle's error: exactly the 1 m flown on it
-    assert r["loiter_radius_err_rms_m"] == pytest.approx(1.0, abs=1e-9)
-    assert r["loiter_radius_err_max_m"] == pytest.approx(1.0, abs=1e-9)
+    # the way out beyond the 5 m band is not the circle's error; inside it, it is: the turn's 1 m (after the 3 s of
+    # capture), then the tangent's sqrt(61^2 + e^2) - 60 while under 5 m
+    tangent = [math.hypot(r_fly, 12.0 * k * DT) - 60.0 for k in range(2000)]
+    errs = [1.0] * (round((t_exit - CAPTURE_S) / DT) - 1) + [x for x in tangent if x < 5.0]
+    assert r["loiter_radius_err_rms_m"] == pytest.approx(math.sqrt(sum(x * x for x in errs) / len(errs)), abs=0.01)
+    assert r["loiter_radius_err_max_m"] == pytest.approx(5.0, abs=0.05)
     assert r["bank_max_deg"] == pytest.approx(math.degrees(0.2))
 
 
