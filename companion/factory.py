@@ -9,13 +9,15 @@ from __future__ import annotations
 from companion.config import CompanionConfig
 from companion.core import CompanionCore
 from companion.engage import Engagement
+from companion.guidance import Guidance
+from companion.guidance.follow import MissionGuidance
 from companion.guidance.hold import HeadingAltitudeHold
 from companion.nav import Estimator
 from companion.nav.gps_tracker import GpsTracker
 from companion.nav.ins_ekf import InsEkf
 from companion.nav.passthrough import PassThroughEstimator
 from companion.schedule import SetpointSchedule
-from companion.types import Profile, TrackerKind
+from companion.types import Profile, RequestedMode, TrackerKind
 
 
 def build_core(config: CompanionConfig) -> CompanionCore:
@@ -27,11 +29,16 @@ def build_core(config: CompanionConfig) -> CompanionCore:
     )
     if config.nav.estimator == "ins_ekf":
         estimator = InsEkf(config.nav, max_airspeed_age_s=control.max_airspeed_age_s)
+    guidance: Guidance = HeadingAltitudeHold(config.hold)
+    if config.guidance.law == "mission":
+        guidance = MissionGuidance(config.guidance, config.npfg, config.tecs)
     return CompanionCore(
         estimator=estimator,
-        guidance=HeadingAltitudeHold(config.hold),
+        guidance=guidance,
         engagement=Engagement(control.request_guided,
-                              hold_stream=control.profile is Profile.PX4 and control.offboard_hold),
+                              hold_stream=control.profile is Profile.PX4 and control.offboard_hold,
+                              max_input_age_us=round(control.engage_max_input_age_s * 1e6),
+                              on_stop=None if control.on_stop == "none" else RequestedMode(control.on_stop)),
         schedule=SetpointSchedule(control.setpoint_rate_hz),
         tracker=None if tracker.kind is TrackerKind.NONE else GpsTracker(
             tracker.kind, tracker.accel_sigma_mps2, tracker.pos_sigma_m, tracker.vel_sigma_mps),
