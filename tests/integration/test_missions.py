@@ -5,7 +5,8 @@ The real daemon over loopback UDP (a child process) where the UDP path is the po
 setpoint latency and rate), and the kill (a SIGKILLed process). The others in process (the same service on a memory
 link: the same seed flies the same truth), without their latency thresholds (in process the latency is this
 process's, not the link's). The longest are cut short to keep the suite near four minutes: the loiters to 150 s (the
-second circle captured), the 80% wind to 100 s (into the wind along the east leg: two waypoints reached).
+second circle captured), the 80% wind to 100 s (into the wind along the east leg: two waypoints reached), the 110%
+wind to 30 s.
 
 Setpoint latency over UDP: the scenarios' goal is p99 <= 2 ms (`sitl run` judges it); here the p50 is held to it
 (the daemon's own cost per sample) and the p99 to the runner's 1 s deadline, because on this shared 2-core machine
@@ -74,6 +75,12 @@ def test_wind_at_80_percent_of_airspeed_keeps_control_and_progress(tmp_path: Pat
     g = fly("mission-wind-80pct", tmp_path, in_process=True, duration_s=100.0, waypoints_reached=2)["guidance"]
     assert g["progress_min_mps"] > 0.5  # into wind too: 12 - 9.6 = 2.4 m/s at best
     assert g["airspeed_min_mps"] > 9.0
+
+
+def test_wind_beyond_airspeed_is_reported_infeasible_and_held_into(tmp_path: Path) -> None:
+    g = fly("mission-wind-110pct", tmp_path, in_process=True, duration_s=30.0)["guidance"]
+    assert g["infeasible_fraction"] == pytest.approx(1.0, abs=0.1)  # 100% seen over 60 s
+    assert g["bank_max_deg"] < 10.0  # holding into the wind, not circling
 
 
 def test_a_30_s_gps_dropout_is_flown_through_on_dead_reckoning(tmp_path: Path) -> None:
