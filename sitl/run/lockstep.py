@@ -190,6 +190,8 @@ class Runner:
                     self.port.kill()
                     self.killed_at_s = sim.time_s
                     self._in_control_at_kill = sim.fc.in_guided and bool(sim.fc.axes)
+                    if self.metrics.mission is not None:  # the mission metrics judge the companion's flight only
+                        self.metrics.mission.finish(sim.time_s, sim.truth)
                     log.warning("t=%.2f s: the %s killed (companion.kill_at_s); the FC flies on alone", sim.time_s,
                                 self.port.description)
                 if self.killed_at_s is not None:  # no daemon: the flight controller alone, as fast as it goes
@@ -260,7 +262,7 @@ class Runner:
 
     def _record(self, t: float) -> None:
         s = self.sim.truth
-        if self.metrics.mission is not None:
+        if self.metrics.mission is not None and self.killed_at_s is None:
             self.metrics.mission.sample(t, s, self.metrics.in_window(t))
         heading_err = wrap_pi(math.radians(self.sc.hold.heading_deg) - s.yaw_rad)
         self.metrics.sample(t, s.alt_msl_m - self.sc.hold_alt_m, s.airspeed_cas_mps - self.sc.hold_airspeed_mps,

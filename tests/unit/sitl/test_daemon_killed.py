@@ -31,6 +31,17 @@ def test_a_killed_daemon_leaves_the_flight_controller_to_fall_back_after_its_tim
     assert m["pass"], m["failures"]
 
 
+def test_the_mission_metrics_stop_at_the_kill(tmp_path: Path) -> None:
+    """After the kill the FC circles on its own: that is not the companion's cross-track (37 m rms was seen when it
+    counted); the tracker closes at the kill, with what the companion flew."""
+    sc = load_scenario(SCENARIOS / "mission-daemon-killed-px4.toml")
+    m = Runner(sc, tmp_path, in_process=True).run()
+    g = m["guidance"]
+    assert m["pass"], m["failures"]
+    assert g["waypoints_reached"] == 1 and g["legs_captured"] >= 1  # the entry, then half of the north leg
+    assert g["xtrack_max_m"] < 5.0  # captured on the north leg when it was killed
+
+
 def test_a_kill_while_the_flight_controller_flies_its_own_mode_measures_nothing_and_fails(tmp_path: Path) -> None:
     """A daemon killed while the FC flies its own mode (the companion passive): no fallback to see; the run says so
     rather than report one."""
