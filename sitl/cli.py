@@ -35,17 +35,24 @@ def _run(args: argparse.Namespace) -> int:
         import dataclasses
 
         scenario = dataclasses.replace(
-            scenario, companion=dataclasses.replace(scenario.companion, guidance="passive", kill_at_s=None),
+            scenario, companion=dataclasses.replace(scenario.companion, engage=False, kill_at_s=None),
             thresholds={k: v for k, v in scenario.thresholds.items()  # no setpoints: nothing of ours to judge
                         if not k.startswith("setpoint") and k != "fallback_s"})
     print(f"sitl: flying {scenario.scenario.name} ({scenario.scenario.duration_s:.0f} s simulated) -> {out}/",
           flush=True)
     runner = Runner(scenario, out, realtime=args.realtime, companion=args.companion, in_process=args.in_process,
-                    progress=sys.stdout, gcs_port=args.gcs_port, truth_mcap=not args.no_truth_mcap)
+                    direct=args.direct, progress=sys.stdout, gcs_port=args.gcs_port, truth_mcap=not args.no_truth_mcap)
     metrics = runner.run()
     print(summary_text(metrics), flush=True)
     logs = ", ".join(str(p) for p in sorted(out.glob("*.mcap")))
     print(f"sitl: wrote {out / 'metrics.json'}, {out / 'truth.csv'}, {logs}", flush=True)
+    if not args.no_report:
+        from sitl.run.report import ReportError, write_report
+
+        try:
+            print(f"sitl: wrote {write_report(out, scenario, runner.sim.frame)}", flush=True)
+        except ReportError as exc:  # the flight's verdict stands without its pictures
+            print(f"sitl: no report: {exc}", file=sys.stderr, flush=True)
     return 0 if metrics["pass"] else 1
 
 
@@ -60,12 +67,17 @@ def build_parser() -> argparse.ArgumentParser:
                      help="fly against a daemon already listening there (udpin) instead of starting one")
     run.add_argument("--no-truth-mcap", action="store_true",
                      help="write truth.csv only, no truth.mcap (and so no nav.* metrics from the logs)")
+    run.add_argument("--no-report", action="store_true",
+                     help="skip report.png (the plots need matplotlib, the 'plot' extra)")
     run.add_argument("--in-process", action="store_true",
                      help="run the companion's service in this process on a memory link (no sockets; fast)")
+    run.add_argument("--direct", action="store_true",
+                     help="--in-process without MAVLink bytes: the messages handed over whole (fastest; no raw "
+                          "frames in the logs, no packet faults)")
     run.add_argument("--gcs-port", type=int, metavar="PORT",
                      help="also serve a ground station listening at 127.0.0.1:PORT (udpin), paced to the wall clock")
     run.add_argument("--autopilot-only", action="store_true",
-                     help="the companion passive ([companion] guidance = \"passive\"): the flight controller flies "
+                     help="the companion passive ([companion] engage = false): the flight controller flies "
                      "its own mode (the mission in AUTO: the baseline for the mission metrics)")
     run.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     run.set_defaults(func=_run)

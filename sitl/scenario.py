@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from companion.errors import ConfigError
@@ -109,6 +111,26 @@ class HoldSection:
 
 
 @dataclass(frozen=True, slots=True)
+class CompanionSection:
+    """How the companion daemon is configured for the flight."""
+
+    estimator: str = param("passthrough", choices=("passthrough", "ins_ekf"),
+                           doc="its [nav] estimator (on the PX4 profile ins_ekf is told the IMU is bias-corrected)")
+    # [companion.nav]: keys of the daemon's [nav] (docs/configuration.md), passed on as written
+    engage: bool = param(True, doc="ask for GUIDED/OFFBOARD and fly; false: passive (the flight controller flies, "
+                         "the companion only estimates; the metrics window starts settle_s after the start; "
+                         "start.mode = AUTO: the autopilot's own navigation, the mission metrics' baseline)")
+    guidance: str = param("hold", choices=("hold", "mission"),
+                          doc="hold: fly [hold] (the daemon's [hold]); mission: fly the flight controller's mission "
+                          "(the daemon's [guidance] law = \"mission\"; it downloads the mission the FC was loaded "
+                          "with)")
+    kill_at_s: float | None = param(None, lo=0.0, hi=86400.0, unit="s",
+                                    doc="SIGKILL the daemon at this simulated time (in process: it stops answering); "
+                                    "the flight goes on with the flight controller alone and guidance.fallback_s "
+                                    "records how long it took to fall back")
+
+
+@dataclass(frozen=True, slots=True)
 class MissionSection:
     """A mission loaded into the emulated flight controller at start, as a ground station would upload it: the
     companion downloads it as in the field; the flight controller flies it in AUTO (start.mode = "AUTO" /
@@ -126,25 +148,6 @@ class MissionSection:
                                               "this radius (docs/scenarios.md, mission metrics)")
 
 
-GUIDANCE_MODES = ("hold", "mission", "passive")
-
-
-@dataclass(frozen=True, slots=True)
-class CompanionSection:
-    """What the companion daemon the runner starts is told to do (the daemon's configuration it writes)."""
-
-    guidance: str = param("hold", choices=GUIDANCE_MODES,
-                          doc="hold: fly [hold] (the daemon's [hold]); mission: fly the flight controller's mission "
-                          "(the daemon's [guidance] law = \"mission\"; it downloads the mission the FC was loaded "
-                          "with); passive: the daemon runs but never asks for the guided mode, so the FC flies its "
-                          "own mode (start.mode = AUTO: the autopilot's own navigation, the baseline); the metrics' "
-                          "window then counts from the start, not from the companion's engagement")
-    estimator: str = param("passthrough", choices=("passthrough", "ins_ekf"),
-                           doc="the daemon's [nav] estimator")
-    kill_at_s: float | None = param(None, lo=0.0, hi=86400.0, unit="s",
-                                    doc="SIGKILL the daemon at this simulated time (in process: it stops answering); "
-                                    "the flight goes on with the flight controller alone and guidance.fallback_s "
-                                    "records how long it took to fall back")
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,6 +164,7 @@ class Scenario:
     faults: tuple[Fault, ...] = ()
     mission: MissionSection = field(default_factory=MissionSection)
     companion: CompanionSection = field(default_factory=CompanionSection)
+    companion_nav: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))  # [companion.nav]: as is
 
     @property
     def hold_alt_m(self) -> float:
@@ -185,7 +189,13 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
         raise ConfigError(f"{path}: unknown section [{unknown[0]}]; known: {', '.join(sorted(known))}")
     if "scenario" not in data:
         raise ConfigError(f"{path}: the [scenario] section is required (name, duration_s, seed)")
-    sections = {name: load_section(cls, data.get(name, {}), path, name) for name, cls in SECTIONS.items()}
+    companion = dict(data.get("companion", {})) if isinstance(data.get("companion", {}), dict) else {}
+    nav_table = companion.pop("nav", {})
+    tables = {**data, "companion": companion} if "companion" in data else data
+    sections = {name: load_section(cls, tables.get(name, {}), path, name) for name, cls in SECTIONS.items()}
+    from companion.config import NavConfig
+
+    load_section(NavConfig, nav_table, path, "companion.nav")  # every key and value checked as the daemon will
     from sitl.fc import PROFILES
     from sitl.plant.factory import read_airframe
 
@@ -216,7 +226,8 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
         raise ConfigError(f"{path}: companion.guidance = \"mission\" needs a [mission] (waypoints or file) for the "
                           "flight controller to hold and the companion to download")
     faults = parse_faults(data.get("faults", []), path, sections["autopilot"].profile, PROFILES[profile].modes)
-    return Scenario(path=path, thresholds=thresholds, faults=faults, **sections)
+    return Scenario(path=path, thresholds=thresholds, faults=faults, companion_nav=MappingProxyType(dict(nav_table)),
+                    **sections)
 
 
 def parse_faults(entries: Any, path: Path, profile: str, modes: Any) -> tuple[Fault, ...]:

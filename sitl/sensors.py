@@ -41,6 +41,11 @@ class GpsParams:
     tau_s: float = param(60.0, lo=1.0, hi=3600.0, unit="s", doc="correlation time of the position error")
     satellites: int = param(12, lo=0, hi=40)
     hdop: float = param(0.8, lo=0.3, hi=50.0)
+    white_h_sigma_m: float | None = param(None, lo=0.0, hi=100.0, unit="m",
+                                          doc="white noise on each horizontal axis, on top of the correlated "
+                                          "error (1 sigma); default: 5 % of h_sigma_m")
+    white_v_sigma_m: float | None = param(None, lo=0.0, hi=100.0, unit="m",
+                                          doc="white noise on the height; default: 5 % of v_sigma_m")
 
 
 @dataclass(frozen=True, slots=True)
@@ -204,16 +209,19 @@ class SensorSuite:
         root = math.sqrt(max(dt, 0.0))
         self.gyro_walk += p.gyro_bias_walk_radps_rts * root * self.err_rng.standard_normal(3)
         self.accel_walk += p.accel_bias_walk_mps2_rts * root * self.err_rng.standard_normal(3)
-        specific = self.accel_m @ np.array(s.specific_force_frd_mps2)
-        rates = self.gyro_m @ np.array(s.body_rates_frd_radps)
-        accel = (specific + p.accel_bias_mps2 + self.accel_bias_on + self.accel_walk
-                 + self.rng.normal(0.0, p.accel_sigma_mps2, 3))
-        gyro = (rates + p.gyro_bias_radps + self.gyro_bias_on + self.gyro_walk
-                + self.rng.normal(0.0, p.gyro_sigma_radps, 3))
-        accel = np.clip(accel, -p.accel_range_mps2, p.accel_range_mps2)
-        gyro = np.clip(gyro, -p.gyro_range_radps, p.gyro_range_radps)
-        return ImuReading(s.time_s, (float(accel[0]), float(accel[1]), float(accel[2])),
-                          (float(gyro[0]), float(gyro[1]), float(gyro[2])))
+        na = self.rng.normal(0.0, p.accel_sigma_mps2, 3).tolist()
+        ng = self.rng.normal(0.0, p.gyro_sigma_radps, 3).tolist()
+        # plain floats from here (numpy on 3-vectors costs more than the arithmetic), in numpy's order of operations
+        am, gm = self.accel_m.tolist(), self.gyro_m.tolist()
+        a_on, a_walk = self.accel_bias_on.tolist(), self.accel_walk.tolist()
+        g_on, g_walk = self.gyro_bias_on.tolist(), self.gyro_walk.tolist()
+        f, w = s.specific_force_frd_mps2, s.body_rates_frd_radps
+        ab, gb, ar, gr = p.accel_bias_mps2, p.gyro_bias_radps, p.accel_range_mps2, p.gyro_range_radps
+        accel = [max(-ar, min(ar, (am[i][0] * f[0] + am[i][1] * f[1] + am[i][2] * f[2]) + ab + a_on[i] + a_walk[i]
+                               + na[i])) for i in range(3)]
+        gyro = [max(-gr, min(gr, (gm[i][0] * w[0] + gm[i][1] * w[1] + gm[i][2] * w[2]) + gb + g_on[i] + g_walk[i]
+                              + ng[i])) for i in range(3)]
+        return ImuReading(s.time_s, (accel[0], accel[1], accel[2]), (gyro[0], gyro[1], gyro[2]))
 
     def _gps(self, t: float) -> GpsReading:
         p = self.gps_p
@@ -224,7 +232,9 @@ class SensorSuite:
         a = math.exp(-1.0 / (p.rate_hz * p.tau_s))
         sig = np.array([p.h_sigma_m, p.h_sigma_m, p.v_sigma_m])
         self._gps_err = a * self._gps_err + math.sqrt(1.0 - a * a) * sig * self.rng.standard_normal(3)
-        white = 0.05 * sig * self.rng.standard_normal(3)
+        white_h = p.white_h_sigma_m if p.white_h_sigma_m is not None else 0.05 * p.h_sigma_m
+        white_v = p.white_v_sigma_m if p.white_v_sigma_m is not None else 0.05 * p.v_sigma_m
+        white = np.array([white_h, white_h, white_v]) * self.rng.standard_normal(3)
         err = self._gps_err + white
         lat, lon, alt = self.frame.to_geodetic(n + err[0], e + err[1], d + err[2])
         v = np.array(vel) + self.rng.normal(0.0, p.vel_sigma_mps, 3)
@@ -232,7 +242,7 @@ class SensorSuite:
         now_n, now_e = self._history[-1][1], self._history[-1][2]
         err_h = math.hypot(n + err[0] - now_n, e + err[1] - now_e)
         # what it says of itself: the 1-sigma of its error model (Gauss-Markov and white) per axis
-        h_acc, v_acc = p.h_sigma_m * math.sqrt(1.0 + 0.05**2), p.v_sigma_m * math.sqrt(1.0 + 0.05**2)
+        h_acc, v_acc = math.hypot(p.h_sigma_m, white_h), math.hypot(p.v_sigma_m, white_v)
         return GpsReading(t, lat, lon, alt, (float(v[0]), float(v[1]), float(v[2])), err_h, p.satellites, p.hdop,
                           h_acc, v_acc, p.vel_sigma_mps)
 

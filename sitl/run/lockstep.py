@@ -21,11 +21,13 @@ from typing import Any, TextIO
 from companion.config import ControlConfig
 from companion.geo import wrap_pi
 from companion.logs.layout import RAW_IN, RAW_OUT
+from companion.mavlink.dialect import stamp_header
+from sitl.faults import GpsDropout
 from sitl.run.gcs import GCS_LINK, GcsPort
 from sitl.run.metrics import MetricsRecorder, infeasible_fraction_from_logs, nav_errors_from_logs
 from sitl.run.mission_metrics import MissionTracker, legs_from_items
 from sitl.run.outputs import TruthLog, TruthWriter, write_metrics
-from sitl.run.port import DaemonPort, InProcessDaemonPort, SitlError, UdpDaemonPort
+from sitl.run.port import DaemonPort, DirectDaemonPort, InProcessDaemonPort, SitlError, UdpDaemonPort
 from sitl.run.simulation import LOOP_HZ, Simulation
 from sitl.scenario import Scenario, mission_items
 
@@ -43,7 +45,8 @@ __all__ = ["DEADLINE_S", "Runner", "SitlError"]
 class Runner:
     def __init__(self, sc: Scenario, out_dir: Path, *, realtime: bool = False, companion: str | None = None,
                  in_process: bool = False, progress: TextIO | None = None, gcs_port: int | None = None,
-                 truth_mcap: bool = True) -> None:
+                 truth_mcap: bool = True, direct: bool = False) -> None:
+        in_process = in_process or direct
         if in_process and (companion or realtime):
             raise SitlError("--in-process runs the companion in this process, in lockstep: "
                             "it takes neither --companion nor --realtime")
@@ -56,7 +59,15 @@ class Runner:
         self.metrics = MetricsRecorder(settle_s=sc.scenario.settle_s,
                                        setpoint_rate_configured_hz=ControlConfig().setpoint_rate_hz)
         self.metrics.mission = self._mission_tracker()
-        self.port: DaemonPort = (InProcessDaemonPort(sc, out_dir, lambda: self.sim.time_s) if in_process
+        if not sc.companion.engage:
+            self.metrics.engaged(0.0)  # passive: the window is the flight's, from settle_s after the start
+        if direct and self.sim.faults.acts_on_bytes:
+            raise SitlError("--direct hands MAVLink messages over without bytes: a packet fault needs them "
+                            "(use --in-process)")
+        self._direct: DirectDaemonPort | None = (DirectDaemonPort(sc, out_dir, lambda: self.sim.time_s) if direct
+                                                 else None)
+        self.port: DaemonPort = (self._direct if self._direct is not None
+                                 else InProcessDaemonPort(sc, out_dir, lambda: self.sim.time_s) if in_process
                                  else UdpDaemonPort(sc, out_dir, companion))
         # a ground station's port: it is sent the streams and answered; the flight is then paced to the wall clock
         self.gcs = GcsPort(gcs_port, system_id=sc.autopilot.system_id) if gcs_port is not None else None
@@ -76,6 +87,12 @@ class Runner:
 
     # -- bytes ----------------------------------------------------------------------------------------------------
     def _send(self, msgs: list[Any]) -> None:
+        if self._direct is not None:  # no bytes: the messages themselves, stamped as packing would
+            mav = self.sim.server.mav
+            for m in msgs:
+                stamp_header(m, mav.seq, mav.srcSystem, mav.srcComponent)
+            self._direct.send_messages(msgs if self.sim.faults.link_passes(down=True) else [])
+            return
         if msgs:
             server = self.sim.server
             data = self.sim.faults.on_downlink(b"".join(server.pack(m) for m in msgs))
@@ -85,6 +102,13 @@ class Runner:
 
     def _receive(self, timeout_s: float, until_ts1: int | None = None) -> bool:
         """Handle what arrives within the timeout; True as soon as the TIMESYNC answer ``until_ts1`` is in."""
+        if self._direct is not None:  # everything the daemon said is in already
+            msgs = self._direct.receive_messages()
+            done = False
+            if self.sim.faults.link_passes(down=False):
+                for msg in msgs:
+                    done = self._on_message(msg, until_ts1) or done
+            return done
         deadline = time.monotonic() + timeout_s
         while True:
             remaining = deadline - time.monotonic()
@@ -179,8 +203,6 @@ class Runner:
         next_progress = 0.0
         n_loops = round(self.sc.scenario.duration_s * LOOP_HZ)
         self._truth_log = truth_log = TruthLog(self.out / "truth.mcap", sim.frame) if self.truth_mcap else None
-        if self.sc.companion.guidance == "passive":  # the FC flies: the window counts from the start
-            self.metrics.engaged(0.0)
         kill_at = self.sc.companion.kill_at_s
         with open(self.out / "truth.csv", "w", newline="", encoding="utf-8") as tf, \
                 contextlib.closing(truth_log) if truth_log is not None else contextlib.nullcontext():
@@ -329,8 +351,10 @@ class Runner:
         if self.fallback_at_s is not None and self._last_taken_s is not None:
             measured["fallback_s"] = self.fallback_at_s - self._last_taken_s
         self.metrics.guidance_measured = measured
+        dropout = next((f for f in self.sc.faults if isinstance(f, GpsDropout) and f.duration_s is not None), None)
+        outage = (dropout.at_s, dropout.at_s + (dropout.duration_s or 0.0)) if dropout is not None else None
         self.metrics.nav_measured = nav_errors_from_logs(self.out, self.sim.frame, self.metrics.window_start_s,
-                                                         self.metrics.window_end_s)
+                                                         self.metrics.window_end_s, outage)
         result = self.metrics.result(
             scenario=self.sc.scenario.name, seed=self.sc.scenario.seed, sim_time_s=self.sim.time_s,
             wall_time_s=flight_wall_s, thresholds=self.sc.thresholds, extra_failures=failures, extra=extra,

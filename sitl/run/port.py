@@ -4,7 +4,10 @@
   listening at HOST:PORT), exactly as in flight;
 - :class:`InProcessDaemonPort`: a :class:`companion.service.CompanionService` in this process on a
   :class:`MemoryTransport` and the simulation's clock. After each loop's bytes it steps the service once
-  (``step(0.0)``) and collects what it wrote: no sockets, no second process, for fast campaigns.
+  (``step(0.0)``) and collects what it wrote: no sockets, no second process, for fast campaigns;
+- :class:`DirectDaemonPort`: the same service, handed the flight controller's messages whole (no packing, framing
+  or parsing either way: the headers stamped as packing would), its messages handed back whole; the same core,
+  decoder and link logic fly. No bytes: no raw frames in either log, and no packet faults (refused).
 
 The daemon's configuration for a scenario is built as data (:func:`daemon_config`) and written with a TOML writer.
 """
@@ -15,6 +18,7 @@ import collections
 import contextlib
 import ctypes
 import json
+import math
 import signal
 import socket
 import subprocess
@@ -28,6 +32,8 @@ import tomli_w
 
 from companion.errors import CompanionError
 from sitl.scenario import Scenario
+
+PX4_GPS_STREAM_HZ = 8.0  # sitl/fc/px4.py: GPS_RAW_INT's default rate
 
 
 class SitlError(CompanionError):
@@ -64,20 +70,28 @@ class DaemonPort(Protocol):
 
 def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
     """The companion configuration for flying this scenario, as data."""
-    c = sc.companion
     data: dict[str, Any] = {
         "link": {"url": url, "fc_system_id": sc.autopilot.system_id},  # the daemon's FC: locked on its first heartbeat
-        # passive: the daemon never asks for the guided mode (the FC flies its own, the baseline)
-        "control": {"profile": sc.autopilot.profile, "request_guided": c.guidance != "passive"},
+        "control": {"profile": sc.autopilot.profile, "request_guided": sc.companion.engage,
+                    "offboard_hold": sc.companion.engage},
         "hold": {"heading_deg": sc.hold.heading_deg, "alt_msl_m": sc.hold_alt_m, "airspeed_mps": sc.hold_airspeed_mps},
     }
-    if c.guidance == "mission":  # fly the mission the FC was loaded with (the daemon downloads it)
+    if sc.companion.estimator != "passthrough":
+        # the receiver's lag is known to whoever installs it (EK3_GPS_DELAY): the filter is told the simulated one,
+        # as the sensor model has it: the state of the loop at or before the fix's time of validity (50 Hz loops)
+        lag_s = math.ceil(sc.sensors.gps.latency_s * 50.0 - 1e-6) / 50.0
+        if sc.autopilot.profile == "px4":
+            # PX4's GPS_RAW_INT carries no fix time (SIH: time_usec 0): a fix is stamped when it arrives, on average
+            # half a period of the stream (8 Hz) after the receiver made it
+            lag_s += 0.5 / PX4_GPS_STREAM_HZ
+        data["nav"] = {"estimator": sc.companion.estimator, "gps_delay_s": lag_s, **sc.companion_nav}
+        if sc.autopilot.profile == "px4":
+            data["nav"]["imu_bias_corrected"] = True  # HIGHRES_IMU has PX4's biases removed
+    if sc.companion.guidance == "mission":  # fly the mission the FC was loaded with (the daemon downloads it)
         guidance: dict[str, Any] = {"law": "mission", "airspeed_mps": sc.hold_airspeed_mps}
         if sc.mission.acceptance_radius_m is not None:
             guidance["acceptance_radius_m"] = sc.mission.acceptance_radius_m
         data["guidance"] = guidance
-    if c.estimator != "passthrough":
-        data["nav"] = {"estimator": c.estimator}
     return data
 
 
@@ -238,3 +252,32 @@ class InProcessDaemonPort:
 
     def log_tail(self) -> str:
         return self._tail
+
+
+class DirectDaemonPort(InProcessDaemonPort):
+    """The in-process companion without MAVLink bytes: messages in, messages out (``Runner`` checks ``direct``)."""
+
+    direct = True
+
+    def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float]) -> None:
+        super().__init__(sc, out_dir, clock)
+        self.description = "companion in process, direct (no MAVLink bytes)"
+        self._out: list[Any] = []
+        self.service.link.message_out = self._out.append
+
+    def start(self) -> None:
+        self.send_messages([])  # opens the transport
+
+    def send_messages(self, msgs: list[Any]) -> None:
+        if self.died_of is not None:
+            return
+        try:
+            self.service.step_messages(msgs)
+        except Exception as exc:  # as InProcessDaemonPort: the daemon would have died of it
+            self.died_of = exc
+            self._tail = "".join(traceback.format_exception(exc))
+
+    def receive_messages(self) -> list[Any]:
+        out = self._out[:]
+        self._out.clear()
+        return out

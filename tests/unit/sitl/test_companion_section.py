@@ -25,7 +25,7 @@ def test_a_mission_scenario_tells_the_daemon_to_fly_the_mission_at_the_scenarios
 def test_the_gps_dropout_mission_flies_on_the_ins_ekf_and_the_written_file_says_so(tmp_path: Path) -> None:
     sc = load_scenario(SCENARIOS / "mission-gps-dropout.toml")
     data = tomllib.loads(daemon_config_text(sc, "udpin:127.0.0.1:1", tmp_path))
-    assert data["nav"] == {"estimator": "ins_ekf"}
+    assert data["nav"]["estimator"] == "ins_ekf"
     assert data["guidance"]["law"] == "mission"
 
 
@@ -34,7 +34,7 @@ def test_a_passive_companion_never_asks_for_the_guided_mode_and_a_hold_has_no_gu
 
     sc = load_scenario(SCENARIOS / "heading-hold.toml")
     assert sc.companion.guidance == "hold" and "guidance" not in daemon_config(sc, "udpin:127.0.0.1:1")
-    passive = dataclasses.replace(sc, companion=dataclasses.replace(sc.companion, guidance="passive"))
+    passive = dataclasses.replace(sc, companion=dataclasses.replace(sc.companion, engage=False))
     assert daemon_config(passive, "udpin:127.0.0.1:1")["control"]["request_guided"] is False
 
 

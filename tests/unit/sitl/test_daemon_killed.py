@@ -47,7 +47,7 @@ def test_a_kill_while_the_flight_controller_flies_its_own_mode_measures_nothing_
     rather than report one."""
     sc = load_scenario(SCENARIOS / "heading-hold.toml")
     sc = dataclasses.replace(sc, scenario=dataclasses.replace(sc.scenario, duration_s=12.0, settle_s=1.0),
-                             companion=dataclasses.replace(sc.companion, guidance="passive", kill_at_s=5.0),
+                             companion=dataclasses.replace(sc.companion, engage=False, kill_at_s=5.0),
                              thresholds={})
     m = Runner(sc, tmp_path, in_process=True).run()
     assert m["guidance"]["fallback_s"] is None
