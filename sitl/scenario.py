@@ -1,7 +1,8 @@
 """Scenario files (TOML): what to fly, in what air, with which sensors, and what counts as a pass.
 
 Implemented: [scenario], [aircraft], [autopilot], [start], [wind] (steady, turbulence, gusts, shear), [sensors.*],
-[hold], [mission] (loaded into the emulated flight controller at start, flown by it in AUTO), [[faults]]
+[hold], [mission] (loaded into the emulated flight controller at start, flown by it in AUTO, or by the companion:
+[companion]), [companion] (what the daemon is told to fly, its estimator, a kill mid-flight), [[faults]]
 (sitl/faults.py: one table per fault, its ``kind`` one of ``sitl.faults.KINDS``), [pass]. docs/scenarios.md lists
 every key.
 """
@@ -117,7 +118,16 @@ class CompanionSection:
                            doc="its [nav] estimator (on the PX4 profile ins_ekf is told the IMU is bias-corrected)")
     # [companion.nav]: keys of the daemon's [nav] (docs/configuration.md), passed on as written
     engage: bool = param(True, doc="ask for GUIDED/OFFBOARD and fly; false: passive (the flight controller flies, "
-                         "the companion only estimates; the metrics window starts settle_s after the start)")
+                         "the companion only estimates; the metrics window starts settle_s after the start; "
+                         "start.mode = AUTO: the autopilot's own navigation, the mission metrics' baseline)")
+    guidance: str = param("hold", choices=("hold", "mission"),
+                          doc="hold: fly [hold] (the daemon's [hold]); mission: fly the flight controller's mission "
+                          "(the daemon's [guidance] law = \"mission\"; it downloads the mission the FC was loaded "
+                          "with)")
+    kill_at_s: float | None = param(None, lo=0.0, hi=86400.0, unit="s",
+                                    doc="SIGKILL the daemon at this simulated time (in process: it stops answering); "
+                                    "the flight goes on with the flight controller alone and guidance.fallback_s "
+                                    "records how long it took to fall back")
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,6 +141,13 @@ class MissionSection:
     file: str | None = param(None, doc="a QGC .plan or QGC WPL 110 file instead (relative to the scenario file); "
                                        "its home entry is not uploaded")
     loop: bool = param(False, doc="after the last item start again at the first (else ArduPlane RTLs and PX4 holds)")
+    acceptance_radius_m: float | None = param(None, lo=1.0, hi=1000.0, unit="m",
+                                              doc="set as the emulated FC's WP_RADIUS (ArduPlane) / NAV_ACC_RAD "
+                                              "(PX4), where its own AUTO switches; default: the FC's (90 m, 10 m). "
+                                              "The mission metrics use an item's param2 where it is not 0, else "
+                                              "this radius (docs/scenarios.md, mission metrics)")
+
+
 
 
 @dataclass(frozen=True, slots=True)
@@ -205,6 +222,9 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
     if meta.duration_s <= meta.settle_s:
         raise ConfigError(f"{path}: scenario.duration_s = {meta.duration_s:g} is not longer than scenario.settle_s = "
                           f"{meta.settle_s:g}: nothing would be measured")
+    if sections["companion"].guidance == "mission" and not (sections["mission"].waypoints or sections["mission"].file):
+        raise ConfigError(f"{path}: companion.guidance = \"mission\" needs a [mission] (waypoints or file) for the "
+                          "flight controller to hold and the companion to download")
     faults = parse_faults(data.get("faults", []), path, sections["autopilot"].profile, PROFILES[profile].modes)
     return Scenario(path=path, thresholds=thresholds, faults=faults, companion_nav=MappingProxyType(dict(nav_table)),
                     **sections)

@@ -63,6 +63,10 @@ class DaemonPort(Protocol):
 
     def log_tail(self) -> str: ...
 
+    def kill(self) -> None:
+        """Kill the daemon at once, as a crash would (the scenario's ``[companion] kill_at_s``)."""
+        ...
+
 
 def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
     """The companion configuration for flying this scenario, as data."""
@@ -83,6 +87,11 @@ def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
         data["nav"] = {"estimator": sc.companion.estimator, "gps_delay_s": lag_s, **sc.companion_nav}
         if sc.autopilot.profile == "px4":
             data["nav"]["imu_bias_corrected"] = True  # HIGHRES_IMU has PX4's biases removed
+    if sc.companion.guidance == "mission":  # fly the mission the FC was loaded with (the daemon downloads it)
+        guidance: dict[str, Any] = {"law": "mission", "airspeed_mps": sc.hold_airspeed_mps}
+        if sc.mission.acceptance_radius_m is not None:
+            guidance["acceptance_radius_m"] = sc.mission.acceptance_radius_m
+        data["guidance"] = guidance
     return data
 
 
@@ -175,6 +184,12 @@ class UdpDaemonPort:
             if self._logf is not None:
                 self._logf.close()
 
+    def kill(self) -> None:
+        if self.daemon is None:
+            raise SitlError("--companion: the daemon is not ours to kill (companion.kill_at_s)")
+        self.daemon.send_signal(signal.SIGKILL)
+        self.daemon.wait(10.0)
+
     def log_tail(self) -> str:
         path = self.out / "companion.log"
         return path.read_text(errors="replace")[-2000:] if path.exists() else ""
@@ -230,6 +245,10 @@ class InProcessDaemonPort:
         summary = self.out / "companion-summary.json"
         summary.write_text(json.dumps(self.service.summary(), indent=2), encoding="utf-8")
         return self.exit_code()
+
+    def kill(self) -> None:
+        self.died_of = SitlError("killed by the scenario (companion.kill_at_s)")
+        self._inbox.clear()
 
     def log_tail(self) -> str:
         return self._tail
