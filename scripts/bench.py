@@ -140,19 +140,22 @@ def latency_rows(quick: bool) -> list[Row]:
 
 
 def sitl_rows(quick: bool) -> list[Row]:
+    plants = "6-DOF" if quick else "point mass,6-DOF,JSBSim c172p"
     d = run_json("bench_sitl.py", ["--runs", "1" if quick else "3", "--duration", "20" if quick else "120",
-                                   "--no-profile"], 3600)
+                                   "--no-profile", "--plants", plants], 3600)
     rows = []
-    goals = {("6-DOF", "udp"): 20.0, ("JSBSim", "udp"): 10.0, ("6-DOF", "direct"): 200.0}
-    for plant, by_how in d["speed"].items():
-        for how, v in by_how.items():
-            goal = goals.get((plant, how))
-            rows.append(Row("SITL speed", f"{plant}, {v['label']}", v["median"], "x real time",
-                            goal=f">= {goal:.0f}x" if goal else "", met=_ge(v["median"], goal) if goal else None,
+    goals = {("6-DOF", "UDP"): 20.0, ("JSBSim c172p", "UDP"): 10.0, ("6-DOF", "direct"): 200.0}
+    for plant, by_mode in d["speed"].items():
+        for mode, v in by_mode.items():
+            goal = goals.get((plant, mode))
+            how = {"UDP": "the real daemon over UDP", "in process": "the daemon in process, MAVLink bytes",
+                   "direct": "the daemon in process, MAVLink messages handed over"}.get(mode, mode)
+            rows.append(Row("SITL speed", f"heading hold, {plant}, {how} (per CPU second: {v['per_cpu_s']:.0f}x)",
+                            v["median"], "x real time", goal=f">= {goal:.0f}x" if goal else "",
+                            met=_ge(v["median"], goal) if goal else None,
                             spread=f"{v['min']:.0f}..{v['max']:.0f}", higher_is_better=True))
-        step = d.get("step_us", {}).get(plant)
-        if step is not None:
-            rows.append(Row("SITL speed", f"{plant}: physics step", step, "us"))
+        if plant in d["step_us"]:
+            rows.append(Row("SITL speed", f"{plant}: physics per 20 ms loop", d["loop_us"][plant], "us"))
     return rows
 
 
@@ -184,23 +187,19 @@ def recorder_rows(quick: bool) -> list[Row]:
 
 
 def footprint_rows(quick: bool) -> list[Row]:
-    d = run_json("footprint.py", ["--runs", "1" if quick else "3"], 1200)
+    d = run_json("footprint.py", ["--runs", "1" if quick else "3", "--duration", "10" if quick else "60"], 1200)
     rows = []
     for case in d["cases"]:
-        name = case["name"]
-        idle = case.get("rss_idle_mb")
-        goal_mem = "<= 60 MB" if case.get("goal") else ""
-        rows.append(Row("footprint", f"daemon resident memory idle ({name})", idle, "MB", goal=goal_mem,
-                        met=_le(idle, 60.0) if case.get("goal") else None))
+        name, goal = case["name"], bool(case["goal"])
+        rows.append(Row("footprint", f"daemon resident memory idle: {name}", case["rss_idle_mb"], "MB",
+                        goal="<= 60 MB" if goal else "", met=_le(case["rss_idle_mb"], 60.0) if goal else None))
         if case.get("rss_flight_mb") is not None:
-            rows.append(Row("footprint", f"daemon resident memory in flight ({name})", case["rss_flight_mb"], "MB"))
-        start = case.get("start_to_heartbeat_s")
-        rows.append(Row("footprint", f"start to first heartbeat ({name})", start, "s",
-                        goal="<= 0.5 s" if case.get("goal") else "",
-                        met=_le(start, 0.5) if case.get("goal") else None))
-        if case.get("cpu_share_px4") is not None:
-            rows.append(Row("footprint", f"daemon CPU share at the PX4 profile ({name})", 100 * case["cpu_share_px4"],
-                            "%"))
+            rows.append(Row("footprint", f"daemon peak resident memory in flight: {name}", case["rss_flight_mb"],
+                            "MB"))
+        rows.append(Row("footprint", f"start to first heartbeat, wall: {name}", case["start_to_heartbeat_s"], "s",
+                        goal="<= 0.5 s" if goal else "",
+                        met=_le(case["start_to_heartbeat_s"], 0.5) if goal else None))
+        rows.append(Row("footprint", f"start to first heartbeat, the daemon's CPU: {name}", case["start_cpu_s"], "s"))
     return rows
 
 

@@ -23,6 +23,7 @@ import argparse
 import cProfile
 import dataclasses
 import io
+import json
 import os
 import pstats
 import statistics
@@ -30,6 +31,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -113,7 +115,9 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=120.0, help="simulated seconds per flight")
     ap.add_argument("--no-profile", action="store_true")
     ap.add_argument("--plants", default=",".join(PLANTS), help="comma-separated labels of the plants to run")
+    ap.add_argument("--json", help="also write the figures here (for scripts/bench.py)")
     args = ap.parse_args()
+    figures: dict[str, Any] = {"speed": {}, "step_us": {}, "loop_us": {}}
     wanted = set(args.plants.split(","))
     plants = {k: v for k, v in PLANTS.items() if k in wanted and (not v[0].startswith("jsbsim:") or jsbsim_available())}
     if any(k in wanted and v[0].startswith("jsbsim:") for k, v in PLANTS.items()) and not jsbsim_available():
@@ -131,10 +135,15 @@ def main() -> None:
             cpu_factor = statistics.median(r[2] for r in results)
             cells.append(f"{statistics.median(f):6.1f} ({min(f):.0f}..{max(f):.0f}) / {cpu_factor:5.1f} "
                          f"{'pass' if ok else 'FAIL'}")
+            figures["speed"].setdefault(label, {})[mode] = {
+                "median": statistics.median(f), "min": min(f), "max": max(f), "per_cpu_s": cpu_factor, "pass": ok}
         costs = [step_cost_us(model, sc.start.alt_m, sc.start.airspeed_mps) for _ in range(args.runs)]
         loop_us = statistics.median(c[0] for c in costs)
         step_us = statistics.median(c[1] for c in costs)
         print(f"{label:<14}" + "".join(f" {c:>30}" for c in cells) + f" {loop_us:16.0f} {step_us:10.1f}", flush=True)
+        figures["step_us"][label], figures["loop_us"][label] = step_us, loop_us
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=2) + "\n", encoding="utf-8")
     if not args.no_profile:
         print(f"\ncProfile of one 6-DOF direct in-process run ({args.duration:.0f} s simulated), top 15 by own time:")
         print(profile_six_dof(args.duration))

@@ -123,7 +123,7 @@ TOPIC_TYPES: dict[str, type] = {
 FOXGLOVE_TOPICS = tuple(t for t, cls in TOPIC_TYPES.items() if schema_name(cls).startswith("foxglove."))
 
 _ENGAGE_LEVEL = {EngageState.CONTROLLING: fg.LOG_INFO, EngageState.WAITING: fg.LOG_WARNING,
-                 EngageState.STANDBY: fg.LOG_INFO}
+                 EngageState.STANDBY: fg.LOG_INFO, EngageState.HOLDING: fg.LOG_INFO}
 
 
 def sample_records(sample: Sample) -> list[tuple[str, Any]]:

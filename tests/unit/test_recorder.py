@@ -349,3 +349,14 @@ def test_typed_samples_are_thinned_and_the_raw_channel_keeps_everything(tmp_path
     times = [json.loads(r)["time_us"] for _, _, r in data["/samples/imu"]]
     assert len(times) == 2 * 200  # 50 Hz of each instance
     assert times[:4] == [0, 0, 20_000, 20_000]
+
+
+def test_every_engagement_state_makes_a_foxglove_log_line() -> None:
+    # PX4's HOLDING (proof of life) once raised KeyError here and stopped the recorder on every PX4 flight
+    from companion.logs.layout import FG_LOG, result_records
+    from companion.types import EngageEvent, EngageState, StepResult
+
+    for state in EngageState:
+        records = result_records(StepResult(1_000, events=(EngageEvent(1_000, state, "why"),)))
+        logs = [value for topic, value in records if topic == FG_LOG]
+        assert len(logs) == 1 and state.value in logs[0].message
