@@ -268,8 +268,9 @@ class NavConfig:
 
     estimator: str = param("passthrough", choices=("passthrough", "ins_ekf"),
                            doc="passthrough: newest GPS fix + the FC's attitude; ins_ekf: our INS error-state EKF")
-    compiled: bool = param(True, doc="run the filter's kernels compiled with numba when it is installed "
-                           "(the [fast] extra); else the plain numpy path")
+    compiled: bool = param(False, doc="run the filter's kernels compiled with numba (the [fast] extra): about 10x "
+                           "less CPU per IMU sample, but numba adds ~60 MB resident (~250 MB peak while it compiles "
+                           "at start); off by default so the daemon fits a 512 MB board (scripts/footprint.py)")
     imu_bias_corrected: bool = param(False, doc="the IMU input has its biases removed already (PX4 HIGHRES_IMU): "
                                      "the bias states start near zero as residuals (initial sigmas x 0.1)")
     gyro_noise_radps: float = param(0.015, lo=1e-5, hi=1.0, unit="rad/s", doc="gyro white noise (EKF3/EKF2)")

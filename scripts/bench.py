@@ -117,26 +117,35 @@ def framer_rows(quick: bool) -> list[Row]:
 
 
 def latency_rows(quick: bool) -> list[Row]:
-    """The daemon (INS filter + mission guidance) flying a mission over UDP: input on the wire to setpoint out."""
+    """The daemon (INS filter + mission guidance) flying the rectangle, then loitering, over UDP: from the input
+    message that caused a setpoint on the wire to the setpoint on the wire."""
+    import tomllib
+
+    import tomli_w
+
     duration = 60.0 if quick else 600.0
+    sc = tomllib.loads((ROOT / "sitl/scenarios/mission-rectangle.toml").read_text(encoding="utf-8"))
+    sc["scenario"]["duration_s"] = duration
+    sc["companion"]["estimator"] = "ins_ekf"
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "sitl", "run", str(ROOT / "sitl/scenarios/mission-rectangle.toml"), "--out",
-               tmp, "--duration", str(duration), "--estimator", "ins_ekf", "--no-report"]
+        scenario = Path(tmp) / "latency.toml"
+        scenario.write_text(tomli_w.dumps(sc), encoding="utf-8")
+        out = Path(tmp) / "run"
+        cmd = [sys.executable, "-m", "sitl", "run", str(scenario), "--out", str(out), "--no-report"]
         proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=3600, cwd=ROOT)
-        metrics_file = Path(tmp) / "metrics.json"
+        metrics_file = out / "metrics.json"
         if not metrics_file.exists():
             raise RuntimeError(f"{' '.join(cmd)} wrote no metrics (exit {proc.returncode}):\n{proc.stderr[-3000:]}")
         m = json.loads(metrics_file.read_text(encoding="utf-8"))
     c = m["control"]
     what = f"setpoint latency, INS filter + mission guidance, {duration / 60:.0f} min flight over UDP"
-    rows = [Row("closed loop", f"{what}: p50", c.get("setpoint_latency_p50_ms"), "ms"),
+    rate = c.get("setpoint_rate_hz")
+    return [Row("closed loop", f"{what}: p50", c.get("setpoint_latency_p50_ms"), "ms"),
             Row("closed loop", f"{what}: p99", c.get("setpoint_latency_p99_ms"), "ms", goal="<= 2 ms",
                 met=_le(c.get("setpoint_latency_p99_ms"), 2.0)),
             Row("closed loop", f"{what}: max", c.get("setpoint_latency_max_ms"), "ms"),
-            Row("closed loop", "setpoint rate (configured 25 Hz)", c.get("setpoint_rate_hz"), "Hz",
-                higher_is_better=True, goal="within 5 % of configured", met=None if c.get("setpoint_rate_hz") is None
-                else abs(c["setpoint_rate_hz"] - 25.0) <= 1.25)]
-    return rows
+            Row("closed loop", "setpoint rate (configured 25 Hz)", rate, "Hz", higher_is_better=True,
+                goal="within 5 % of configured", met=None if rate is None else abs(rate - 25.0) <= 1.25)]
 
 
 def sitl_rows(quick: bool) -> list[Row]:
