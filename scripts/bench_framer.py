@@ -6,7 +6,7 @@
 2. the cost per byte (us, median of repeats) of adversarial bursts fed at once: repeated false starts of each magic,
    false starts with plausible lengths and known ids, truncated frames, random bytes; 64 KB, 256 KB and 1 MB.
 
-    COMPANION_SHARED_DATA=/work/shared/data python scripts/bench_framer.py [--repeats 3] [--old-max-kb 1024]
+    python scripts/bench_framer.py [--repeats 3] [--old-max-kb 1024]
 
 Prints a markdown table. The old framer on some 1 MB patterns takes tens of seconds; --old-max-kb skips it above.
 """
@@ -86,7 +86,7 @@ class OldFramer:
 
 # -- inputs -------------------------------------------------------------------------------------------------------
 def real_frames() -> list[bytes]:
-    root = Path(os.environ.get("COMPANION_SHARED_DATA", "/work/shared/data"))
+    root = Path(os.environ.get("COMPANION_SHARED_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
     return [bytes(m.get_msgbuf()) for _, m in read_tlog(root / "arduplane-sitl-guided-attitude.tlog")]
 
 
