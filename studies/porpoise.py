@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Any
 
 from companion.geo import LocalFrame, quat_to_euler
-from companion.guidance.mission import AltFrame, Home, Mission, MissionCommand, MissionItem
 from companion.mavlink.tlog import read_tlog
 from sitl.run.lockstep import Runner
 from sitl.run.port import InProcessDaemonPort, daemon_config
@@ -51,12 +50,11 @@ def tecs_guidance(airspeed_mps: float = 22.0, throttle_trim: float = 0.5, **tecs
             "tecs": {"throttle_trim": throttle_trim, **tecs}}
 
 
-def east_mission() -> Mission:
-    """One waypoint due east of the start at the skeleton's altitude target."""
+def east_waypoint() -> tuple[float, float, float]:
+    """One waypoint due east of the start at the skeleton's altitude target: [lat_deg, lon_deg, alt_m AMSL]."""
     frame = LocalFrame(START_LAT_DEG, START_LON_DEG, 0.0)
     lat, lon, _ = frame.to_geodetic(0.0, MISSION_EAST_M, 0.0)
-    item = MissionItem(1, MissionCommand.WAYPOINT, lat, lon, TARGET_ALT_M, AltFrame.AMSL)
-    return Mission((item,), Home(START_LAT_DEG, START_LON_DEG, HOME_ALT_M), "porpoise study")
+    return (lat, lon, TARGET_ALT_M)
 
 
 @dataclass(frozen=True, slots=True)
@@ -175,9 +173,11 @@ def gps_climb_lag_s(gps_alt_m: Series, climb_mps: Series, t0: float = SETTLE_S, 
 
 
 def skeleton_scenario(model: str = "arduplane-sitl-plane", duration_s: float = 120.0, seed: int = 1,
-                      engage_alt_m: float = HOME_ALT_M + 60.0, airspeed_mps: float = 22.0) -> Scenario:
+                      engage_alt_m: float = HOME_ALT_M + 60.0, airspeed_mps: float = 22.0,
+                      mission: bool = False) -> Scenario:
     """The recording's flight as a scenario: ArduPilot's plane at 22 m/s in GUIDED ~60 m above home, ArduPilot's
-    SITL GPS (5 Hz, about 85 ms latency, nearly noise-free)."""
+    SITL GPS (5 Hz, about 85 ms latency, nearly noise-free). ``mission``: the emulated flight controller is loaded
+    with the east waypoint (:func:`east_waypoint`), which the daemon's mission client downloads, as in the field."""
     data: dict[str, Any] = {
         "scenario": {"name": "skeleton-porpoise", "duration_s": duration_s, "seed": seed, "settle_s": SETTLE_S},
         "aircraft": {"model": model},
@@ -187,18 +187,20 @@ def skeleton_scenario(model: str = "arduplane-sitl-plane", duration_s: float = 1
                             "latency_s": LATENCY_S}},
         "hold": {"heading_deg": SKELETON_HOLD["heading_deg"], "alt_m": TARGET_ALT_M, "airspeed_mps": airspeed_mps},
     }
+    if mission:
+        data["mission"] = {"waypoints": [list(east_waypoint())]}
+        data["companion"] = {"guidance": "mission"}
     return parse_scenario(data, Path("<skeleton-porpoise>"), frozenset())
 
 
 class _SkeletonPort(InProcessDaemonPort):
     """The in-process daemon with the recording's [hold] (thrust trim 0.5 is not a scenario key), or with the
-    mission law's sections and the east mission handed to its core (as the mission client would)."""
+    mission law's sections (it downloads the east mission the scenario loaded into the flight controller)."""
 
     def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float], hold: dict[str, float],
                  guidance: dict[str, Any] | None = None) -> None:
         from companion.config import parse_config
         from companion.service import CompanionService
-        from companion.types import MissionUpdate
 
         super().__init__(sc, out_dir, clock)
         cfg = daemon_config(sc, "udpin:127.0.0.1:0")
@@ -206,8 +208,6 @@ class _SkeletonPort(InProcessDaemonPort):
         cfg.update(guidance or {})
         self.config = parse_config(cfg, "<skeleton-porpoise>")
         self.service = CompanionService(self.config, transport=self.transport, clock=clock)
-        if guidance is not None:
-            self.service.core.step(MissionUpdate(0, east_mission()))
 
 
 class _Recorder(Runner):
@@ -248,7 +248,7 @@ def simulated_flight(out_dir: Path, model: str = "arduplane-sitl-plane", duratio
     """Fly the real daemon (in process) against our SITL; the flight and the runner's metrics (with the flight
     controller's estimate errors under ``"fc_estimate"``). ``guidance``: the mission law's sections
     (:func:`tecs_guidance`) instead of the hold; ``airspeed_mps``: the start's (the hold's target is the hold's)."""
-    sc = skeleton_scenario(model, duration_s, airspeed_mps=airspeed_mps)
+    sc = skeleton_scenario(model, duration_s, airspeed_mps=airspeed_mps, mission=guidance is not None)
     runner = _Recorder(sc, out_dir, dict(hold or SKELETON_HOLD), guidance)
     result = runner.run()
     result["fc_estimate"] = runner.errors.result()
