@@ -187,7 +187,7 @@ class TecsConfig:
                                       "(ArduPilot's TECS_RLL2THR in our units)")
     underspeed_ratio: float = param(0.8, lo=0.3, hi=1.0, doc="below this share of the target airspeed: underspeed "
                                     "protection (full throttle, pitch flies airspeed)")
-    speed_filter_s: float = param(2.5, lo=0.05, hi=10.0, unit="s", doc="time constant of the airspeed and "
+    speed_filter_s: float = param(1.0, lo=0.05, hi=10.0, unit="s", doc="time constant of the airspeed and "
                                   "airspeed-rate filter (critically damped, second order)")
 
 
