@@ -196,7 +196,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--json", help="also write the figures here (for scripts/bench.py)")
     args = ap.parse_args()
-    cfg = NavConfig(estimator="ins_ekf", gps_delay_s=0.22)
+    cfg = NavConfig(estimator="ins_ekf", gps_delay_s=0.22, compiled=True)  # the numba column; plain below
     cols: dict[str, dict[str, float]] = {"filterpy": filterpy_costs(cfg, args.steps)}
     cols["plain numpy"] = our_costs(dataclasses.replace(cfg, compiled=False), args.steps)
     if numba_available():
