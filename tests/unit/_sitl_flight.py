@@ -44,6 +44,7 @@ class Flight:
     service: CompanionService
     clock: SimClock
     transport: MemoryTransport
+    dropped: set[str] = dataclasses.field(default_factory=set)  # message types from us the FC never sees
 
     def fly(self, seconds: float) -> None:
         sim, tr = self.sim, self.transport
@@ -53,7 +54,8 @@ class Flight:
             self.service.step(0.0)
             for sent in tr.sent:
                 for m in sim.server.parse(sent):
-                    sim.server.handle(m, sim.time_s)
+                    if m.get_type() not in self.dropped:
+                        sim.server.handle(m, sim.time_s)
             tr.sent.clear()
             self.clock.t += LOOP_S
 

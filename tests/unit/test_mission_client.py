@@ -25,6 +25,7 @@ from sitl.fc.mission import MissionProtocol, waypoint
 from sitl.run.simulation import Simulation
 from sitl.scenario import load_scenario
 from tests.unit._sitl_flight import LOOP_S, SimClock
+from tests.unit._sitl_flight import Flight as SitlFlight
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIOS = {"arduplane": REPO / "sitl" / "scenarios" / "heading-hold.toml",
@@ -50,27 +51,7 @@ class Capture:
         return [s for s in self.samples if isinstance(s, kind)]
 
 
-@dataclasses.dataclass
-class Flight:
-    sim: Simulation
-    service: CompanionService
-    clock: SimClock
-    tr: MemoryTransport
-    dropped: set[str] = dataclasses.field(default_factory=set)  # message types from us the FC never sees
-
-    def fly(self, seconds: float) -> None:
-        sim, tr = self.sim, self.tr
-        for _ in range(round(seconds / LOOP_S)):
-            msgs = sim.step()
-            tr.feed(b"".join(sim.server.pack(m) for m in msgs))
-            self.service.step(0.0)
-            for sent in tr.sent:
-                for m in sim.server.parse(sent):
-                    if m.get_type() not in self.dropped:
-                        sim.server.handle(m, sim.time_s)
-            tr.sent.clear()
-            self.clock.t += LOOP_S
-
+class Flight(SitlFlight):
     def gcs(self, msg: Any) -> list[Any]:
         """One message from a ground station on the FC's second port; the FC's answers to it."""
         for m in self.sim.server.parse(bytes(msg.pack(GCS))):
