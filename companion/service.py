@@ -413,8 +413,9 @@ class CompanionService:
         previous = {sig: signal.signal(sig, handler) for sig, handler in handlers.items()}
         if self._nmea_reader is not None:
             self._nmea_reader.start()
-        log.info("companion daemon starting on %s (profile %s, pass-through estimate%s)",
-                 self.link.transport.description, self._profile.value,
+        log.info("companion daemon starting on %s (profile %s, estimator %s, guidance %s%s)",
+                 self.link.transport.description, self._profile.value, self.config.nav.estimator,
+                 self.config.guidance.law,
                  f", watchdog every {self.notifier.watchdog_period_s:.1f} s"
                  if self.notifier.watchdog_period_s is not None else "")
         self.notifier.status(f"starting on {self.link.transport.description}")
