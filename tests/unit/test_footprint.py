@@ -42,8 +42,8 @@ def test_default_daemon_imports_none_of_the_heavy_packages() -> None:
 
 
 def test_ins_filter_on_the_plain_path_imports_neither_numba_nor_scipy() -> None:
-    loaded = top_level_modules({"link": {"url": "udpin:127.0.0.1:0"},
-                                "nav": {"estimator": "ins_ekf", "compiled": False}})
+    # the plain path is the default ([nav] compiled = false): numba would cost ~60 MB resident
+    loaded = top_level_modules({"link": {"url": "udpin:127.0.0.1:0"}, "nav": {"estimator": "ins_ekf"}})
     assert sorted(loaded & set(HEAVY)) == []
 
 
@@ -56,6 +56,7 @@ def test_a_tracker_brings_filterpy_and_only_then() -> None:
 
 @pytest.mark.skipif(not numba_available(), reason="numba is not installed (the [fast] extra)")
 def test_compiled_ins_filter_brings_numba() -> None:
-    loaded = top_level_modules({"link": {"url": "udpin:127.0.0.1:0"}, "nav": {"estimator": "ins_ekf"}})
+    loaded = top_level_modules({"link": {"url": "udpin:127.0.0.1:0"},
+                                "nav": {"estimator": "ins_ekf", "compiled": True}})
     assert "numba" in loaded
     assert sorted(loaded & {"filterpy", "matplotlib", "jsbsim", "mavsdk"}) == []
