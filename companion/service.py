@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import signal
+import sys
 import threading
 import time
 from collections import Counter, deque
@@ -57,6 +58,7 @@ from companion.types import (
     TrackEstimate,
 )
 
+GIL_SWITCH_INTERVAL_S = 0.0005
 log = logging.getLogger(__name__)
 
 POLL_S = 0.02
@@ -409,6 +411,9 @@ class CompanionService:
         def on_hup(_signum: int, _frame: object) -> None:
             self._reload_requested = True  # applied by the loop, between two iterations
 
+        # the recorder's thread may hold the GIL for Python's default switch interval (5 ms) while a setpoint waits;
+        # a shorter interval hands the loop the GIL back sooner
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         handlers = {signal.SIGTERM: on_signal, signal.SIGINT: on_signal, signal.SIGHUP: on_hup}
         previous = {sig: signal.signal(sig, handler) for sig, handler in handlers.items()}
         if self._nmea_reader is not None:
