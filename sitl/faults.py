@@ -218,6 +218,10 @@ class FaultSeam:
                 if sim is not None:
                     sim.reboot_fc(t, f.boot_mode)
 
+    def at(self, t: float) -> None:
+        """The time within a loop that readings are faulted at (an IMU sample between the loop's ticks)."""
+        self.time_s = t
+
     def wind(self, t: float, wind: tuple[float, float, float]) -> tuple[float, float, float]:
         """The wind the plant flies in at t."""
         for f in self.faults:

@@ -50,7 +50,10 @@ class GpsParams:
 
 @dataclass(frozen=True, slots=True)
 class ImuParams:
-    rate_hz: float = param(50.0, lo=10.0, hi=50.0, unit="Hz", doc="sampled once per loop at most")
+    rate_hz: float = param(50.0, lo=10.0, hi=250.0, unit="Hz",
+                           doc="up to the loop's 50 Hz: sampled at the loop's times; above it (a multiple of 50 Hz, "
+                           "250 Hz for PX4's HIGHRES_IMU): at its own times within the loop, from the plant's state "
+                           "at each (the loop is stepped in sub-steps of one IMU period)")
     gyro_sigma_radps: float = param(0.002, lo=0.0, hi=1.0, unit="rad/s")
     accel_sigma_mps2: float = param(0.05, lo=0.0, hi=10.0, unit="m/s^2")
     gyro_bias_radps: float = param(0.0, lo=-0.5, hi=0.5, unit="rad/s", doc="on each axis")
@@ -161,13 +164,19 @@ class SensorSuite:
     def readings(self) -> SensorReadings:
         return SensorReadings(self.gps, self.imu, self.airspeed_cas_mps, self.baro_pa, self.baro_temp_k)
 
+    def update_imu(self, s: Truth) -> bool:
+        """Sample the IMU alone if it is due at the truth's time (a sub-step of the loop); True if it produced."""
+        if self._due("imu", s.time_s, self.imu_p.rate_hz):
+            self.imu = self._imu(s)
+            return True
+        return False
+
     def update(self, s: Truth) -> set[str]:
         """Sample the sensors that are due at the truth's time; returns the names of those that produced."""
         t = s.time_s
         self._history.append((t, s.north_m, s.east_m, s.down_m, s.vel_ned_mps))
         fresh = set()
-        if self._due("imu", t, self.imu_p.rate_hz):
-            self.imu = self._imu(s)
+        if self.update_imu(s):
             fresh.add("imu")
         if self._due("gps", t, self.gps_p.rate_hz):
             self.gps = self._gps(t)

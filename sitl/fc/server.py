@@ -8,7 +8,7 @@ firmware reads them (the mask of SET_ATTITUDE_TARGET, which rates it denies) is 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -19,12 +19,14 @@ from sitl.fc.encoders import ENCODERS, Telemetry
 from sitl.fc.mission import MissionItem, MissionProtocol
 from sitl.fc.navigation import L1Tuning, MissionNavigator
 from sitl.fc.params import APPLY, PARAMS, ParamProtocol
+from sitl.sensors import ImuReading
 
 MISSION_MESSAGES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT",
                     "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "MISSION_ACK",
                     "MISSION_WRITE_PARTIAL_LIST", "MISSION_REQUEST_PARTIAL_LIST")
 PARAM_MESSAGES = ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET")
 MISSION_CURRENT_HZ = 1.0
+IMU_STREAMS = frozenset({"HIGHRES_IMU", "RAW_IMU", "SCALED_IMU2"})  # one message per IMU sample at most
 L1_PARAMS = {"NAVL1_PERIOD": "period_s", "NAVL1_DAMPING": "damping", "WP_RADIUS": "wp_radius_m",
              "NPFG_PERIOD": "period_s", "NPFG_DAMPING": "damping", "NAV_ACC_RAD": "wp_radius_m"}
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
@@ -266,13 +268,21 @@ class MavlinkServer:
                          fc.mode_number, fc.armed, fc.throttle, fc.demands, fc.imu_bias_est, fc.estimate,
                          fc.last_surfaces)
 
-    def due_messages(self, t: float) -> list[Any]:
-        """The messages whose interval has come round at time t, in sending order, then any command answers."""
+    def due_messages(self, t: float, imu_samples: Sequence[ImuReading] = ()) -> list[Any]:
+        """The messages whose interval has come round at time t, in sending order, then any command answers.
+
+        ``imu_samples``: the IMU samples of the loop ending at t, oldest first, when the IMU runs faster than the
+        loop: an IMU stream (HIGHRES_IMU, RAW_IMU, SCALED_IMU2) is then scheduled on the samples' own times, each
+        message carrying its sample and that sample's time, all in order in this loop's messages."""
         out = []
         snapshot: Telemetry | None = None
         for name in self.p.available:
             hz = self.intervals_hz.get(name, 0.0)
             if hz <= 0.0:
+                continue
+            if imu_samples and name in IMU_STREAMS:
+                snapshot = snapshot or self.telemetry()
+                out.extend(self._imu_stream(name, hz, snapshot, imu_samples))
                 continue
             nxt = self._next_send.get(name, t)
             if t + 1e-9 >= nxt:
@@ -292,6 +302,18 @@ class MavlinkServer:
         self.last_streams = list(out)  # what a second port (a ground station) is sent too
         out.extend(self.outbox)
         self.outbox.clear()
+        return out
+
+    def _imu_stream(self, name: str, hz: float, snapshot: Telemetry, samples: Sequence[ImuReading]) -> list[Any]:
+        out = []
+        encode = self._encoder(name)
+        for imu in samples:
+            ts = imu.time_s
+            nxt = self._next_send.get(name, ts)
+            if ts + 1e-9 >= nxt:
+                self._next_send[name] = max(nxt + 1.0 / hz, ts + 0.5 / hz)
+                x = dataclasses.replace(snapshot, readings=dataclasses.replace(snapshot.readings, imu=imu))
+                out.append(encode(x, max(0.0, ts - self.boot_s)))
         return out
 
     def _encoder(self, name: str) -> Callable[[Telemetry, float], Any]:

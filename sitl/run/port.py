@@ -34,6 +34,7 @@ from companion.errors import CompanionError
 from sitl.scenario import Scenario
 
 PX4_GPS_STREAM_HZ = 8.0  # sitl/fc/px4.py: GPS_RAW_INT's default rate
+PX4_IMU_STREAM_HZ = 50.0  # sitl/fc/px4.py: HIGHRES_IMU's default rate
 
 
 class SitlError(CompanionError):
@@ -87,6 +88,10 @@ def daemon_config(sc: Scenario, url: str) -> dict[str, Any]:
         data["nav"] = {"estimator": sc.companion.estimator, "gps_delay_s": lag_s, **sc.companion_nav}
         if sc.autopilot.profile == "px4":
             data["nav"]["imu_bias_corrected"] = True  # HIGHRES_IMU has PX4's biases removed
+    if sc.autopilot.profile == "px4" and sc.sensors.imu.rate_hz > PX4_IMU_STREAM_HZ:
+        # an IMU faster than PX4's default onboard HIGHRES_IMU: the companion asks for it at the IMU's rate, as one
+        # would configure a companion for a fast IMU (PX4 takes any SET_MESSAGE_INTERVAL)
+        data["streams"] = {"highres_imu": sc.sensors.imu.rate_hz}
     if sc.companion.guidance == "mission":  # fly the mission the FC was loaded with (the daemon downloads it)
         guidance: dict[str, Any] = {"law": "mission", "airspeed_mps": sc.hold_airspeed_mps}
         if sc.mission.acceptance_radius_m is not None:

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from companion.errors import ConfigError
 from sitl.atmosphere import SteadyWind
 from sitl.earth import LocalLevelFrame
 from sitl.faults import FaultSeam
@@ -27,7 +28,7 @@ from sitl.plant import Plant, Truth
 from sitl.plant.factory import attitude_loop, build_plant, read_airframe
 from sitl.plant.six_dof import SixDofPlant
 from sitl.scenario import Scenario, mission_items
-from sitl.sensors import SensorSuite
+from sitl.sensors import ImuReading, SensorSuite
 from sitl.turbulence import Dryden, one_minus_cosine, shear_factor
 
 TURBULENCE_STREAM = 0x7B  # the turbulence's generator: seeded with (scenario seed, this)
@@ -81,6 +82,8 @@ class Simulation:
         items = mission_items(sc.mission, sc.path)
         if items:
             self.server.mission.load(items)  # as a ground station would have uploaded it
+        self.imu_substeps = imu_substeps(s.imu.rate_hz)
+        self.imu_samples: list[ImuReading] = []  # this loop's, oldest first, when the IMU is faster than the loop
         self.loop = 0
         self.faults.tick(0.0, self)
         self.fresh = self._sense()  # the sensors that produced at the current loop
@@ -116,6 +119,17 @@ class Simulation:
         self.fc.observe(self.truth, self.faults.on_readings(self.sensors.readings()))
         return fresh
 
+    def _sense_imu(self, truth: Truth) -> None:
+        """A sub-step of the loop at an IMU time: the IMU alone is sampled there (through the fault seam)."""
+        self.faults.at(truth.time_s)
+        if self.sensors.update_imu(self.faults.on_truth(truth)):
+            readings = self.faults.on_readings(self.sensors.readings())
+            self.fc.observe(truth, readings)
+            if readings.imu is not None:
+                self.imu_samples.append(readings.imu)
+        else:
+            self.fc.observe(truth)
+
     def step(self) -> list[Any]:
         """Advance one loop; return the messages due at the new time."""
         dt = 1.0 / LOOP_HZ
@@ -123,6 +137,23 @@ class Simulation:
         fc.control(self.time_s, dt)
         wind = self.air(dt)
         truth = self.truth
+        k = self.imu_substeps
+        if k > 1:  # the IMU faster than the loop: k sub-steps, the IMU sampled at the end of each
+            self.imu_samples = []
+            h = dt / k
+            once = fc.surfaces() if fc.attitude.rate_hz is not None else None  # the loop's rate: one set
+            base = self.loop * k
+            for i in range(1, k):
+                truth = self.plant.step(h, once if once is not None else fc.surfaces(), wind)
+                self._sense_imu(truth.stamped((base + i) / (LOOP_HZ * k)))
+            truth = self.plant.step(h, once if once is not None else fc.surfaces(), wind)
+            self.loop += 1
+            self.truth = truth.stamped(self.time_s)
+            self.faults.tick(self.time_s, self)
+            self.fresh = self._sense()
+            if "imu" in self.fresh and self.fc.readings.imu is not None:
+                self.imu_samples.append(self.fc.readings.imu)
+            return self.server.due_messages(self.time_s, self.imu_samples)
         if fc.attitude.rate_hz is not None:  # the loop's rate: one set of surfaces for the whole loop
             truth = self.plant.step(dt, fc.surfaces(), wind)
             fc.observe(truth)
@@ -135,6 +166,17 @@ class Simulation:
         self.faults.tick(self.time_s, self)
         self.fresh = self._sense()
         return self.server.due_messages(self.time_s)
+
+
+def imu_substeps(rate_hz: float) -> int:
+    """Sub-steps of a loop for an IMU at this rate: 1 up to the loop's rate, else the rate over the loop's."""
+    if rate_hz <= LOOP_HZ + 1e-9:
+        return 1
+    k = round(rate_hz / LOOP_HZ)
+    if abs(k * LOOP_HZ - rate_hz) > 1e-6:
+        raise ConfigError(f"sensors.imu.rate_hz = {rate_hz:g}: above the loop's {LOOP_HZ:g} Hz the IMU runs at a "
+                          f"multiple of it (100, 150, 200, 250 Hz)")
+    return k
 
 
 def _body_to_ned(roll: float, pitch: float, yaw: float, v: tuple[float, float, float]) -> tuple[float, float, float]:

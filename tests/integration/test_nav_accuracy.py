@@ -67,9 +67,11 @@ def test_standard_flight_arduplane_25hz_imu(tmp_path: Path) -> None:
     check_standard(m)
 
 
-def test_standard_flight_px4_highres_imu(tmp_path: Path) -> None:
+def test_standard_flight_px4_highres_imu_250hz(tmp_path: Path) -> None:
     m = fly("nav-standard-px4", tmp_path, duration_s=240.0)
     check_standard(m)
+    summary = json.loads((tmp_path / "companion-summary.json").read_text())
+    assert summary["decoded"]["HIGHRES_IMU"] >= 0.99 * 250.0 * 240.0  # the filter really ran on the 250 Hz IMU
 
 
 def test_a_30_s_gps_outage_drifts_less_than_20_m_and_reconverges(tmp_path: Path) -> None:

@@ -1,0 +1,116 @@
+"""The IMU at its own rate above the simulator's 50 Hz loop (PX4's HIGHRES_IMU at 250 Hz): each sample is taken
+from the plant's state at its own time within the loop, carries that time, and reaches the daemon in order."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from companion.errors import ConfigError
+from sitl.plant import Truth
+from sitl.run import LOOP_HZ, Simulation
+from sitl.run.port import daemon_config
+from sitl.scenario import parse_scenario
+
+EXACT_IMU = {"gyro_sigma_radps": 0.0, "accel_sigma_mps2": 0.0, "gyro_bias_on_sigma_radps": 0.0,
+             "accel_bias_on_sigma_mps2": 0.0, "gyro_bias_walk_radps_rts": 0.0, "accel_bias_walk_mps2_rts": 0.0,
+             "gyro_scale_sigma": 0.0, "accel_scale_sigma": 0.0, "misalignment_sigma_rad": 0.0}
+
+
+def simulation(imu: dict[str, Any], profile: str = "px4", faults: tuple[dict[str, Any], ...] = ()) -> Simulation:
+    mode = "AUTO.LOITER" if profile == "px4" else "CRUISE"
+    data: dict[str, Any] = {"scenario": {"name": "t", "seed": 5}, "aircraft": {"model": "xb-mia-6dof"},
+                            "autopilot": {"profile": profile}, "start": {"mode": mode, "airspeed_mps": 12.0},
+                            "wind": {"turbulence": "light"}, "sensors": {"imu": imu}, "faults": list(faults)}
+    return Simulation(parse_scenario(data, Path("t.toml"), frozenset()))
+
+
+def imu_messages(msgs: list[Any], kind: str = "HIGHRES_IMU") -> list[Any]:
+    return [m for m in msgs if m.get_type() == kind]
+
+
+def test_250_hz_imu_sends_five_samples_a_loop_each_at_its_own_time() -> None:
+    sim = simulation({"rate_hz": 250.0})
+    sim.server.intervals_hz["HIGHRES_IMU"] = 250.0
+    stamps: list[int] = []
+    for _ in range(50):
+        msgs = sim.step()
+        imu = imu_messages(msgs)
+        assert len(imu) == 5
+        stamps += [m.time_usec for m in imu]
+        assert imu[-1].time_usec == round(sim.time_s * 1e6)  # the last one is the loop's own time
+    assert stamps == [4000 * (k + 1) for k in range(250)]  # 4 ms apart, in order, none twice
+
+
+def test_each_sample_is_the_plants_state_at_its_time() -> None:
+    """Noise-free IMU: every HIGHRES_IMU's gyro and accel is the truth of the plant's sub-step at its time_usec."""
+    sim = simulation({"rate_hz": 250.0, **EXACT_IMU})
+    sim.server.intervals_hz["HIGHRES_IMU"] = 250.0
+    truths: list[Truth] = []
+    step = sim.plant.step
+
+    def recording_step(*args: Any, **kwargs: Any) -> Truth:
+        t = step(*args, **kwargs)
+        truths.append(t)
+        return t
+
+    sim.plant.step = recording_step  # type: ignore[method-assign]
+    for _ in range(25):
+        truths.clear()
+        imu = imu_messages(sim.step())
+        assert len(truths) == 5  # one plant step per IMU period (4 ms; the 6-DOF's RK4 takes it in one)
+        for m, s in zip(imu, truths, strict=True):
+            p, q, r = s.body_rates_frd_radps
+            fx, fy, fz = s.specific_force_frd_mps2
+            assert (m.xgyro, m.ygyro, m.zgyro) == pytest.approx((p, q, r), abs=1e-6)
+            assert (m.xacc, m.yacc, m.zacc) == pytest.approx((fx, fy, fz), abs=1e-5)
+        rates = [m.xgyro for m in imu]
+        assert len(set(rates)) == 5  # in turbulence the rates move within a loop: not one sample repeated
+
+
+def test_an_imu_bias_step_acts_on_every_sample_from_its_time_to_its_end() -> None:
+    step = {"kind": "imu_bias_step", "at_s": 1.0, "duration_s": 0.5, "gyro_radps": 0.05, "accel_mps2": 0.5}
+    sim = simulation({"rate_hz": 250.0, **EXACT_IMU}, faults=(step,))  # no biases: the message is the sample
+    sim.server.intervals_hz["HIGHRES_IMU"] = 250.0
+    clean: dict[int, Any] = {}
+    sample = sim.sensors._imu
+
+    def recording_imu(s: Truth) -> Any:
+        r = sample(s)
+        clean[round(r.time_s * 1e6)] = r
+        return r
+
+    sim.sensors._imu = recording_imu  # type: ignore[method-assign]
+    offsets: list[tuple[int, float, float]] = []
+    for _ in range(round(2.0 * LOOP_HZ)):
+        for m in imu_messages(sim.step()):
+            c = clean[m.time_usec]
+            offsets.append((m.time_usec, m.xgyro - c.gyro_frd_radps[0], m.zacc - c.accel_frd_mps2[2]))
+    assert len(offsets) == 500
+    during = [(g, f) for t, g, f in offsets if 1_000_000 <= t < 1_500_000]
+    outside = [(g, f) for t, g, f in offsets if not 1_000_000 <= t < 1_500_000]
+    assert len(during) == 125  # 1.000, 1.004, ..., 1.496 s: every sample, the ones within a loop too
+    assert all(g == pytest.approx(0.05, abs=1e-6) and f == pytest.approx(0.5, abs=1e-5) for g, f in during)
+    assert all(abs(g) < 1e-6 and abs(f) < 1e-5 for g, f in outside)
+
+
+def test_the_arduplane_profile_keeps_one_instantaneous_sample_per_loop_at_25_hz() -> None:
+    sim = simulation({"rate_hz": 25.0}, profile="arduplane")
+    assert sim.imu_substeps == 1
+    sim.server.intervals_hz["RAW_IMU"] = 25.0
+    stamps = [m.time_usec for _ in range(50) for m in imu_messages(sim.step(), "RAW_IMU")]
+    assert len(stamps) == 25 and {b - a for a, b in itertools.pairwise(stamps)} == {40000}  # every other loop
+
+
+def test_a_rate_above_the_loop_must_be_a_multiple_of_it() -> None:
+    with pytest.raises(ConfigError, match="multiple"):
+        simulation({"rate_hz": 120.0})
+
+
+def test_the_companion_asks_px4_for_highres_imu_at_the_imu_rate() -> None:
+    sc = simulation({"rate_hz": 250.0}).sc
+    assert daemon_config(sc, "udpin:x")["streams"] == {"highres_imu": 250.0}
+    assert "streams" not in daemon_config(simulation({"rate_hz": 50.0}).sc, "udpin:x")
