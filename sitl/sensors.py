@@ -136,12 +136,17 @@ class SensorSuite:
         self.err_rng = err
         self.gyro_bias_on = err.normal(0.0, imu.gyro_bias_on_sigma_radps, 3)
         self.accel_bias_on = err.normal(0.0, imu.accel_bias_on_sigma_mps2, 3)
-        self.gyro_walk = np.zeros(3)
-        self.accel_walk = np.zeros(3)
+        self._gyro_walk = [0.0, 0.0, 0.0]  # plain floats: numpy on 3-vectors costs more than the arithmetic
+        self._accel_walk = [0.0, 0.0, 0.0]
         self.gyro_m = (np.eye(3) + _offdiag(err, imu.misalignment_sigma_rad)) * (1.0 + err.normal(
             0.0, imu.gyro_scale_sigma, 3))[:, None]
         self.accel_m = (np.eye(3) + _offdiag(err, imu.misalignment_sigma_rad)) * (1.0 + err.normal(
             0.0, imu.accel_scale_sigma, 3))[:, None]
+        # the constant terms as plain floats, once (the IMU's per-sample cost)
+        self._am, self._gm = self.accel_m.tolist(), self.gyro_m.tolist()
+        self._a_on, self._g_on = self.accel_bias_on.tolist(), self.gyro_bias_on.tolist()
+        # one draw of 6 gives the 3 + 3 of two draws of 3 (normal(0, s) is s x the standard normal, in order)
+        self._white_sigmas = np.array([imu.accel_sigma_mps2] * 3 + [imu.gyro_sigma_radps] * 3)
         self.baro_drift_m = 0.0
         self._last = {"imu": 0.0, "baro": 0.0}
         self._gps_err = np.zeros(3)
@@ -200,9 +205,20 @@ class SensorSuite:
     def imu_bias(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """(accel, gyro) biases now, FRD: fixed + switch-on + walk (what a converged estimator has learnt)."""
         p = self.imu_p
-        a = p.accel_bias_mps2 + self.accel_bias_on + self.accel_walk
-        g = p.gyro_bias_radps + self.gyro_bias_on + self.gyro_walk
-        return (float(a[0]), float(a[1]), float(a[2])), (float(g[0]), float(g[1]), float(g[2]))
+        a_on, g_on, aw, gw = self._a_on, self._g_on, self._accel_walk, self._gyro_walk
+        ab, gb = p.accel_bias_mps2, p.gyro_bias_radps
+        return ((ab + a_on[0] + aw[0], ab + a_on[1] + aw[1], ab + a_on[2] + aw[2]),
+                (gb + g_on[0] + gw[0], gb + g_on[1] + gw[1], gb + g_on[2] + gw[2]))
+
+    @property
+    def gyro_walk(self) -> np.ndarray:
+        """The gyro bias's random walk now (rad/s, FRD)."""
+        return np.array(self._gyro_walk)
+
+    @property
+    def accel_walk(self) -> np.ndarray:
+        """The accelerometer bias's random walk now (m/s^2, FRD)."""
+        return np.array(self._accel_walk)
 
     def _pitot(self, cas_mps: float) -> float:
         p = self.as_p
@@ -216,21 +232,29 @@ class SensorSuite:
         dt = s.time_s - self._last["imu"]
         self._last["imu"] = s.time_s
         root = math.sqrt(max(dt, 0.0))
-        self.gyro_walk += p.gyro_bias_walk_radps_rts * root * self.err_rng.standard_normal(3)
-        self.accel_walk += p.accel_bias_walk_mps2_rts * root * self.err_rng.standard_normal(3)
-        na = self.rng.normal(0.0, p.accel_sigma_mps2, 3).tolist()
-        ng = self.rng.normal(0.0, p.gyro_sigma_radps, 3).tolist()
-        # plain floats from here (numpy on 3-vectors costs more than the arithmetic), in numpy's order of operations
-        am, gm = self.accel_m.tolist(), self.gyro_m.tolist()
-        a_on, a_walk = self.accel_bias_on.tolist(), self.accel_walk.tolist()
-        g_on, g_walk = self.gyro_bias_on.tolist(), self.gyro_walk.tolist()
+        # in numpy's order of operations on plain floats (the same numbers, a third of the cost)
+        zg0, zg1, zg2, za0, za1, za2 = self.err_rng.standard_normal(6).tolist()  # gyro walk, then accel walk
+        kg, ka = p.gyro_bias_walk_radps_rts * root, p.accel_bias_walk_mps2_rts * root
+        gw, aw = self._gyro_walk, self._accel_walk
+        gw[0] += kg * zg0
+        gw[1] += kg * zg1
+        gw[2] += kg * zg2
+        aw[0] += ka * za0
+        aw[1] += ka * za1
+        aw[2] += ka * za2
+        na0, na1, na2, ng0, ng1, ng2 = (self._white_sigmas * self.rng.standard_normal(6)).tolist()
+        am, gm, a_on, g_on = self._am, self._gm, self._a_on, self._g_on
         f, w = s.specific_force_frd_mps2, s.body_rates_frd_radps
         ab, gb, ar, gr = p.accel_bias_mps2, p.gyro_bias_radps, p.accel_range_mps2, p.gyro_range_radps
-        accel = [max(-ar, min(ar, (am[i][0] * f[0] + am[i][1] * f[1] + am[i][2] * f[2]) + ab + a_on[i] + a_walk[i]
-                               + na[i])) for i in range(3)]
-        gyro = [max(-gr, min(gr, (gm[i][0] * w[0] + gm[i][1] * w[1] + gm[i][2] * w[2]) + gb + g_on[i] + g_walk[i]
-                              + ng[i])) for i in range(3)]
-        return ImuReading(s.time_s, (accel[0], accel[1], accel[2]), (gyro[0], gyro[1], gyro[2]))
+        a0, a1, a2 = am
+        g0, g1, g2 = gm
+        accel = (max(-ar, min(ar, (a0[0] * f[0] + a0[1] * f[1] + a0[2] * f[2]) + ab + a_on[0] + aw[0] + na0)),
+                 max(-ar, min(ar, (a1[0] * f[0] + a1[1] * f[1] + a1[2] * f[2]) + ab + a_on[1] + aw[1] + na1)),
+                 max(-ar, min(ar, (a2[0] * f[0] + a2[1] * f[1] + a2[2] * f[2]) + ab + a_on[2] + aw[2] + na2)))
+        gyro = (max(-gr, min(gr, (g0[0] * w[0] + g0[1] * w[1] + g0[2] * w[2]) + gb + g_on[0] + gw[0] + ng0)),
+                max(-gr, min(gr, (g1[0] * w[0] + g1[1] * w[1] + g1[2] * w[2]) + gb + g_on[1] + gw[1] + ng1)),
+                max(-gr, min(gr, (g2[0] * w[0] + g2[1] * w[1] + g2[2] * w[2]) + gb + g_on[2] + gw[2] + ng2)))
+        return ImuReading(s.time_s, accel, gyro)
 
     def _gps(self, t: float) -> GpsReading:
         p = self.gps_p
