@@ -20,11 +20,17 @@ from typing import Any, TextIO
 
 from companion.config import ControlConfig
 from companion.geo import wrap_pi
-from companion.logs.layout import RAW_IN, RAW_OUT
+from companion.logs.layout import DIAGNOSTICS, RAW_IN, RAW_OUT
 from companion.mavlink.dialect import stamp_header
 from sitl.faults import GpsDropout
 from sitl.run.gcs import GCS_LINK, GcsPort
-from sitl.run.metrics import MetricsRecorder, infeasible_fraction_from_logs, nav_errors_from_logs
+from sitl.run.metrics import (
+    NAV_TOPICS,
+    MetricsRecorder,
+    daemon_records,
+    infeasible_fraction_from_logs,
+    nav_errors_from_logs,
+)
 from sitl.run.mission_metrics import MissionTracker, legs_from_items
 from sitl.run.outputs import TruthLog, TruthWriter, write_metrics
 from sitl.run.port import DaemonPort, DirectDaemonPort, InProcessDaemonPort, SitlError, UdpDaemonPort
@@ -345,16 +351,19 @@ class Runner:
         }
         if self.metrics.mission is not None:
             self.metrics.mission.finish(self.sim.time_s, self.sim.truth)
+        # the daemon's logs scanned once; the truth from memory (what truth.mcap holds, not read back)
+        recs = daemon_records(self.out, NAV_TOPICS)
         measured: dict[str, float | None] = {
             "infeasible_fraction": infeasible_fraction_from_logs(self.out, self.metrics.window_start_s,
-                                                                 self.metrics.window_end_s)}
+                                                                 self.metrics.window_end_s, recs[DIAGNOSTICS])}
         if self.fallback_at_s is not None and self._last_taken_s is not None:
             measured["fallback_s"] = self.fallback_at_s - self._last_taken_s
         self.metrics.guidance_measured = measured
         dropout = next((f for f in self.sc.faults if isinstance(f, GpsDropout) and f.duration_s is not None), None)
         outage = (dropout.at_s, dropout.at_s + (dropout.duration_s or 0.0)) if dropout is not None else None
+        truth = self._truth_log.records() if self._truth_log is not None else None
         self.metrics.nav_measured = nav_errors_from_logs(self.out, self.sim.frame, self.metrics.window_start_s,
-                                                         self.metrics.window_end_s, outage)
+                                                         self.metrics.window_end_s, outage, truth, recs)
         result = self.metrics.result(
             scenario=self.sc.scenario.name, seed=self.sc.scenario.seed, sim_time_s=self.sim.time_s,
             wall_time_s=flight_wall_s, thresholds=self.sc.thresholds, extra_failures=failures, extra=extra,

@@ -357,20 +357,34 @@ def fc_estimates(attitudes: list[dict[str, Any]], positions: list[dict[str, Any]
     return out
 
 
-def nav_errors_from_logs(out_dir: Path, frame: LocalFrame, start_s: float | None, end_s: float | None,
-                         outage_s: tuple[float, float] | None = None) -> dict[str, float | None]:
-    """``nav.*`` from the daemon's MCAP logs and ``truth.mcap`` in a run folder ({} when either is missing): ours,
-    the flight controller's (``fc_*``), the test ratios' p95 and, given a GPS outage (start, end), its figures."""
-    truth_path = out_dir / "truth.mcap"
-    logs = daemon_logs(out_dir)
-    if not truth_path.exists() or not logs:
-        return {}
-    topics = frozenset((NAV, DIAGNOSTICS, SAMPLE_TOPICS[FcAttitude], SAMPLE_TOPICS[FcPosition]))
+def daemon_records(out_dir: Path, topics: frozenset[str]) -> dict[str, list[dict[str, Any]]]:
+    """The JSON records of these topics in the daemon's logs of a run folder, per topic, in log order (one scan)."""
     recs: dict[str, list[dict[str, Any]]] = {t: [] for t in topics}
-    for p in logs:
+    for p in daemon_logs(out_dir):
         for r in scan(p, topics=topics):
             recs[r.topic].append(json.loads(r.data))
-    truth = _records(truth_path, TRUTH)
+    return recs
+
+
+NAV_TOPICS = frozenset((NAV, DIAGNOSTICS, SAMPLE_TOPICS[FcAttitude], SAMPLE_TOPICS[FcPosition]))
+
+
+def nav_errors_from_logs(out_dir: Path, frame: LocalFrame, start_s: float | None, end_s: float | None,
+                         outage_s: tuple[float, float] | None = None,
+                         truth: list[dict[str, Any]] | None = None,
+                         recs: dict[str, list[dict[str, Any]]] | None = None) -> dict[str, float | None]:
+    """``nav.*`` from the daemon's MCAP logs and ``truth.mcap`` in a run folder ({} when either is missing): ours,
+    the flight controller's (``fc_*``), the test ratios' p95 and, given a GPS outage (start, end), its figures.
+
+    ``truth``: the truth.mcap records already in memory (the run that wrote it, :class:`TruthLog`), the same
+    values as read back; ``recs``: the daemon's records of :data:`NAV_TOPICS` already scanned."""
+    truth_path = out_dir / "truth.mcap"
+    if not truth_path.exists() or not daemon_logs(out_dir):
+        return {}
+    if recs is None:
+        recs = daemon_records(out_dir, NAV_TOPICS)
+    if truth is None:
+        truth = _records(truth_path, TRUTH)
     window = (start_s, end_s) if start_s is not None and end_s is not None else None
     out = nav_errors(recs[NAV], truth, frame, window)
     fc = fc_estimates(recs[SAMPLE_TOPICS[FcAttitude]], recs[SAMPLE_TOPICS[FcPosition]])
@@ -381,16 +395,19 @@ def nav_errors_from_logs(out_dir: Path, frame: LocalFrame, start_s: float | None
     return out
 
 
-def infeasible_fraction_from_logs(out_dir: Path, start_s: float | None, end_s: float | None) -> float | None:
+def infeasible_fraction_from_logs(out_dir: Path, start_s: float | None, end_s: float | None,
+                                  diagnostics: list[dict[str, Any]] | None = None) -> float | None:
     """The share of the daemon's recorded diagnostics in the window that carry ``guidance.infeasible`` >= 0.5 (the
-    path cannot be flown in this wind); None when no record in the window carries the key."""
+    path cannot be flown in this wind); None when no record in the window carries the key. ``diagnostics``: the
+    daemon's records of that topic already scanned."""
     n = flagged = 0
-    for p in daemon_logs(out_dir):
-        for rec in _records(p, DIAGNOSTICS):
-            value = rec.get("values", {}).get("guidance.infeasible")
-            t = rec.get("time_us", 0) / 1e6
-            if value is None or (start_s is not None and t < start_s) or (end_s is not None and t > end_s):
-                continue
-            n += 1
-            flagged += value >= 0.5
+    if diagnostics is None:
+        diagnostics = daemon_records(out_dir, frozenset((DIAGNOSTICS,)))[DIAGNOSTICS]
+    for rec in diagnostics:
+        value = rec.get("values", {}).get("guidance.infeasible")
+        t = rec.get("time_us", 0) / 1e6
+        if value is None or (start_s is not None and t < start_s) or (end_s is not None and t > end_s):
+            continue
+        n += 1
+        flagged += value >= 0.5
     return flagged / n if n else None
