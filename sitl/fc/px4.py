@@ -5,13 +5,15 @@ airplane, the onboard MAVLink link with its default streams).
   OFFBOARD = 6 << 16, AUTO.LOITER = 4 << 16 | 3 << 24 ...; MAV_CMD_DO_SET_MODE carries the main mode in param2 and
   the sub mode in param3 (as the recording's companion sent them);
 - default onboard streams at the recording's rates (:data:`PX4_STREAMS_HZ`), capped by the emulator's 50 Hz loop
-  (ATTITUDE is streamed at 100 Hz by PX4 and at 50 Hz here). A lighter set than PX4's: no ODOMETRY,
+  (ATTITUDE is streamed at 100 Hz by PX4 and at 50 Hz here); HIGHRES_IMU up to the IMU's own rate (250 Hz: one
+  message per sample, each with its sample's time, sitl/run/simulation.py). A lighter set than PX4's: no ODOMETRY,
   LOCAL_POSITION_NED, ATTITUDE_TARGET, WIND_COV, ESTIMATOR_STATUS, nor the other 1 Hz messages; what the daemon and
   the issue need is there: HIGHRES_IMU (the flight controller's estimated biases removed, as PX4 does), ATTITUDE,
   ATTITUDE_QUATERNION, GLOBAL_POSITION_INT, GPS_RAW_INT (``time_usec`` = 0: the receiver's UTC time, unknown in SIH),
   VFR_HUD, ALTITUDE, SCALED_PRESSURE, EXTENDED_SYS_STATE, SYS_STATUS, SYSTEM_TIME, SERVO_OUTPUT_RAW;
 - RAW_IMU and AIRSPEED do not exist: SET_MESSAGE_INTERVAL for them is refused with result 4 (MAV_RESULT_FAILED, the
-  number PX4 answered the skeleton daemon with); any rate is accepted (a rate above the loop's is capped by it);
+  number PX4 answered the skeleton daemon with); any rate is accepted (a rate above the loop's is capped by it, an
+  IMU stream's by the IMU's);
 - OFFBOARD is refused (COMMAND_ACK DENIED and STATUSTEXT "Switching to Offboard is currently not available") unless
   setpoints have arrived at more than 2 Hz, without a gap, for at least 1 s; once in OFFBOARD, after COM_OF_LOSS_T
   (1 s) without a setpoint, it leaves for its failsafe, Hold (AUTO.LOITER round where it is);

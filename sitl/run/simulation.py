@@ -6,6 +6,14 @@ loop when the attitude loop runs at the loop rate, as ArduPlane's does (the 6-DO
 steps of at most 5 ms itself); the truth (stamped with the loop's
 time, which the simulation owns) goes through the fault seam to the sensors, their readings through the seam to the
 flight controller; the flight controller's MAVLink server returns the messages due.
+
+An IMU faster than the loop (``[sensors.imu] rate_hz`` 100-250 Hz, a multiple of the loop's 50 Hz: PX4's
+HIGHRES_IMU at 250 Hz) cuts the loop into sub-steps of one IMU period (4 ms at 250 Hz; the 6-DOF integrates each in
+one RK4 step), the surfaces and the wind held for the loop as before: the IMU is sampled from the plant's state at
+the end of each sub-step, stamped with its own time, through the fault seam (at that time), and handed to the flight
+controller's estimator; at the end of the loop the IMU streams send one message per sample, in order, each with its
+sample's time (a lockstep per loop still: the daemon's setpoint schedule runs on the samples' clock and answers the
+loop's TIMESYNC after the last of them). At or below the loop's rate nothing changes: one sample per loop at most.
 """
 
 from __future__ import annotations
