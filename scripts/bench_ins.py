@@ -7,7 +7,9 @@ Medians in microseconds over many steps, each on a filter initialised by 10 s of
 - IMU predict: one error-state prediction (nominal step + F P F^T + Q + constraints);
 - IMU sample: everything ``InsEkf.update(ImuSample)`` does (buffer, output predictor, delayed predict);
 - GPS update: one fix fused (5 scalars: NE velocity, NED position; H built, gated, injected);
-- airspeed update: TAS + synthetic sideslip.
+- airspeed update: TAS + synthetic sideslip (filterpy: two 1-D updates, each injected, like ours).
+The columns of each step are timed interleaved (alternating blocks of calls after a warm-up), so a change of load
+on this shared machine falls on ours and the reference alike.
 The share of one core at 250 Hz IMU counts 250 IMU samples, 5 GPS fixes, 10 airspeed and 10 baro updates per
 second (the output re-propagation after fusions included in the IMU sample cost it causes).
 
@@ -62,48 +64,55 @@ def level_flight(cfg: NavConfig, seconds: float = 10.0, imu_hz: float = 250.0) -
     return ekf
 
 
-def median_us(fn: Callable[[], object], steps: int) -> float:
-    times = []
-    for _ in range(steps):
-        t0 = time.perf_counter_ns()
-        fn()
-        times.append(time.perf_counter_ns() - t0)
-    return statistics.median(times) * 1e-3
+def interleaved_medians(cases: dict[str, Callable[[], object]], steps: int, block: int = 20,
+                        warmup: int = 100) -> dict[str, float]:
+    """Median microseconds per call of each case, the cases timed in alternating blocks of ``block`` calls (the
+    order reversed every round) so that a change of load on this shared machine falls on all of them alike; each
+    case warmed up with ``warmup`` calls first."""
+    for fn in cases.values():
+        for _ in range(warmup):
+            fn()
+    times: dict[str, list[int]] = {name: [] for name in cases}
+    order = list(cases)
+    clock = time.perf_counter_ns
+    for r in range(max(1, math.ceil(steps / block))):
+        for name in order if r % 2 == 0 else order[::-1]:
+            fn, out = cases[name], times[name]
+            for _ in range(block):
+                t0 = clock()
+                fn()
+                out.append(clock() - t0)
+    return {name: statistics.median(t) * 1e-3 for name, t in times.items()}
 
 
-def our_costs(cfg: NavConfig, steps: int) -> dict[str, float]:
-    ekf = level_flight(cfg)
-    k = ekf.kernels
-    _, x0, P0 = ekf.delayed()
+def our_cases(cfg: NavConfig) -> dict[str, Callable[[], object]]:
+    """Our filter's steps, each on its own copy of a filter after 10 s of level flight."""
+    base = level_flight(cfg)
+    ekf_p, ekf_i, ekf_g, ekf_a = (copy.deepcopy(base) for _ in range(4))
+    k = base.kernels
+    _, x0, P0 = ekf_p.delayed()
     gyro, acc = np.array([0.001, -0.002, 0.003]), np.array([0.1, -0.05, -G_MPS2])
     x, P = x0.copy(), P0.copy()
 
     def predict() -> None:
-        k.predict(x, P, gyro, acc, 0.004, G_MPS2, ekf._noise, ekf._var_min, ekf._var_max, ekf._frozen)
+        k.predict(x, P, gyro, acc, 0.004, G_MPS2, ekf_p._noise, ekf_p._var_min, ekf_p._var_max, ekf_p._frozen)
 
-    out = {"IMU predict": median_us(predict, steps)}
-    t = [int(ekf._t_imu)]
+    t = [int(ekf_i._t_imu)]
 
     def imu_sample() -> None:
         t[0] += 4000
-        ekf.update(ImuSample(t[0], (0.1, -0.05, -G_MPS2), (0.001, -0.002, 0.003)))
+        ekf_i.update(ImuSample(t[0], (0.1, -0.05, -G_MPS2), (0.001, -0.002, 0.003)))
 
-    out["IMU sample"] = median_us(imu_sample, steps)
-    m = ekf._gps
+    m = ekf_g._gps
     assert m is not None
-    base = copy.deepcopy(ekf)
 
     def gps() -> None:
-        ekf._fuse_gps(m, 0.001)
-
-    out["GPS update"] = median_us(gps, steps)
-    ekf = copy.deepcopy(base)
+        ekf_g._fuse_gps(m, 0.001)
 
     def air() -> None:
-        ekf._fuse_tas(SPEED, ekf._t_d)
+        ekf_a._fuse_tas(SPEED, ekf_a._t_d)
 
-    out["airspeed update"] = median_us(air, steps)
-    return out
+    return {"IMU predict": predict, "IMU sample": imu_sample, "GPS update": gps, "airspeed update": air}
 
 
 def jacobian(x: np.ndarray, gyro: np.ndarray, acc: np.ndarray, dt: float) -> np.ndarray:
@@ -144,7 +153,27 @@ class ErrorStateEkf(ExtendedKalmanFilter):  # type: ignore[misc]
         self.x = np.zeros((NE, 1))
 
 
-def filterpy_costs(cfg: NavConfig, steps: int) -> dict[str, float]:
+def inject(f: ErrorStateEkf) -> None:
+    """Move filterpy's error state into the nominal like ours (the attitude multiplicatively) and zero it."""
+    dx = f.x.ravel()
+    ang = dx[0:3]
+    th = float(np.linalg.norm(ang))
+    dq = (np.array([1.0, *(0.5 * ang)]) if th < 1e-9
+          else np.array([math.cos(th / 2), *(math.sin(th / 2) * ang / th)]))
+    a, b = f.nominal[0:4], dq
+    f.nominal[0:4] = [a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+                      a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+                      a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+                      a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]]
+    f.nominal[0:4] /= np.linalg.norm(f.nominal[0:4])
+    f.nominal[4:] += dx[3:]
+    f.x = np.zeros((NE, 1))
+
+
+def filterpy_cases(cfg: NavConfig) -> dict[str, Callable[[], object]]:
+    """The same filter on filterpy's ExtendedKalmanFilter: the same states, nominal step, Jacobians and
+    measurement models (ours, plain), filterpy's predict and update (batch, 5 x 5 inverse, Joseph form). The
+    measurement model is evaluated once per update (HJacobian computes it, Hx reuses it)."""
     ekf = level_flight(dataclasses.replace(cfg, compiled=False))
     _, x0, P0 = ekf.delayed()
     dt = 0.004
@@ -152,43 +181,52 @@ def filterpy_costs(cfg: NavConfig, steps: int) -> dict[str, float]:
     q = np.zeros(NE)
     q[0:3], q[3:6], q[9:12], q[12:15] = (n[0] * dt) ** 2, (n[1] * dt) ** 2, n[2] ** 2 * dt, n[3] ** 2 * dt
     q[15:17], q[17] = n[4] ** 2 * dt, n[5] ** 2 * dt
-    f = ErrorStateEkf(x0, P0, q)
-    f.imu = (np.array([0.001, -0.002, 0.003]), np.array([0.1, -0.05, -G_MPS2]), dt)
-    out = {"IMU predict": median_us(f.predict, steps)}
+    f_p, f_g, f_a = (ErrorStateEkf(x0, P0, q) for _ in range(3))
+    f_p.imu = (np.array([0.001, -0.002, 0.003]), np.array([0.1, -0.05, -G_MPS2]), dt)
     m: GpsMeasurement | None = ekf._gps
     assert m is not None
+    lever, gyro = ekf._lever, ekf._gyro_d
+    model = [np.empty(5), np.empty((5, NE))]
 
-    def h_jac(_x: np.ndarray) -> np.ndarray:
-        innov, H = np.empty(5), np.empty((5, NE))
-        PLAIN.gps_model(f.nominal, np.zeros(3), np.zeros(3), m.meas, 0.0, innov, H)
-        return H
+    def gps_h(_x: np.ndarray) -> np.ndarray:
+        PLAIN.gps_model(f_g.nominal, gyro, lever, m.meas, 0.001, model[0], model[1])
+        return model[1]
 
-    def hx(_x: np.ndarray) -> np.ndarray:
-        innov, H = np.empty(5), np.empty((5, NE))
-        PLAIN.gps_model(f.nominal, np.zeros(3), np.zeros(3), m.meas, 0.0, innov, H)
-        return (m.meas - innov).reshape(5, 1)
+    def gps_hx(_x: np.ndarray) -> np.ndarray:
+        return (m.meas - model[0]).reshape(5, 1)
 
-    R = np.diag(m.var)
-    z = m.meas.reshape(5, 1)
+    R_gps = np.diag(m.var)
+    z_gps = m.meas.reshape(5, 1)
 
     def gps() -> None:
-        f.update(z, h_jac, hx, R=R)
-        dx = f.x.ravel()
-        # inject like ours (attitude multiplicatively) and reset the error state
-        ang = dx[0:3]
-        th = float(np.linalg.norm(ang))
-        dq = (np.array([1.0, *(0.5 * ang)]) if th < 1e-9
-              else np.array([math.cos(th / 2), *(math.sin(th / 2) * ang / th)]))
-        a, b = f.nominal[0:4], dq
-        f.nominal[0:4] = [a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-                          a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-                          a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-                          a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]]
-        f.nominal[4:] += dx[3:]
-        f.x = np.zeros((NE, 1))
+        f_g.update(z_gps, gps_h, gps_hx, R=R_gps)
+        inject(f_g)
 
-    out["GPS update"] = median_us(gps, steps)
-    return out
+    innov_a, H_a, pred_tas = np.empty(1), np.empty((1, NE)), [0.0]
+    z_tas, z_beta = np.array([[SPEED]]), np.zeros((1, 1))
+    R_tas, R_beta = np.array([[cfg.tas_noise_mps ** 2]]), np.array([[cfg.sideslip_noise_rad ** 2]])
+
+    def tas_h(_x: np.ndarray) -> np.ndarray:
+        pred_tas[0] = PLAIN.tas_model(f_a.nominal, SPEED, innov_a, H_a)
+        return H_a
+
+    def beta_h(_x: np.ndarray) -> np.ndarray:
+        PLAIN.sideslip_model(f_a.nominal, innov_a, H_a)
+        return H_a
+
+    def pred_hx(_x: np.ndarray) -> np.ndarray:
+        return np.array([[pred_tas[0]]])
+
+    def beta_hx(_x: np.ndarray) -> np.ndarray:
+        return -innov_a.reshape(1, 1)  # innovation = 0 - beta
+
+    def air() -> None:
+        f_a.update(z_tas, tas_h, pred_hx, R=R_tas)
+        inject(f_a)
+        f_a.update(z_beta, beta_h, beta_hx, R=R_beta)
+        inject(f_a)
+
+    return {"IMU predict": f_p.predict, "GPS update": gps, "airspeed update": air}
 
 
 def main() -> None:
@@ -197,15 +235,25 @@ def main() -> None:
     ap.add_argument("--json", help="also write the figures here (for scripts/bench.py)")
     args = ap.parse_args()
     cfg = NavConfig(estimator="ins_ekf", gps_delay_s=0.22, compiled=True)  # the numba column; plain below
-    cols: dict[str, dict[str, float]] = {"filterpy": filterpy_costs(cfg, args.steps)}
-    cols["plain numpy"] = our_costs(dataclasses.replace(cfg, compiled=False), args.steps)
+    builders: dict[str, Callable[[], dict[str, Callable[[], object]]]] = {
+        "filterpy": lambda: filterpy_cases(cfg),
+        "plain numpy": lambda: our_cases(dataclasses.replace(cfg, compiled=False)),
+    }
     if numba_available():
         t0 = time.perf_counter()
         level_flight(cfg, seconds=3.0)  # compiles the kernels
         print(f"numba compile (once per process): {time.perf_counter() - t0:.1f} s")
-        cols["numba"] = our_costs(cfg, args.steps)
+        builders["numba"] = lambda: our_cases(cfg)
+    cases = {col: build() for col, build in builders.items()}
+    cols: dict[str, dict[str, float]] = {col: {} for col in cases}
+    for step in ("IMU predict", "IMU sample", "GPS update", "airspeed update"):
+        # the columns of one step interleaved, so a change of load on this shared machine falls on all alike
+        timed = interleaved_medians({col: c[step] for col, c in cases.items() if step in c}, args.steps)
+        for col, us in timed.items():
+            cols[col][step] = us
     names = ["IMU predict", "IMU sample", "GPS update", "airspeed update"]
-    print(f"medians over {args.steps} steps, microseconds, 18 error states")
+    print(f"medians over {args.steps} steps after 100 of warm-up, the columns interleaved in blocks of 20, "
+          "microseconds, 18 error states")
     print("| step | " + " | ".join(cols) + " | filterpy / plain | filterpy / numba |")
     print("| --- |" + " --- |" * (len(cols) + 2))
     for name in names:

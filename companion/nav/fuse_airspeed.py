@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from companion.config import NavConfig
-from companion.nav.ins_kernels import F64, NE, Kernels
+from companion.nav.ins_kernels import F64
 from companion.types import AirData
 
 RHO0_KGPM3 = 1.225  # ISA sea level
@@ -36,7 +36,6 @@ def tas_of(air: AirData, pressure_pa: float | None) -> float:
     return air.cas_mps * math.sqrt(RHO0_KGPM3 / isa_density(pressure_pa))
 
 
-def tas_arrays(k: Kernels, x: F64, tas_mps: float, cfg: NavConfig) -> tuple[F64, F64, F64, F64, F64]:
-    innov, H = np.empty(1), np.empty((1, NE))
-    k.tas_model(x, tas_mps, innov, H)
-    return innov, H, np.array([cfg.tas_noise_mps ** 2]), np.array([cfg.tas_gate]), np.zeros(1)
+def tas_noise(cfg: NavConfig) -> F64:
+    """(TAS noise variance (m/s)^2, gate) for :func:`companion.nav.ins_kernels` ``air_fuse``."""
+    return np.array([cfg.tas_noise_mps ** 2, cfg.tas_gate])

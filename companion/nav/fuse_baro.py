@@ -11,10 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from companion.config import NavConfig
-from companion.nav.ins_kernels import F64, NE, Kernels
+from companion.nav.ins_kernels import F64
 
 
-def baro_arrays(k: Kernels, x: F64, height_m: float, cfg: NavConfig) -> tuple[F64, F64, F64, F64, F64]:
-    innov, H = np.empty(1), np.empty((1, NE))
-    k.baro_model(x, height_m, innov, H)
-    return innov, H, np.array([cfg.baro_noise_m ** 2]), np.array([cfg.baro_gate]), np.zeros(1)
+def baro_noise(cfg: NavConfig) -> F64:
+    """(baro noise variance m^2, gate) for :func:`companion.nav.ins_kernels` ``baro_fuse``."""
+    return np.array([cfg.baro_noise_m ** 2, cfg.baro_gate])

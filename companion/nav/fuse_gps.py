@@ -3,8 +3,9 @@
 Noise: the receiver's reported accuracies with floors (EKF3: max(sAcc, 0.5 m/s), max(hAcc, 0.5 m)); HDOP x 1 m
 stands in for hAcc when only HDOP is reported. GPS_RAW_INT has no vertical velocity, so it is not fused (height
 and baro carry the vertical channel). Gating groups as EKF3: horizontal velocity, horizontal position and height
-are accepted or rejected each as a whole. The measurement is valid ``gps_delay_s`` before its arrival stamp and is
-fused at the delayed horizon (see :mod:`companion.nav.ins_ekf`).
+are accepted or rejected each as a whole (``GPS_GROUPS``, fused by ``gps_fuse`` in :mod:`companion.nav.ins_kernels`).
+The measurement is valid ``gps_delay_s`` before its arrival stamp and is fused at the delayed horizon (see
+:mod:`companion.nav.ins_ekf`).
 """
 
 from __future__ import annotations
@@ -15,12 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.config import NavConfig
-from companion.nav.ins_kernels import F64, NE, Kernels
+from companion.nav.ins_kernels import F64
 from companion.nav.origin import Origin
 from companion.types import GpsFix
-
-GROUP_VEL, GROUP_POS, GROUP_HGT = 0.0, 1.0, 2.0
-GROUPS = np.array([GROUP_VEL, GROUP_VEL, GROUP_POS, GROUP_POS, GROUP_HGT])
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,14 +50,3 @@ def gps_measurement(fix: GpsFix, origin: Origin, cfg: NavConfig) -> GpsMeasureme
 
 def gps_gates(cfg: NavConfig) -> F64:
     return np.array([cfg.gps_vel_gate, cfg.gps_vel_gate, cfg.gps_pos_gate, cfg.gps_pos_gate, cfg.gps_hgt_gate])
-
-
-def gps_arrays(k: Kernels, x: F64, gyro: F64, lever: F64, m: GpsMeasurement, dt_ahead: float,
-               gates: F64) -> tuple[F64, F64, F64, F64, F64]:
-    """innovations, H, R, gates, groups of the fused rows (``gates`` from :func:`gps_gates`): all five, or the
-    three position rows of a fix without velocity."""
-    innov, H = np.empty(5), np.empty((5, NE))
-    k.gps_model(x, gyro, lever, m.meas, dt_ahead, innov, H)
-    if not m.has_velocity:
-        return innov[2:], H[2:], m.var[2:], gates[2:], GROUPS[2:]
-    return innov, H, m.var, gates, GROUPS

@@ -8,12 +8,14 @@ from __future__ import annotations
 import numpy as np
 
 from companion.config import NavConfig
-from companion.nav.ins_kernels import F64, NE, Kernels
+from companion.nav.ins_kernels import F64
 
 
-def sideslip_arrays(k: Kernels, x: F64, cfg: NavConfig) -> tuple[F64, F64, F64, F64, F64] | None:
-    """innovation, H, R, gate, group; None when the body-x air velocity is too small to define beta."""
-    innov, H = np.empty(1), np.empty((1, NE))
-    if k.sideslip_model(x, innov, H) < max(cfg.min_airspeed_mps, 1.0):
-        return None
-    return innov, H, np.array([cfg.sideslip_noise_rad ** 2]), np.array([cfg.sideslip_gate]), np.zeros(1)
+def sideslip_noise(cfg: NavConfig) -> F64:
+    """(sideslip noise variance rad^2, gate), fused after each TAS by ``air_fuse`` (companion.nav.ins_kernels)."""
+    return np.array([cfg.sideslip_noise_rad ** 2, cfg.sideslip_gate])
+
+
+def sideslip_min_speed_mps(cfg: NavConfig) -> float:
+    """Below this body-x air velocity beta is not defined and not fused."""
+    return max(cfg.min_airspeed_mps, 1.0)

@@ -36,10 +36,10 @@ import numpy as np
 
 from companion.config import NavConfig
 from companion.geo import euler_to_quat, quat_to_euler
-from companion.nav.fuse_airspeed import tas_arrays, tas_of
-from companion.nav.fuse_baro import baro_arrays
-from companion.nav.fuse_gps import GpsMeasurement, gps_arrays, gps_gates, gps_measurement
-from companion.nav.fuse_sideslip import sideslip_arrays
+from companion.nav.fuse_airspeed import tas_noise, tas_of
+from companion.nav.fuse_baro import baro_noise
+from companion.nav.fuse_gps import GpsMeasurement, gps_gates, gps_measurement
+from companion.nav.fuse_sideslip import sideslip_min_speed_mps, sideslip_noise
 from companion.nav.ins_kernels import DBA, DBB, DBG, DP, DV, DW, F64, NE, NX, PLAIN, TH, Kernels, compiled
 from companion.nav.origin import Origin, OriginAverager
 from companion.types import AirData, BaroSample, GpsFix, ImuSample, NavState, Sample
@@ -97,6 +97,9 @@ class InsEkf:
         self._var_min, self._var_max = variance_limits(c)
         self._lever = np.array([float(v) for v in c.lever_arm_frd_m])
         self._gps_gates = gps_gates(c)
+        self._air_noise = np.concatenate([tas_noise(c), sideslip_noise(c)])
+        self._beta_min_vx = sideslip_min_speed_mps(c)
+        self._baro_noise = baro_noise(c)
         self._horizon_us = round(max(c.gps_delay_s, c.tas_delay_s, c.baro_delay_s) * 1e6)
         self._cap = max(64, int(max(c.gps_delay_s, c.tas_delay_s, c.baro_delay_s) * 1000) + 64)
         self._max_air_age_us = round(max_airspeed_age_s * 1e6)
@@ -134,9 +137,10 @@ class InsEkf:
         self._last_pos_ok_us: int | None = None
         self._last_hgt_ok_us: int | None = None
         self._last_tas_fused_us: int | None = None
-        self._ratios = {"gps_vel": 0.0, "gps_pos": 0.0, "gps_hgt": 0.0, "tas": 0.0, "beta": 0.0, "baro": 0.0}
-        self._innov = {"gps_vn": 0.0, "gps_ve": 0.0, "gps_pn": 0.0, "gps_pe": 0.0, "gps_pd": 0.0, "tas": 0.0,
-                       "beta": 0.0, "baro": 0.0}
+        # the latest fusion of each source, written by its kernel: rows innovation, test ratio, accepted (0/1)
+        self._gps_out = np.zeros((3, 5))  # vn, ve, pn, pe, pd
+        self._air_out = np.zeros((3, 2))  # tas, sideslip
+        self._baro_out = np.zeros(3)
         self._counts = {"gps_resets": 0.0, "gps_rejected": 0.0, "tas_rejected": 0.0, "baro_rejected": 0.0}
 
     @property
@@ -329,39 +333,25 @@ class InsEkf:
             done = True
         return done
 
-    def _fuse(self, arrays: tuple[F64, F64, F64, F64, F64]) -> tuple[F64, F64]:
-        assert self._x is not None
-        innov, H, R, gate, group = arrays
-        ratio, accepted = np.zeros(innov.shape[0]), np.zeros(innov.shape[0])
-        self.kernels.fuse(self._x, self._P, innov, H, R, gate, group, self._var_min, self._var_max, self._frozen,
-                          ratio, accepted)
-        return ratio, accepted
-
     def _fuse_gps(self, m: GpsMeasurement, dt_ahead: float) -> None:
         assert self._x is not None
         c = self.cfg
         if not self._aligned and m.has_velocity and m.speed_mps >= c.yaw_align_speed_mps:
             self._align_yaw(m.course_rad)
-        arrays = gps_arrays(self.kernels, self._x, self._gyro_d, self._lever, m, dt_ahead, self._gps_gates)
-        innov = arrays[0]
-        ratio, ok = self._fuse(arrays)
-        if not m.has_velocity:  # position rows only: pad the velocity pair as not fused
-            innov, ratio, ok = (np.concatenate([np.zeros(2), a]) for a in (innov, ratio, ok))
-        r = self._ratios
-        rl, il = ratio.tolist(), innov.tolist()
-        r["gps_vel"], r["gps_pos"], r["gps_hgt"] = max(rl[0], rl[1]), max(rl[2], rl[3]), rl[4]
-        for name, v in zip(("gps_vn", "gps_ve", "gps_pn", "gps_pe", "gps_pd"), il, strict=True):
-            self._innov[name] = v
+        out = self._gps_out
+        n = self.kernels.gps_fuse(self._x, self._P, self._gyro_d, self._lever, m.meas, m.var, self._gps_gates,
+                                  dt_ahead, 0 if m.has_velocity else 2, self._var_min, self._var_max, self._frozen,
+                                  out)
         t = m.time_valid_us
-        if ok.any():
+        if n > 0:
             self._last_gps_fused_us = t
-        if ok[2] > 0.5:
+        if out[2, 2] > 0.5:
             self._last_pos_ok_us = t
         else:
             self._counts["gps_rejected"] += 1
             if self._last_pos_ok_us is None or t - self._last_pos_ok_us > c.gps_retry_s * 1e6:
                 self._reset_to_gps(m, horizontal=True)
-        if ok[4] > 0.5:
+        if out[2, 4] > 0.5:
             self._last_hgt_ok_us = t
         elif self._last_hgt_ok_us is None or t - self._last_hgt_ok_us > c.gps_retry_s * 1e6:
             self._reset_to_gps(m, horizontal=False)
@@ -407,34 +397,35 @@ class InsEkf:
         assert self._x is not None
         if not self._aligned:
             return
-        arrays = tas_arrays(self.kernels, self._x, tas, self.cfg)
-        self._innov["tas"] = float(arrays[0][0])
-        ratio, ok = self._fuse(arrays)
-        self._ratios["tas"] = float(ratio[0])
-        if ok[0] > 0.5:
+        code = self.kernels.air_fuse(self._x, self._P, tas, self._air_noise, self._beta_min_vx, self._var_min,
+                                     self._var_max, self._frozen, self._air_out)
+        if code & 1:
             self._last_tas_fused_us = t_valid
         else:
             self._counts["tas_rejected"] += 1
-        beta = sideslip_arrays(self.kernels, self._x, self.cfg)
-        if beta is not None:
-            self._innov["beta"] = float(beta[0][0])
-            ratio, _ = self._fuse(beta)
-            self._ratios["beta"] = float(ratio[0])
 
     def _fuse_baro(self, height_m: float) -> None:
         assert self._x is not None
-        arrays = baro_arrays(self.kernels, self._x, height_m, self.cfg)
-        self._innov["baro"] = float(arrays[0][0])
-        ratio, ok = self._fuse(arrays)
-        self._ratios["baro"] = float(ratio[0])
-        if ok[0] < 0.5:
+        self.kernels.baro_fuse(self._x, self._P, height_m, self._baro_noise, self._var_min, self._var_max,
+                               self._frozen, self._baro_out)
+        if self._baro_out[2] < 0.5:
             self._counts["baro_rejected"] += 1
+
+    def _test_ratios(self) -> dict[str, float]:
+        g, a, b = self._gps_out[1].tolist(), self._air_out[1].tolist(), self._baro_out.tolist()
+        return {"gps_vel": max(g[0], g[1]), "gps_pos": max(g[2], g[3]), "gps_hgt": g[4], "tas": a[0],
+                "beta": a[1], "baro": b[1]}
+
+    def _innovations(self) -> dict[str, float]:
+        g, a, b = self._gps_out[0].tolist(), self._air_out[0].tolist(), self._baro_out.tolist()
+        return {"gps_vn": g[0], "gps_ve": g[1], "gps_pn": g[2], "gps_pe": g[3], "gps_pd": g[4], "tas": a[0],
+                "beta": a[1], "baro": b[0]}
 
     # ------------------------------------------------------------------ output
     def health(self) -> InsHealth:
         aiding, since = self._aiding()
         reason = UNHEALTHY[self._unhealthy_code(aiding, since)]
-        return InsHealth(reason == "", AIDING_NAMES[aiding], since, reason, MappingProxyType(dict(self._ratios)))
+        return InsHealth(reason == "", AIDING_NAMES[aiding], since, reason, MappingProxyType(self._test_ratios()))
 
     def _aiding(self) -> tuple[float, int | None]:
         timeout = self.cfg.gps_timeout_s * 1e6
@@ -484,8 +475,8 @@ class InsEkf:
         )
 
     def diagnostics(self) -> Mapping[str, float]:
-        d: dict[str, float] = {f"tr_{k}": v for k, v in self._ratios.items()}
-        d.update({f"innov_{k}": v for k, v in self._innov.items()})
+        d: dict[str, float] = {f"tr_{k}": v for k, v in self._test_ratios().items()}
+        d.update({f"innov_{k}": v for k, v in self._innovations().items()})
         d.update(self._counts)
         aiding, since = self._aiding()
         d["aiding"] = aiding

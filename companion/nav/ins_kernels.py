@@ -33,6 +33,8 @@ TH, DV, DP, DBG, DBA, DW, DBB = 0, 3, 6, 9, 12, 15, 17
 # Noise parameter vector (see InsConfig): gyro, accel (white, per sqrt(s) as rate noise), gyro-bias, accel-bias,
 # wind and baro-offset random walks.
 N_GYRO, N_ACC, N_GB, N_AB, N_WIND, N_BARO = 0, 1, 2, 3, 4, 5
+# GPS rows vn, ve, pn, pe, pd are gated in three groups (EKF3): horizontal velocity, horizontal position, height
+GPS_GROUPS = np.array([0.0, 0.0, 1.0, 1.0, 2.0])
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,6 +46,9 @@ class Kernels:
     predict: Callable[..., Any]
     propagate_many: Callable[..., Any]
     fuse: Callable[..., Any]
+    gps_fuse: Callable[..., Any]
+    air_fuse: Callable[..., Any]
+    baro_fuse: Callable[..., Any]
     gps_model: Callable[..., Any]
     tas_model: Callable[..., Any]
     sideslip_model: Callable[..., Any]
@@ -52,6 +57,134 @@ class Kernels:
 
 def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
     """Define the kernels with ``jit`` applied to each (identity = plain)."""
+
+    # Element-wise primitives over the error state, spelled twice: element loops compiled (numba compiles them
+    # fast and runs them without temporaries), one numpy expression plain (Python loops over 18 or 324 elements
+    # would cost the default path tens of microseconds). Each element sees the same IEEE operations in the same
+    # order in both spellings (no reduction, no FMA: fastmath is off), so the two paths stay bit-identical.
+    if compiled:
+        @jit
+        def axpy(y: F64, a: float, v: F64) -> None:
+            """y += a v."""
+            for j in range(y.shape[0]):
+                y[j] += a * v[j]
+
+        @jit
+        def rank1_sub(P: F64, k: F64, ph: F64) -> None:
+            """P -= k ph^T."""
+            for i in range(P.shape[0]):
+                ki = k[i]
+                for j in range(P.shape[1]):
+                    P[i, j] -= ki * ph[j]
+
+        @jit
+        def gain(k: F64, ph: F64, s: float, P: F64) -> bool:
+            """k = ph / s; True when a variance would go negative (P_jj - k_j ph_j < 0)."""
+            bad = False
+            for j in range(k.shape[0]):
+                k[j] = ph[j] / s
+                bad = bad or P[j, j] - k[j] * ph[j] < 0.0
+            return bad
+
+        @jit
+        def mask(v: F64, frozen: F64) -> None:
+            """v *= 1 - frozen (frozen states get no gain)."""
+            for j in range(v.shape[0]):
+                v[j] *= 1.0 - frozen[j]
+
+        @jit
+        def symmetrise(P: F64) -> None:
+            """P <- (P + P^T) / 2."""
+            n = P.shape[0]
+            for i in range(n):
+                for j in range(i + 1, n):
+                    v = (P[i, j] + P[j, i]) * 0.5
+                    P[i, j] = v
+                    P[j, i] = v
+
+        @jit
+        def nonzero(row: F64, idx: NDArray[np.int64]) -> int:
+            """The indices of the non-zero entries of ``row`` into ``idx``; returns how many."""
+            n = 0
+            for j in range(row.shape[0]):
+                if row[j] != 0.0:
+                    idx[n] = j
+                    n += 1
+            return n
+
+        @jit
+        def dot_add(acc: float, a: F64, b: F64, idx: NDArray[np.int64], n: int) -> float:
+            """acc + a_j b_j summed in order over j in idx[:n] (a sparse dot product)."""
+            for c in range(n):
+                acc += a[idx[c]] * b[idx[c]]
+            return acc
+
+        @jit
+        def dot_sub(acc: float, a: F64, b: F64, idx: NDArray[np.int64], n: int) -> float:
+            """acc - a_j b_j subtracted in order over j in idx[:n]."""
+            for c in range(n):
+                acc -= a[idx[c]] * b[idx[c]]
+            return acc
+
+        @jit
+        def clamp_diag(P: F64, var_min: F64, var_max: F64) -> None:
+            """Hold every variance within [var_min, var_max]; a capped one scales its row and column, so the
+            correlations are kept (EKF3's ConstrainVariances caps without)."""
+            n = P.shape[0]
+            for i in range(n):
+                d = P[i, i]
+                if d < var_min[i]:
+                    P[i, i] = var_min[i]
+                elif d > var_max[i]:
+                    s = np.sqrt(var_max[i] / d)
+                    for j in range(n):
+                        P[i, j] *= s
+                        P[j, i] *= s
+    else:
+        def axpy(y: F64, a: float, v: F64) -> None:
+            y += a * v
+
+        def rank1_sub(P: F64, k: F64, ph: F64) -> None:
+            P -= np.outer(k, ph)
+
+        def gain(k: F64, ph: F64, s: float, P: F64) -> bool:
+            np.divide(ph, s, out=k)
+            return bool((np.diag(P) - k * ph < 0.0).any())
+
+        def mask(v: F64, frozen: F64) -> None:
+            v *= 1.0 - frozen
+
+        def symmetrise(P: F64) -> None:
+            P += P.T.copy()
+            P *= 0.5
+
+        def nonzero(row: F64, idx: NDArray[np.int64]) -> int:
+            nz = np.flatnonzero(row)
+            idx[:nz.shape[0]] = nz
+            return int(nz.shape[0])
+
+        # Python floats are IEEE doubles: the same products and sums in the same order as the loops above
+        def dot_add(acc: float, a: F64, b: F64, idx: NDArray[np.int64], n: int) -> float:
+            al, bl = a.tolist(), b.tolist()
+            for j in idx[:n].tolist():
+                acc += al[j] * bl[j]
+            return float(acc)
+
+        def dot_sub(acc: float, a: F64, b: F64, idx: NDArray[np.int64], n: int) -> float:
+            al, bl = a.tolist(), b.tolist()
+            for j in idx[:n].tolist():
+                acc -= al[j] * bl[j]
+            return float(acc)
+
+        def clamp_diag(P: F64, var_min: F64, var_max: F64) -> None:
+            d, lo, hi = np.diag(P).tolist(), var_min.tolist(), var_max.tolist()  # a capped row leaves d valid
+            for i in range(len(d)):
+                if d[i] < lo[i]:
+                    P[i, i] = lo[i]
+                elif d[i] > hi[i]:
+                    s = np.sqrt(hi[i] / d[i])
+                    P[i, :] *= s
+                    P[:, i] *= s
 
     @jit
     def quat_mul(a: F64, b: F64) -> F64:
@@ -128,21 +261,8 @@ def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
     @jit
     def constrain(P: F64, var_min: F64, var_max: F64) -> None:
         """Symmetrise P (average of the triangles) and hold every variance within [var_min, var_max]."""
-        n = P.shape[0]
-        # in place, no array expression: numba compiles those slowly (6 s for this kernel on this machine)
-        pt = P.T.copy()
-        P += pt
-        P *= 0.5
-        d = np.diag(P).copy()
-        for i in range(n):
-            if d[i] < var_min[i]:
-                P[i, i] = var_min[i]
-            elif d[i] > var_max[i]:
-                # scale the row and column so correlations are kept while the variance is capped
-                s = np.sqrt(var_max[i] / d[i])
-                for j in range(n):
-                    P[i, j] *= s
-                    P[j, i] *= s
+        symmetrise(P)
+        clamp_diag(P, var_min, var_max)
 
     @jit
     def predict(x: F64, P: F64, gyro: F64, accel: F64, dt: float, g: float, noise: F64, var_min: F64,
@@ -210,54 +330,67 @@ def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
             x[i + 1] += dx[i]
 
     @jit
-    def fuse(x: F64, P: F64, innov: F64, H: F64, R: F64, gate: F64, group: F64, var_min: F64, var_max: F64,
-             frozen: F64, ratio: F64, accepted: F64) -> int:
-        """Sequential scalar fusion of m observations with uncorrelated noise, then one injection.
+    def fuse_rows(x: F64, P: F64, innov: F64, H: F64, R: F64, gate: F64, group: F64, first: int,
+                  var_min: F64, var_max: F64, frozen: F64, ratio: F64, accepted: F64) -> int:
+        """Sequential scalar fusion of rows ``first:`` (uncorrelated noise), then one injection.
 
         Test ratio innov^2 / (gate^2 S) with the prior S (EKF3/EKF2); a group (same ``group`` value) is fused
         only if every member passes. Later scalars see ``innov - H dx`` (the state already corrected by the earlier
-        ones), which makes the sequence equal to one batch update. A scalar that would make a variance negative is
-        skipped (EKF3). Returns the number fused; ``ratio`` and ``accepted`` (0/1) are written per observation.
+        ones, as EKF3 recomputes each innovation from the updated state), which makes the sequence equal to one
+        batch update. A scalar that would make a variance negative is skipped (EKF3). H is sparse (at most 7 of 18
+        entries in a GPS row), so P H^T is a sum of a few columns of P and every product runs over the non-zero
+        entries only; no matrix inverse, no temporary matrix. Returns the number fused; ``ratio`` and
+        ``accepted`` (0/1) are written per row (rows before ``first`` untouched).
         """
         m = innov.shape[0]
-        for i in range(m):
-            s = H[i] @ P @ H[i] + R[i]
+        ph, k, dx, hm = np.empty(NE), np.empty(NE), np.zeros(NE), np.empty(NE)
+        prior = np.zeros((m, NE))  # P H_i^T of the prior, reused by the first row fused (P is unchanged until then)
+        idx = np.empty((m, NE), dtype=np.int64)
+        nnz = np.zeros(m, dtype=np.int64)
+        for i in range(first, m):
+            n = nonzero(H[i], idx[i])
+            nnz[i] = n
+            for c in range(n):
+                axpy(prior[i], H[i, idx[i, c]], P[:, idx[i, c]])
+            s = dot_add(R[i], H[i], prior[i], idx[i], n)
             ratio[i] = innov[i] * innov[i] / (gate[i] * gate[i] * s)
-        for i in range(m):
+        for i in range(first, m):
             ok = 1.0
-            for j in range(m):
+            for j in range(first, m):
                 if group[j] == group[i] and ratio[j] > 1.0:
                     ok = 0.0
             accepted[i] = ok
-        dx = np.zeros(NE)
         n_fused = 0
-        h, k = np.empty(NE), np.empty(NE)
-        for i in range(m):
+        for i in range(first, m):
             if accepted[i] < 0.5:
                 continue
-            ph = P @ H[i]
-            for j in range(NE):  # frozen states: no gain
-                f = 1.0 - frozen[j]
-                h[j] = H[i, j] * f
-                ph[j] *= f
-            s = H[i] @ ph + R[i]
-            bad = False
-            for j in range(NE):
-                k[j] = ph[j] / s
-                bad = bad or P[j, j] - k[j] * ph[j] < 0.0
-            if bad:
+            n = nnz[i]
+            ph[:] = prior[i]
+            if n_fused > 0:  # P has changed: P H_i^T again
+                ph[:] = 0.0
+                for c in range(n):
+                    axpy(ph, H[i, idx[i, c]], P[:, idx[i, c]])
+            mask(ph, frozen)  # frozen states: no gain
+            s = dot_add(R[i], H[i], ph, idx[i], n)
+            hm[:] = H[i]
+            mask(hm, frozen)
+            e = dot_sub(innov[i], hm, dx, idx[i], n)
+            if gain(k, ph, s, P):
                 accepted[i] = 0.0
                 continue
-            e = innov[i] - h @ dx
-            for j in range(NE):
-                dx[j] += k[j] * e
-            kph = np.outer(k, ph)
-            P -= kph
+            axpy(dx, e, k)
+            rank1_sub(P, k, ph)
             n_fused += 1
         if n_fused > 0:
             constrain(P, var_min, var_max)
             inject(x, dx)
         return n_fused
+
+    @jit
+    def fuse(x: F64, P: F64, innov: F64, H: F64, R: F64, gate: F64, group: F64, var_min: F64, var_max: F64,
+             frozen: F64, ratio: F64, accepted: F64) -> int:
+        """:func:`fuse_rows` over all rows of H (any measurement model)."""
+        return int(fuse_rows(x, P, innov, H, R, gate, group, 0, var_min, var_max, frozen, ratio, accepted))
 
     @jit
     def gps_model(x: F64, gyro: F64, lever: F64, meas: F64, dt_ahead: float, innov: F64, H: F64) -> None:
@@ -345,8 +478,64 @@ def build(jit: Callable[[Any], Any], compiled: bool) -> Kernels:
         H[0, DP + 2] = -1.0
         H[0, DBB] = 1.0
 
-    return Kernels(compiled, nominal_step, predict, propagate_many, fuse, gps_model, tas_model, sideslip_model,
-                   baro_model)
+    @jit
+    def gps_fuse(x: F64, P: F64, gyro: F64, lever: F64, meas: F64, var: F64, gates: F64, dt_ahead: float,
+                 first: int, var_min: F64, var_max: F64, frozen: F64, out: F64) -> int:
+        """One GPS fix in one call: :func:`gps_model`, then :func:`fuse_rows` of rows ``first:`` (0: all five, 2: a
+        fix without velocity, position only) gated per group (horizontal velocity, horizontal position, height).
+
+        ``out`` (3, 5), preallocated by the caller: innovations, test ratios and accepted (0/1) per row; the rows
+        not fused are zero. Returns the number of scalars fused.
+        """
+        H = np.empty((5, NE))
+        innov, ratio, accepted = out[0], out[1], out[2]
+        gps_model(x, gyro, lever, meas, dt_ahead, innov, H)
+        for i in range(first):
+            innov[i] = 0.0
+            ratio[i] = 0.0
+            accepted[i] = 0.0
+        return int(fuse_rows(x, P, innov, H, var, gates, GPS_GROUPS, first, var_min, var_max, frozen, ratio,
+                             accepted))
+
+    @jit
+    def air_fuse(x: F64, P: F64, tas: float, noise: F64, min_vx: float, var_min: F64, var_max: F64, frozen: F64,
+                 out: F64) -> int:
+        """True airspeed, then synthetic sideslip on the corrected state, in one call.
+
+        ``noise`` (4,): TAS variance, TAS gate, sideslip variance, sideslip gate. ``out`` (3, 2), preallocated:
+        innovation, test ratio, accepted of the TAS (column 0) and the sideslip (column 1); the sideslip column
+        is left as it was when the body-x air velocity is below ``min_vx`` (beta undefined). Returns 1 + 2 x
+        (sideslip evaluated) when the TAS was accepted, 2 x (sideslip evaluated) otherwise.
+        """
+        H = np.empty((1, NE))
+        innov, R, gate, ratio, acc = np.empty(1), np.empty(1), np.empty(1), np.empty(1), np.empty(1)
+        group = np.zeros(1)
+        tas_model(x, tas, innov, H)
+        R[0], gate[0] = noise[0], noise[1]
+        fuse_rows(x, P, innov, H, R, gate, group, 0, var_min, var_max, frozen, ratio, acc)
+        out[0, 0], out[1, 0], out[2, 0] = innov[0], ratio[0], acc[0]
+        code = 1 if acc[0] > 0.5 else 0
+        if sideslip_model(x, innov, H) < min_vx:
+            return code
+        R[0], gate[0] = noise[2], noise[3]
+        fuse_rows(x, P, innov, H, R, gate, group, 0, var_min, var_max, frozen, ratio, acc)
+        out[0, 1], out[1, 1], out[2, 1] = innov[0], ratio[0], acc[0]
+        return code + 2
+
+    @jit
+    def baro_fuse(x: F64, P: F64, height: float, noise: F64, var_min: F64, var_max: F64, frozen: F64,
+                  out: F64) -> int:
+        """Baro height in one call; ``noise`` (2,): variance, gate; ``out`` (3,): innovation, ratio, accepted."""
+        H = np.empty((1, NE))
+        innov, R, gate, ratio, acc = np.empty(1), np.empty(1), np.empty(1), np.empty(1), np.empty(1)
+        baro_model(x, height, innov, H)
+        R[0], gate[0] = noise[0], noise[1]
+        n = int(fuse_rows(x, P, innov, H, R, gate, np.zeros(1), 0, var_min, var_max, frozen, ratio, acc))
+        out[0], out[1], out[2] = innov[0], ratio[0], acc[0]
+        return n
+
+    return Kernels(compiled, nominal_step, predict, propagate_many, fuse, gps_fuse, air_fuse, baro_fuse, gps_model,
+                   tas_model, sideslip_model, baro_model)
 
 
 def _identity(f: Any) -> Any:
