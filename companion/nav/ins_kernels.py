@@ -554,12 +554,39 @@ def numba_available() -> bool:
     return True
 
 
+def warm_up(k: Kernels) -> None:
+    """Call every kernel the filter calls once, with the filter's argument types (C-contiguous float64 arrays,
+    float and int scalars), so that numba compiles them here and not on their first use. numba compiles a kernel
+    on its first call: inside the daemon's loop that first IMU sample, and later the first GPS fix, stalled the
+    loop for the whole compile (22.5 s and 12.3 s in one SITL flight over UDP here, over a minute under load),
+    long enough for the link to be declared lost and for SIGTERM to wait unanswered."""
+    g = 9.80665
+    x = np.zeros(NX)
+    x[0] = 1.0
+    x[4] = 15.0
+    P = np.eye(NE) * 0.1
+    lo, hi, frozen = np.full(NE, 1e-12), np.full(NE, 1e6), np.zeros(NE)
+    imu = np.zeros((2, 7))
+    imu[:, 0], imu[:, 6] = 0.01, -g
+    row = imu[0]
+    k.nominal_step(x, row[1:4], row[4:7], 0.01, g)
+    k.predict(x, P, row[1:4], row[4:7], row[0], g, np.full(6, 0.01), lo, hi, frozen)
+    k.propagate_many(x, imu, 0, 2, g)
+    meas, var = np.array([15.0, 0.0, 0.0, 0.0, 0.0]), np.ones(5)
+    k.gps_fuse(x, P, row[1:4], np.zeros(3), meas, var, np.full(5, 5.0), 0.001, 0, lo, hi, frozen, np.zeros((3, 5)))
+    k.air_fuse(x, P, 15.0, np.array([1.0, 5.0, 0.03, 5.0]), 1.0, lo, hi, frozen, np.zeros((3, 2)))
+    k.baro_fuse(x, P, 0.0, np.array([9.0, 5.0]), lo, hi, frozen, np.zeros(3))
+
+
 def compiled() -> Kernels:
-    """The numba-compiled kernels (compiled once per process, on first call), or the plain ones without numba."""
+    """The numba-compiled kernels (compiled once per process, on first call, all at once: :func:`warm_up`), or the
+    plain ones without numba."""
     if not _COMPILED:
         try:
             import numba
         except ImportError:
             return PLAIN
-        _COMPILED.append(build(numba.njit(cache=False, fastmath=False), compiled=True))
+        kernels = build(numba.njit(cache=False, fastmath=False), compiled=True)
+        warm_up(kernels)
+        _COMPILED.append(kernels)
     return _COMPILED[0]

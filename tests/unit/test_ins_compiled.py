@@ -97,3 +97,25 @@ def test_sequential_scalar_gps_fusion_equals_one_joint_update() -> None:
         assert n == 5
         assert np.allclose(Pk, 0.5 * (P_joint + P_joint.T), rtol=1e-9, atol=1e-12)
         assert np.allclose(xk[4:19], x[4:19] + dx[3:18], rtol=1e-9, atol=1e-12)  # additive states
+
+
+def test_every_kernel_the_filter_calls_is_compiled_before_its_first_use() -> None:
+    """numba compiles a kernel on its first call; in the daemon's loop that stalled the first IMU sample and the
+    first fusions for the whole compile (the link lost, SIGTERM unanswered). ``compiled()`` compiles them all at
+    once, so a flight through the filter (IMU, GPS, airspeed, baro) adds no compiled signature to any kernel."""
+    kernels = ins_kernels.compiled()
+    names = [f.name for f in dataclasses.fields(kernels) if f.name != "compiled"]
+
+    def signatures() -> dict[str, int]:
+        return {name: len(getattr(kernels, name).signatures) for name in names}
+
+    before = signatures()
+    for name in ("nominal_step", "predict", "propagate_many", "gps_fuse", "air_fuse", "baro_fuse"):
+        assert before[name] >= 1, name
+    smp, _ = ins_sim.samples(ins_sim.Scenario(duration_s=30.0, wind_ne_mps=(3.0, -1.0)))
+    ekf = InsEkf(dataclasses.replace(BASE, compiled=True))
+    for s in smp:
+        ekf.update(s)
+    d = ekf.diagnostics()
+    assert ekf.yaw_aligned and d["aiding"] == 2.0 and d["innov_tas"] != 0.0 and d["innov_baro"] != 0.0
+    assert signatures() == before
