@@ -1,14 +1,18 @@
 """``companion log plot``: PNG figures of a flight (matplotlib, from the ``[plot]`` extra, imported here only).
 
 ground_track.png, altitude.png, airspeed.png, attitude.png (our estimate vs the flight controller's vs truth when
-the file has it, with the setpoints against the achieved attitude), diagnostics.png (innovations, test ratios and
-the guidance's internals, when recorded). Time axes are the flight controller's clock.
+the file has it, with the setpoints against the achieved attitude), and the recorded diagnostics grouped into a few
+panels with legends (:func:`diagnostic_panels`): nav_innovations.png (the INS filter's test ratios, innovations
+per aiding source, rejections), nav_state.png (its sigmas, biases, wind, baro offset, status) and diagnostics.png
+(everything else, e.g. the guidance's internals, per namespace and unit). Time axes are the flight controller's
+clock.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +24,71 @@ from companion.types import AirData, FcAttitude, FcPosition, GpsFix
 TOPICS = {NAV, SETPOINT, TRUTH, DIAGNOSTICS, SAMPLE_TOPICS[GpsFix], SAMPLE_TOPICS[FcPosition],
           SAMPLE_TOPICS[FcAttitude], SAMPLE_TOPICS[AirData]}
 EARTH_R_M = 6_371_000.0
+MAX_LINES = 6  # per panel of the generic grouping
+
+
+@dataclass(frozen=True, slots=True)
+class Panel:
+    """One axes of a diagnostics figure: these keys, one line each (legend), on one y axis."""
+
+    figure: str  # the PNG's name
+    title: str
+    ylabel: str
+    keys: tuple[str, ...]
+    transform: str = ""  # "": the value; "sigma": sqrt (a variance shown as a sigma, log axis); "sigma_deg": in deg
+    log: bool = False
+
+
+# The INS filter's diagnostics (companion/nav/ins_ekf.py: diagnostics()), by key prefix, in figure order
+NAV_RULES: tuple[tuple[str, str, str, tuple[str, ...], str, bool], ...] = (
+    ("nav_innovations.png", "test ratios (rejected above 1)", "ratio", ("nav.tr_",), "", False),
+    ("nav_innovations.png", "GPS velocity innovations", "m/s", ("nav.innov_gps_v",), "", False),
+    ("nav_innovations.png", "GPS position innovations", "m", ("nav.innov_gps_p",), "", False),
+    ("nav_innovations.png", "airspeed (TAS) innovation", "m/s", ("nav.innov_tas",), "", False),
+    ("nav_innovations.png", "sideslip innovation", "rad", ("nav.innov_beta",), "", False),
+    ("nav_innovations.png", "baro innovation", "m", ("nav.innov_baro",), "", False),
+    ("nav_innovations.png", "rejections and resets", "count", ("nav.gps_resets", "nav.gps_rejected",
+                                                               "nav.tas_rejected", "nav.baro_rejected"), "", False),
+    ("nav_state.png", "attitude sigma", "deg", ("nav.var_att_",), "sigma_deg", True),
+    ("nav_state.png", "velocity sigma", "m/s", ("nav.var_v",), "sigma", True),
+    ("nav_state.png", "position sigma", "m", ("nav.var_p",), "sigma", True),
+    ("nav_state.png", "gyro and accel bias sigmas", "rad/s, m/s^2", ("nav.var_gb", "nav.var_ab"), "sigma", True),
+    ("nav_state.png", "wind and baro offset sigmas", "m/s, m", ("nav.var_wind", "nav.var_baro"), "sigma", True),
+    ("nav_state.png", "gyro bias", "rad/s", ("nav.gyro_bias_",), "", False),
+    ("nav_state.png", "accel bias", "m/s^2", ("nav.accel_bias_",), "", False),
+    ("nav_state.png", "wind and baro offset", "m/s, m", ("nav.wind_", "nav.baro_offset"), "", False),
+    ("nav_state.png", "status (aiding 0 none 1 air 2 GPS; unhealthy code)", "", ("nav.aiding", "nav.healthy",
+                                                                                  "nav.unhealthy_code",
+                                                                                  "nav.yaw_aligned"), "", False),
+    ("nav_state.png", "dead reckoning", "s", ("nav.dead_reckoning_s",), "", False),
+)
+UNITS = {"m": "m", "mps": "m/s", "mps2": "m/s^2", "rad": "rad", "radps": "rad/s", "s": "s", "deg": "deg",
+         "hz": "Hz", "pa": "Pa"}
+
+
+def diagnostic_panels(keys: set[str] | list[str]) -> list[Panel]:
+    """The recorded diagnostics grouped into panels: the INS filter's by :data:`NAV_RULES`, the rest (the
+    guidance's, a tracker's, nav keys no rule knows) per namespace and unit suffix, at most MAX_LINES a panel, in
+    diagnostics.png. Every key is in exactly one panel."""
+    left = sorted(set(keys))
+    panels: list[Panel] = []
+    for figure, title, ylabel, prefixes, transform, log in NAV_RULES:
+        mine = tuple(k for k in left if k.startswith(prefixes))
+        if mine:
+            panels.append(Panel(figure, title, ylabel, mine, transform, log))
+            left = [k for k in left if k not in mine]
+    groups: dict[tuple[str, str], list[str]] = {}
+    for k in left:
+        space = k.split(".", 1)[0] if "." in k else ""
+        unit = UNITS.get(k.rsplit("_", 1)[-1].lower(), "") if "_" in k else ""
+        groups.setdefault((space, unit), []).append(k)
+    for (space, unit), ks in groups.items():
+        for i in range(0, len(ks), MAX_LINES):
+            chunk = tuple(ks[i:i + MAX_LINES])
+            title = f"{space or 'other'} ({unit or 'no unit'})" + (f" {i // MAX_LINES + 1}" if len(ks) > MAX_LINES
+                                                                    else "")
+            panels.append(Panel("diagnostics.png", title, unit, chunk))
+    return panels
 
 
 def _series(path: Path | str, progress: Callable[[float], None] | None,
@@ -119,12 +188,29 @@ def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None
     save(fig, "attitude.png")
 
     if diag:
-        keys = sorted({k for r in diag for k in r["values"]})
-        fig, axes = plt.subplots(len(keys), 1, figsize=(10, 2 + 1.6 * len(keys)), sharex=True, squeeze=False)
-        for ax, key in zip(axes[:, 0], keys, strict=True):
-            rows = [r for r in diag if key in r["values"]]
-            ax.plot(t(rows), [r["values"][key] for r in rows], "-")
-            ax.set_ylabel(key, fontsize=7)
-        axes[-1, 0].set_xlabel("FC time (s)")
-        save(fig, "diagnostics.png")
+        panels = diagnostic_panels({k for r in diag for k in r["values"]})
+        for figure in dict.fromkeys(p.figure for p in panels):
+            mine = [p for p in panels if p.figure == figure]
+            fig, axes = plt.subplots(len(mine), 1, figsize=(10, 1.0 + 2.0 * len(mine)), sharex=True,
+                                     squeeze=False)
+            for ax, panel in zip(axes[:, 0], mine, strict=True):
+                for key in panel.keys:
+                    rows = [r for r in diag if key in r["values"]]
+                    values = [float(r["values"][key]) for r in rows]
+                    if panel.transform:
+                        values = [math.sqrt(max(v, 0.0)) for v in values]
+                        if panel.transform == "sigma_deg":
+                            values = [math.degrees(v) for v in values]
+                    label = key.split(".", 1)[-1]
+                    if panel.transform and label.startswith("var_"):
+                        label = "sigma_" + label[4:]
+                    ax.plot(t(rows), values, "-", label=label, linewidth=0.8)
+                if panel.log:
+                    ax.set_yscale("log")
+                ax.set_title(panel.title, fontsize=8, loc="left")
+                ax.set_ylabel(panel.ylabel, fontsize=7)
+                ax.tick_params(labelsize=7)
+                ax.legend(fontsize=6, loc="upper right", ncol=min(len(panel.keys), 4))
+            axes[-1, 0].set_xlabel("FC time (s)")
+            save(fig, figure)
     return written

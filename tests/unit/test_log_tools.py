@@ -14,6 +14,9 @@ from _sitl_flight import flight_config, start_flight
 from companion.cli import main
 from companion.config import TrackerConfig
 from companion.logs.info import log_info
+from companion.logs.layout import DIAGNOSTICS
+from companion.logs.mcapio import scan
+from companion.logs.plot import diagnostic_panels, plot
 from companion.logs.replay import compare, recorded_config, replay
 from companion.mavlink.tlog import read_tlog
 from companion.types import TrackerKind
@@ -157,3 +160,17 @@ def test_the_ins_ekf_records_its_diagnostics_and_replays_bit_for_bit(tmp_path: P
     assert report["/diagnostics"]["recorded"] == report["/diagnostics"]["replayed"] > 500  # innovations and all
     assert report["/nav/estimate"]["recorded"] > 500
     assert all(r["max_abs_diff"] == 0.0 for r in report.values()), report
+    # `log plot`: the filter's ~50 diagnostics in two figures of a few panels with legends, not one panel each
+    keys = {k for r in scan(path, topics=frozenset((DIAGNOSTICS,))) for k in r.json()["values"]}
+    nav_keys = {k for k in keys if k.startswith("nav.")}
+    assert len(nav_keys) >= 45
+    panels = diagnostic_panels(keys)
+    placed = [k for p in panels for k in p.keys]
+    assert sorted(placed) == sorted(keys)  # each key in exactly one panel
+    nav_panels = [p for p in panels if any(k in nav_keys for k in p.keys)]
+    assert {p.figure for p in nav_panels} == {"nav_innovations.png", "nav_state.png"}
+    assert len(nav_panels) <= 18 and max(len(p.keys) for p in panels) <= 8
+    assert {k for p in panels if p.title.startswith("test ratios") for k in p.keys} == {
+        "nav.tr_gps_vel", "nav.tr_gps_pos", "nav.tr_gps_hgt", "nav.tr_tas", "nav.tr_beta", "nav.tr_baro"}
+    written = {p.name for p in plot(path, tmp_path / "plots")}
+    assert {"nav_innovations.png", "nav_state.png"} <= written
