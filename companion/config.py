@@ -245,6 +245,18 @@ class RecordConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class LiveConfig:
+    """The live view: our channels served to Foxglove over its WebSocket protocol (the [live] extra; docs/logs.md)."""
+
+    enabled: bool = param(False, doc="serve the flight's channels live to Foxglove (needs the foxglove-sdk package)")
+    host: str = param("127.0.0.1", doc="address to listen on; loopback by default (anything else is logged as a "
+                      "warning: the protocol has no authentication)")
+    port: int = param(8765, lo=0, hi=65535, doc="TCP port (Foxglove's default 8765; 0 = any free port)")
+    queue_size: int = param(5000, lo=100, hi=1_000_000,
+                            doc="records waiting for the live view's thread; more are dropped (and counted)")
+
+
+@dataclass(frozen=True, slots=True)
 class SigningSection:
     """MAVLink 2 signing (docs/signing.md). Off while key_file is empty."""
 
@@ -339,6 +351,7 @@ class CompanionConfig:
     paths: PathsConfig = field(default_factory=PathsConfig)
     nav: NavConfig = field(default_factory=NavConfig)
     record: RecordConfig = field(default_factory=RecordConfig)
+    live: LiveConfig = field(default_factory=LiveConfig)
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
     npfg: NpfgConfig = field(default_factory=NpfgConfig)
     tecs: TecsConfig = field(default_factory=TecsConfig)
@@ -356,6 +369,7 @@ SECTIONS: dict[str, type[Any]] = {
     "paths": PathsConfig,
     "nav": NavConfig,
     "record": RecordConfig,
+    "live": LiveConfig,
     "guidance": GuidanceConfig,
     "npfg": NpfgConfig,
     "tecs": TecsConfig,

@@ -41,7 +41,7 @@ from companion.mavlink.signing import Signing, SigningConfig
 from companion.mavlink.streams import PLANS, plan_rates
 from companion.mavlink.transport import Transport, transport_from_url
 from companion.nmea import NmeaGps
-from companion.sink import NullSink, StepSink
+from companion.sink import NullSink, StepSink, TeeSink
 from companion.systemd import Notifier
 from companion.types import (
     AttitudeSetpoint,
@@ -170,6 +170,14 @@ class CompanionService:
             from companion.recorder import Recorder
 
             sink = Recorder(config.record, config=config, clock=clock)
+        self.recorder_sink = sink  # the flight log's (its summary is the status's "recorder")
+        self.live: Any = None
+        if config.live.enabled:
+            from companion.live import open_live_view
+
+            self.live = open_live_view(config.live, config.record, clock=clock)
+        if self.live is not None:
+            sink = self.live if sink is None else TeeSink([sink, self.live])
         self.sink: StepSink = sink if sink is not None else NullSink()
         attach = getattr(self.sink, "attach", None)  # a recorder taps the link's frames and state
         if attach is not None:
@@ -363,7 +371,8 @@ class CompanionService:
             "faults": dict(self.stats.faults),
             "statustexts": {"sent": self.announcer.sent, "suppressed": self.announcer.suppressed},
             "reloads": self.reloads,
-            "recorder": getattr(self.sink, "summary", dict)(),  # the flight recorder's, when recording
+            "recorder": getattr(self.recorder_sink, "summary", dict)(),  # the flight recorder's, when recording
+            "live": {} if self.live is None else self.live.summary(),  # the live view's, when serving
         }
 
     # -- reload -----------------------------------------------------------------------------------------------

@@ -29,3 +29,25 @@ class NullSink:
 
     def close(self) -> None:
         pass
+
+
+class TeeSink:
+    """Hands every pair to each of its sinks in turn (the recorder and the live view); ``attach`` and ``close`` go to
+    each sink that has them. Each sink only queues (neither waits on disk or network in the caller's thread)."""
+
+    def __init__(self, sinks: list[StepSink]) -> None:
+        self.sinks = list(sinks)
+
+    def record(self, sample: Sample, result: StepResult) -> None:
+        for sink in self.sinks:
+            sink.record(sample, result)
+
+    def attach(self, link: object) -> None:
+        for sink in self.sinks:
+            attach = getattr(sink, "attach", None)
+            if attach is not None:
+                attach(link)
+
+    def close(self) -> None:
+        for sink in self.sinks:
+            sink.close()

@@ -100,9 +100,10 @@ class _Clock:
 
 
 def _replay_config(config: CompanionConfig) -> CompanionConfig:
-    """The configuration to fly again: no recorder of its own, no signing key to find (the frames in the log passed
-    the daemon's checks already)."""
+    """The configuration to fly again: no recorder or live view of its own, no signing key to find (the frames in
+    the log passed the daemon's checks already)."""
     return dataclasses.replace(config, record=dataclasses.replace(config.record, dir=""),
+                               live=dataclasses.replace(config.live, enabled=False),
                                signing=dataclasses.replace(config.signing, key_file=""))
 
 
