@@ -2,7 +2,7 @@
 
 Columns: ``log_time_ns``, ``publish_time_ns``, then the record's fields flattened (``origin.lat_deg``,
 ``pos_ned_m.0`` ...). The raw MAVLink channels give one row per frame: ``msg_id``, ``sys``, ``comp``, ``length`` and
-the frame in hex.
+the frame in hex, ``log_time_ns`` the local time of its read (or send).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from companion.logs.layout import raw_entries
 from companion.logs.mcapio import LogError, ScanReport, scan
 from companion.mavlink.framing import frame_length
 
@@ -76,8 +77,10 @@ def export(path: Path | str, out_dir: Path | str, fmt: str = "csv",
             flatten(json.loads(r.data), "", row)
             tables.setdefault(r.topic, []).append(row)
             continue
-        for frame in split_frames(r.data):  # one row per frame
-            tables.setdefault(r.topic, []).append({**row, **_raw_row(frame)})
+        for log_ns, data in raw_entries(r.encoding, r.log_ns, r.data):  # one row per frame, at its read's time
+            for frame in split_frames(data):
+                tables.setdefault(r.topic, []).append({"log_time_ns": log_ns, "publish_time_ns": r.publish_ns,
+                                                       **_raw_row(frame)})
     written = []
     for topic, rows in sorted(tables.items()):
         columns: dict[str, None] = {}

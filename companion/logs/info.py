@@ -1,5 +1,8 @@
 """``companion log info``: what a log holds (channels, counts, rates, gaps), what it lost (truncation, drops), when
-the companion was flying (engagement periods) and how healthy the estimate was. Works on a file without footer."""
+the companion was flying (engagement periods) and how healthy the estimate was. Works on a file without footer.
+
+Typed channels count records, timed on the flight controller's clock (``publish_time``); the raw channels count
+MAVLink frames, timed on the local clock of each read or send (in either layout's raw encoding)."""
 
 from __future__ import annotations
 
@@ -8,7 +11,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from companion.logs.layout import ENGAGEMENT, LINK, NAV, RECORDER
+from companion.logs.export import split_frames
+from companion.logs.layout import ENGAGEMENT, LINK, NAV, RAW_IN, RAW_OUT, RECORDER, raw_entries
 from companion.logs.mcapio import ScanReport, scan
 
 GAP_FACTOR = 5.0  # a gap: an interval this many times the channel's median interval, and at least GAP_MIN_S
@@ -26,13 +30,13 @@ class _Channel:
         self.gaps = 0
         self.largest_gap_ns = 0
 
-    def add(self, t_ns: int) -> None:
+    def add(self, t_ns: int, n: int = 1) -> None:
         if self.count:
             self.intervals.append(t_ns - self.last_ns)
         else:
             self.first_ns = t_ns
         self.last_ns = t_ns
-        self.count += 1
+        self.count += n
 
 
 def _periods(events: list[tuple[float, str]], end_s: float) -> list[list[float]]:
@@ -62,9 +66,11 @@ def log_info(path: Path | str, progress: Callable[[float], None] | None = None) 
         ch = channels.get(r.topic)
         if ch is None:
             ch = channels[r.topic] = _Channel(r.schema_name)
-        ch.add(r.publish_ns)
-        if r.topic.startswith("/mavlink"):
+        if r.topic in (RAW_IN, RAW_OUT):  # frames, at the local time of each read or send
+            for log_ns, data in raw_entries(r.encoding, r.log_ns, r.data):
+                ch.add(log_ns, len(split_frames(data)))
             continue
+        ch.add(r.publish_ns)
         t_fc = r.publish_ns / 1e9
         fc_first = t_fc if fc_first is None else min(fc_first, t_fc)
         fc_last = t_fc if fc_last is None else max(fc_last, t_fc)

@@ -4,10 +4,13 @@ Every record carries both clocks: the flight controller's time (``time_us`` in t
 ``time_us * 1000`` ns) and the local monotonic clock (``log_time``, ns, never going back within a file). Typed
 channels are JSON (``message_encoding = "json"``) with a JSON Schema (``encoding = "jsonschema"``) generated from
 the dataclass and named after it. The raw channels ``/mavlink/in`` and ``/mavlink/out`` hold every MAVLink frame
-received and sent, exactly the bytes of each frame (``message_encoding = "mavlink"``, no schema): a message holds
-one or more complete frames, concatenated (the good frames of one read of the link; one frame per send), so a
-reader splits them by the frames' own lengths. A replay feeds ``/mavlink/in`` through the daemon's own framer and
-decoder.
+received and sent, exactly the bytes of each frame, no schema. Since layout 2 (``message_encoding =
+"companion.mavlink-block"``, :mod:`companion.logs.rawblock`) a message is a block of the reads (in) or sends (out)
+of up to ``RAW_BLOCK_NS`` of local time or ``RAW_BLOCK_BYTES``, each entry with its own local time and its bytes
+(the complete frames of that read, or the one frame sent). Layout 1 (``message_encoding = "mavlink"``) had one
+message per read or send holding its frames; both are read (:func:`raw_entries`), and a reader splits an entry's
+frames by their own lengths. A replay feeds ``/mavlink/in``
+through the daemon's own framer and decoder, read by read, each at its own time.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from typing import IO, Any
 
 from companion.logs import foxglove as fg
 from companion.logs.mcapwrite import LeanWriter
+from companion.logs.rawblock import decode_block, encode_block
 from companion.logs.schema import fast_dumps, schema_bytes, schema_name, to_jsonable
 from companion.types import (
     AirData,
@@ -42,10 +46,13 @@ from companion.types import (
     TrackEstimate,
 )
 
-LAYOUT_VERSION = "1"
+LAYOUT_VERSION = "2"
 PROFILE = "companion-nav"
 RAW_IN, RAW_OUT = "/mavlink/in", "/mavlink/out"
-RAW_ENCODING = "mavlink"
+RAW_ENCODING_V1 = "mavlink"  # layout 1: a message per read or send
+RAW_ENCODING = "companion.mavlink-block"  # layout 2: a block of reads or sends, each with its local time
+RAW_BLOCK_NS = 1_000_000_000  # a raw block spans at most this much local time (and closes with each chunk)
+RAW_BLOCK_BYTES = 64 * 1024  # ... and holds at most about this many bytes
 
 SAMPLE_TOPICS: dict[type, str] = {
     ImuSample: "/samples/imu",
@@ -209,6 +216,14 @@ class Thinning:
         return False
 
 
+def raw_entries(encoding: str, log_ns: int, data: bytes) -> list[tuple[int, bytes]]:
+    """The (local time ns, bytes) of each read or send in a raw message of either layout (layout 1: the message
+    itself, at its log time); ValueError for a block that is not one."""
+    if encoding != RAW_ENCODING:
+        return [(log_ns, data)]
+    return decode_block(data)
+
+
 def log_line(time_us: int, level: int, message: str, name: str) -> fg.Log:
     return fg.Log(fg.fc_time(time_us), level, message, name, "", 0)
 
@@ -228,6 +243,7 @@ class LogWriter:
         self._schemas: dict[type, int] = {}
         self._channels: dict[str, int] = {}
         self._last_log_ns = 0
+        self._blocks: dict[str, list[Any]] = {}  # raw topic -> [base log ns, FC time us, entries, bytes]
         self.records = 0
         self.pending = 0  # records in the open chunk
         if metadata:
@@ -238,7 +254,8 @@ class LogWriter:
         if cid is not None:
             return cid
         if cls is None:
-            cid = self._writer.register_channel(topic, RAW_ENCODING, 0, {"direction": topic.rsplit("/", 1)[-1]})
+            cid = self._writer.register_channel(topic, RAW_ENCODING, 0, {"direction": topic.rsplit("/", 1)[-1],
+                                                                          "layout": LAYOUT_VERSION})
         else:
             sid = self._schemas.get(cls)
             if sid is None:
@@ -270,13 +287,34 @@ class LogWriter:
             self.write(topic, value, log_ns)
 
     def write_raw(self, topic: str, frame: bytes, log_ns: int, fc_time_us: int) -> None:
-        cid = self._channel(topic, None)
-        self._writer.add_message(cid, self._log_ns(log_ns), bytes(frame), max(fc_time_us, 0) * 1000)
+        """The bytes of one read (in) or send (out) at local time ``log_ns``, into the topic's open block: written
+        as one message when it spans ``RAW_BLOCK_NS`` or holds ``RAW_BLOCK_BYTES``, and at each chunk's close."""
+        block = self._blocks.get(topic)
+        if block is not None and (log_ns - block[0] >= RAW_BLOCK_NS or block[3] + len(frame) > RAW_BLOCK_BYTES
+                                  or log_ns < block[0]):
+            self._write_block(topic, block)
+            block = None
+        if block is None:
+            block = self._blocks[topic] = [log_ns, fc_time_us, [], 0]
+        block[2].append((log_ns, bytes(frame)))
+        block[3] += len(frame)
         self.records += 1
+
+    def _write_block(self, topic: str, block: list[Any]) -> None:
+        del self._blocks[topic]
+        cid = self._channel(topic, None)
+        self._writer.add_message(cid, self._log_ns(block[0]), encode_block(block[0], block[2]),
+                                 max(block[1], 0) * 1000)
         self.pending += 1
 
+    def flush_raw(self) -> None:
+        """Write the open raw blocks."""
+        for topic, block in list(self._blocks.items()):
+            self._write_block(topic, block)
+
     def close_chunk(self) -> None:
-        """Close the open chunk (if it holds anything) and flush it to the file."""
+        """Close the open chunk (the open raw blocks in it) and flush it to the file."""
+        self.flush_raw()
         self._writer.flush()
         self.pending = 0
 
@@ -286,6 +324,7 @@ class LogWriter:
         return max((b for b in self._writer.boundaries if b <= file_size), default=0)
 
     def finish(self) -> None:
+        self.flush_raw()
         self._writer.finish()
         self.pending = 0
         self.stream.flush()

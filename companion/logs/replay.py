@@ -27,6 +27,7 @@ from companion.logs.layout import (
     LogWriter,
     Thinning,
     metadata_for,
+    raw_entries,
     result_records,
     sample_records,
 )
@@ -52,7 +53,9 @@ def recorded_config(path: Path | str) -> CompanionConfig | None:
 
 def _mcap_frames(path: Path | str, rep: ScanReport, progress: Progress) -> Iterator[tuple[str, int, int, bytes]]:
     for r in scan(path, rep, progress, RAW_TOPICS):
-        yield r.topic, r.log_ns, r.publish_ns // 1000, r.data
+        fc_us = r.publish_ns // 1000
+        for log_ns, data in raw_entries(r.encoding, r.log_ns, r.data):
+            yield r.topic, log_ns, fc_us, data
 
 
 def _tlog_frames(path: Path | str, ours: tuple[int, int]) -> Iterator[tuple[str, int, int, bytes]]:

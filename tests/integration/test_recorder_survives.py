@@ -83,7 +83,7 @@ def test_sigkill_mid_flight_loses_at_most_one_second(tmp_path: Path) -> None:
         if r.topic == "/fc/attitude":
             fc_last_s = max(fc_last_s, json.loads(r.data)["time_us"] / 1e6)
             log_last_ns = max(log_last_ns, r.log_ns)
-    assert rep.complete and info["messages"] > 1000
+    assert rep.complete and info["messages"] > 600  # six seconds: ~130 typed records a second, the raw in blocks
     assert last_sent_fc_s - fc_last_s <= 1.0, f"lost {last_sent_fc_s - fc_last_s:.2f} s of flight"
     assert (killed_at_ns - log_last_ns) / 1e9 <= 1.0  # on the same monotonic clock as the daemon's log_time
 

@@ -18,12 +18,13 @@ ws_client = pytest.importorskip("websockets.sync.client", reason="the test's Web
                                 "package (the dev extra)")
 jsonschema = pytest.importorskip("jsonschema")
 
+from _sitl_flight import flight_config, start_flight  # noqa: E402
+
 from companion.config import CompanionConfig, LiveConfig, RecordConfig  # noqa: E402
 from companion.live import LIVE_TOPICS, LiveView, open_live_view  # noqa: E402
 from companion.logs.layout import FG_GPS, FG_LOG, FG_TF, LINK, NAV, SETPOINT  # noqa: E402
 from companion.logs.schema import schema_bytes  # noqa: E402
 from companion.types import NavState  # noqa: E402
-from tests.unit._sitl_flight import flight_config, start_flight  # noqa: E402
 
 # foxglove-sdk 0.30 speaks the protocol under the name foxglove.sdk.v1 (its successor of foxglove.websocket.v1;
 # the same messages): a client asking only for foxglove.websocket.v1 is refused with HTTP 400.

@@ -44,6 +44,51 @@ def test_replay_is_bit_for_bit(flight: Path, tmp_path: Path, capsys: pytest.Capt
     assert "/guidance/setpoint" in capsys.readouterr().out
 
 
+def as_layout_1(src: Path, dst: Path) -> None:
+    """Rewrite a log as layout 1 wrote it: a raw message (encoding "mavlink") per read or send, at its own time."""
+    from mcap.writer import Writer
+
+    from companion.logs.layout import RAW_ENCODING_V1, raw_entries
+    from companion.logs.mcapio import ScanReport, read_metadata, scan
+
+    rep = ScanReport(str(src))
+    records = list(scan(src, rep))
+    with open(dst, "wb") as f:
+        w = Writer(f)
+        w.start(profile="companion-nav", library="companion-nav layout 1")
+        w.add_metadata("companion", {**read_metadata(src), "layout": "1"})
+        channels: dict[str, int] = {}
+        messages = []
+        for r in records:
+            if r.topic not in channels:
+                sid = (w.register_schema(r.schema_name, "jsonschema", rep.schemas[r.schema_name])
+                       if r.schema_name else 0)
+                channels[r.topic] = w.register_channel(r.topic, RAW_ENCODING_V1 if not sid else r.encoding, sid)
+            if r.schema_name:
+                messages.append((r.log_ns, channels[r.topic], r.publish_ns, r.data))
+            else:
+                messages += [(t, channels[r.topic], r.publish_ns, d) for t, d in raw_entries(r.encoding, r.log_ns,
+                                                                                               r.data)]
+        for log_ns, cid, pub, data in sorted(messages, key=lambda m: m[0]):
+            w.add_message(cid, log_ns, data, pub)
+        w.finish()
+
+
+def test_a_layout_1_log_still_replays_bit_for_bit_and_counts_the_same(flight: Path, tmp_path: Path) -> None:
+    old = tmp_path / "layout1.mcap"
+    as_layout_1(flight, old)
+    new_info, old_info = log_info(flight), log_info(old)
+    counts = {c["topic"]: (c["count"], c["rate_hz"]) for c in new_info["channels"]}
+    old_counts = {c["topic"]: (c["count"], c["rate_hz"]) for c in old_info["channels"]}
+    assert old_counts == counts and counts["/mavlink/in"][0] > 3000  # frames, at the same rates
+    assert old_info["messages"] > new_info["messages"] + 1000  # layout 1: a message per read or send
+    out = tmp_path / "replayed.mcap"
+    replay(old, out)
+    report = compare(flight, out)
+    assert report["/nav/estimate"]["recorded"] > 900
+    assert all(r["max_abs_diff"] == 0.0 and r["recorded"] == r["replayed"] for r in report.values()), report
+
+
 def test_replay_with_another_configuration_differs(flight: Path, tmp_path: Path) -> None:
     conf = tmp_path / "tuned.toml"
     conf.write_text("[hold]\nheading_deg = 45.0\nalt_msl_m = 600.0\nairspeed_mps = 14.0\n", encoding="utf-8")
@@ -87,10 +132,7 @@ def test_export_writes_one_table_per_channel(flight: Path, tmp_path: Path) -> No
     for topic, n in counts.items():
         with open(tmp_path / (topic.strip("/").replace("/", ".") + ".csv"), newline="") as f:
             rows = list(csv.DictReader(f))
-        if topic.startswith("/mavlink/"):
-            assert len(rows) >= n, topic  # a row per frame; a message holds the frames of one read
-        else:
-            assert len(rows) == n, topic
+        assert len(rows) == n, topic  # the raw channels: a row per frame, and `log info` counts frames
     with open(tmp_path / "nav.estimate.csv", newline="") as f:
         row = next(csv.DictReader(f))
     assert {"log_time_ns", "publish_time_ns", "lat_deg", "pos_ned_m.0", "origin.datum"} <= set(row)

@@ -26,7 +26,7 @@ def test_the_typescript_reader_reads_our_log(tmp_path: Path) -> None:
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     assert report["problems"] == []
     assert report["chunks"] >= 5 and report["topics"]["/guidance/setpoint"] > 500
-    assert report["topics"]["/mavlink/in"] >= 700  # a message per read of the link (loops with messages due)
+    assert report["topics"]["/mavlink/in"] >= 28  # a block of reads per second of (simulated) local time
     # and it refuses a damaged file: one flipped byte inside a chunk fails its CRC
     data = bytearray(path.read_bytes())
     data[len(data) // 3] ^= 0xFF

@@ -21,6 +21,7 @@ from mcap.reader import make_reader
 from companion.config import RecordConfig
 from companion.logs import foxglove as fg
 from companion.logs import layout
+from companion.logs.export import split_frames
 from companion.logs.mcapio import ScanReport, scan
 from companion.logs.schema import dataclass_schema
 from companion.recorder import Recorder
@@ -106,6 +107,12 @@ def read_all(path: Path) -> tuple[dict[str, list[Any]], dict[str, str], Any]:
     return out, names, summary
 
 
+def raw_frames(messages: list[Any]) -> list[bytes]:
+    """The frames of a raw channel's messages (blocks of reads, each the frames of one read or one send)."""
+    return [f for log_ns, _, data in messages for _, entry in layout.raw_entries(layout.RAW_ENCODING, log_ns, data)
+            for f in split_frames(entry)]
+
+
 @pytest.fixture(scope="module")
 def flight_log(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any], dict[str, Any]]:
     d = tmp_path_factory.mktemp("rec")
@@ -133,7 +140,7 @@ def test_a_recorded_flight_reads_with_the_mcap_reader(flight_log: tuple[Path, di
     assert names["/mavlink/in"] == ""
     # every setpoint the daemon sent is recorded, as a typed record and as the frame that went out
     assert len(data["/guidance/setpoint"]) == service["setpoints_sent"] > 1000
-    out_ids = [frame[7] | frame[8] << 8 | frame[9] << 16 for _, _, frame in data["/mavlink/out"]]
+    out_ids = [frame[7] | frame[8] << 8 | frame[9] << 16 for frame in raw_frames(data["/mavlink/out"])]
     assert out_ids.count(82) == service["setpoints_sent"]
     # both clocks: publish_time is the FC time of the payload, log_time the (simulated) local clock, in order
     for _, pub, raw in data["/nav/estimate"]:
@@ -345,7 +352,8 @@ def test_typed_samples_are_thinned_and_the_raw_channel_keeps_everything(tmp_path
         rec.record(ImuSample(t, (0.0, 0.0, -9.8), (0.0, 0.0, 0.0), instance=1), StepResult(t))
     rec.close()
     data, _, _ = read_all(next(tmp_path.glob("*.mcap")))
-    assert len(data["/mavlink/in"]) == 1000
+    assert len(raw_frames(data["/mavlink/in"])) == 1000
+    assert len(data["/mavlink/in"]) < 100  # in blocks, not a message each
     times = [json.loads(r)["time_us"] for _, _, r in data["/samples/imu"]]
     assert len(times) == 2 * 200  # 50 Hz of each instance
     assert times[:4] == [0, 0, 20_000, 20_000]

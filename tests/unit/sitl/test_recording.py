@@ -13,6 +13,7 @@ import pytest
 from companion.geo import LocalFrame
 from companion.logs.export import split_frames
 from companion.logs.info import log_info
+from companion.logs.layout import raw_entries
 from companion.logs.mcapio import scan
 from companion.logs.plot import plot, truth_beside
 from sitl.run import Runner
@@ -64,7 +65,8 @@ def test_a_run_records_both_sides_and_measures_the_estimate(tmp_path: Path) -> N
 
 
 def frames(path: Path, topic: str) -> list[bytes]:
-    return [f for r in scan(path) if r.topic == topic for f in split_frames(r.data)]
+    return [f for r in scan(path) if r.topic == topic for _, data in raw_entries(r.encoding, r.log_ns, r.data)
+            for f in split_frames(data)]
 
 
 def _truth(t_s: float, frame: LocalFrame, north_m: float, yaw_rad: float) -> dict[str, object]:
