@@ -307,6 +307,15 @@ class LogWriter:
                                  max(block[1], 0) * 1000)
         self.pending += 1
 
+    def write_raw_block(self, topic: str, block: bytes, log_ns: int, fc_time_us: int) -> None:
+        """A raw block made already (a replay copying its source's), as one message, after the topic's open one."""
+        open_block = self._blocks.get(topic)
+        if open_block is not None:
+            self._write_block(topic, open_block)
+        cid = self._channel(topic, None)
+        self._writer.add_message(cid, self._log_ns(log_ns), block, max(fc_time_us, 0) * 1000)
+        self.pending += 1
+
     def flush_raw(self) -> None:
         """Write the open raw blocks."""
         for topic, block in list(self._blocks.items()):

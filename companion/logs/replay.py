@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from companion.config import CompanionConfig
-from companion.logs.export import split_frames
 from companion.logs.layout import (
     OUTPUT_TOPICS,
+    RAW_ENCODING,
     RAW_IN,
     RAW_OUT,
     LogWriter,
@@ -51,17 +51,33 @@ def recorded_config(path: Path | str) -> CompanionConfig | None:
     return config
 
 
-def _mcap_frames(path: Path | str, rep: ScanReport, progress: Progress) -> Iterator[tuple[str, int, int, bytes]]:
+Entry = tuple[str, int, int, bytes]  # topic, local time ns, FC time us (0: unknown), the bytes of one read or send
+Reads = Iterator[tuple[bytes | None, list[Entry]]]  # a raw message of layout 2 to copy as is (or None), its entries
+
+
+def _mcap_frames(path: Path | str, rep: ScanReport, progress: Progress) -> Reads:
     for r in scan(path, rep, progress, RAW_TOPICS):
         fc_us = r.publish_ns // 1000
-        for log_ns, data in raw_entries(r.encoding, r.log_ns, r.data):
-            yield r.topic, log_ns, fc_us, data
+        entries = [(r.topic, log_ns, fc_us, data) for log_ns, data in raw_entries(r.encoding, r.log_ns, r.data)]
+        yield (r.data if r.encoding == RAW_ENCODING else None), entries
 
 
-def _tlog_frames(path: Path | str, ours: tuple[int, int]) -> Iterator[tuple[str, int, int, bytes]]:
+def _tlog_frames(path: Path | str, ours: tuple[int, int]) -> Reads:
     for unix_us, msg in read_tlog(path):
         mine = (msg.get_srcSystem(), msg.get_srcComponent()) == ours
-        yield RAW_OUT if mine else RAW_IN, unix_us * 1000, 0, bytes(msg.get_msgbuf())
+        yield None, [(RAW_OUT if mine else RAW_IN, unix_us * 1000, 0, bytes(msg.get_msgbuf()))]
+
+
+def _copy_raw(lw: LogWriter, block: bytes | None, entries: list[Entry], fc_time_us: int) -> None:
+    """Into the new log: a layout-2 block as it is (no decoding and encoding again), else each entry."""
+    if not entries:
+        return
+    topic, log_ns, fc_us, _ = entries[0]
+    if block is not None:
+        lw.write_raw_block(topic, block, log_ns, fc_us or fc_time_us)
+        return
+    for topic, log_ns, fc_us, data in entries:
+        lw.write_raw(topic, data, log_ns, fc_us or fc_time_us)
 
 
 @dataclasses.dataclass
@@ -144,49 +160,51 @@ def replay(src: Path | str, out: Path | str, config: CompanionConfig | None = No
     return result
 
 
-def _fly_again(config: CompanionConfig, frames: Iterator[tuple[str, int, int, bytes]], lw: LogWriter,
-               thin: Thinning, result: ReplayResult) -> None:
+def _fly_again(config: CompanionConfig, reads: Reads, lw: LogWriter, thin: Thinning, result: ReplayResult) -> None:
     from companion.mavlink.transport import MemoryTransport
     from companion.service import CompanionService
 
     clock, tr = _Clock(), MemoryTransport()
     sink = _ReplaySink(lw, thin, result)
     service = CompanionService(_replay_config(config), tr, clock, sink=sink)
-    for topic, log_ns, fc_us, data in frames:
-        lw.write_raw(topic, data, log_ns, fc_us if fc_us else service.decoder.fc_time_us)
-        if topic != RAW_IN:
-            continue
-        result.frames_in += len(split_frames(data))
-        clock.t = log_ns / 1e9
-        sink.log_ns = log_ns
-        service.step(0.0)  # the daemon's idle poll at this time
-        tr.feed(data)
-        service.step(0.0)
-        tr.sent.clear()
+    step, feed, sent = service.step, tr.feed, tr.sent
+    for block, entries in reads:
+        _copy_raw(lw, block, entries, service.decoder.fc_time_us)
+        for topic, log_ns, _, data in entries:
+            if topic != RAW_IN:
+                continue
+            clock.t = log_ns / 1e9
+            sink.log_ns = log_ns
+            step(0.0)  # the daemon's idle poll at this time
+            feed(data)
+            step(0.0)
+            sent.clear()
+    # every frame fed was framed and handed to the link, which counts them by sender
+    result.frames_in = sum(n for k, n in service.link.counters.items() if k.startswith("from_"))
     result.faults = sum(service.stats.faults.values())
 
 
-def _decode_only(frames: Iterator[tuple[str, int, int, bytes]], lw: LogWriter, thin: Thinning,
-                 result: ReplayResult) -> None:
+def _decode_only(reads: Reads, lw: LogWriter, thin: Thinning, result: ReplayResult) -> None:
     decoder, framer = Decoder(), Framer(new_codec(255, 0))
     fc_time_us = 0
-    for topic, log_ns, fc_us, data in frames:
-        lw.write_raw(topic, data, log_ns, fc_us if fc_us else fc_time_us)
-        if topic != RAW_IN:
-            continue
-        msgs = framer.feed(data)
-        result.frames_in += len(msgs)
-        for msg in msgs:
-            try:
-                samples = decoder.decode(msg)
-            except Exception:  # one bad message costs that message
-                result.faults += 1
+    for block, entries in reads:
+        _copy_raw(lw, block, entries, fc_time_us)
+        for topic, log_ns, _, data in entries:
+            if topic != RAW_IN:
                 continue
-            for sample in samples:
-                fc_time_us = sample.time_us
-                result.samples += 1
-                if thin.sample_due(sample):
-                    lw.write_many(sample_records(sample), log_ns)
+            msgs = framer.feed(data)
+            result.frames_in += len(msgs)
+            for msg in msgs:
+                try:
+                    samples = decoder.decode(msg)
+                except Exception:  # one bad message costs that message
+                    result.faults += 1
+                    continue
+                for sample in samples:
+                    fc_time_us = sample.time_us
+                    result.samples += 1
+                    if thin.sample_due(sample):
+                        lw.write_many(sample_records(sample), log_ns)
 
 
 def _numbers(a: Any, b: Any, path: str, out: dict[str, float]) -> None:
