@@ -122,7 +122,15 @@ class GuidanceConfig:
     law: str = param("hold", choices=("hold", "mission"),
                      doc="hold: the heading-and-altitude hold of [hold]; mission: fly the flight controller's "
                      "mission with NPFG ([npfg]) and TECS ([tecs])")
-    airspeed_mps: float = param(12.0, lo=3.0, hi=100.0, unit="m/s", doc="airspeed target on every mission leg")
+    airspeed_mps: float = param(12.0, lo=3.0, hi=100.0, unit="m/s",
+                                doc="airspeed target on mission legs, until a DO_CHANGE_SPEED item sets another")
+    airspeed_min_mps: float = param(9.0, lo=1.0, hi=100.0, unit="m/s",
+                                    doc="lowest airspeed a mission may ask for (ArduPlane AIRSPEED_MIN, PX4 "
+                                    "FW_AIRSPD_MIN); `companion mission check` calls a slower DO_CHANGE_SPEED a "
+                                    "problem and the follower never flies slower")
+    airspeed_max_mps: float = param(22.0, lo=1.0, hi=200.0, unit="m/s",
+                                    doc="highest airspeed a mission may ask for (ArduPlane AIRSPEED_MAX, PX4 "
+                                    "FW_AIRSPD_MAX); likewise")
     acceptance_radius_m: float = param(10.0, lo=0.5, hi=1000.0, unit="m",
                                        doc="waypoint acceptance radius when the item gives none")
     loiter_radius_m: float = param(40.0, lo=5.0, hi=5000.0, unit="m", doc="loiter radius when the item gives none, "

@@ -2,7 +2,8 @@
 
 Reads a QGroundControl ``.plan`` or a ``QGC WPL 110`` file (the parsers are pure:
 :mod:`companion.mavlink.mission_items`), converts it to the mission guidance would fly, prints each leg (from, to,
-distance, course, altitude change), the ignored items and every problem. Exit 0: flyable; 1: problems; 2: bad input
+distance, course, altitude change, the mission's airspeed), the ignored items and every problem (airspeed changes
+checked against ``[guidance] airspeed_min_mps`` / ``airspeed_max_mps``). Exit 0: flyable; 1: problems; 2: bad input
 (a file that cannot be read or parsed, a bad option).
 """
 
@@ -28,8 +29,8 @@ def add_mission_commands(sub: Any) -> None:
     check.set_defaults(func=_check)
 
 
-def check_text(text: str, where: str, *, airspeed_mps: float, max_bank_rad: float, floor_m: float | None
-               ) -> tuple[list[str], int]:
+def check_text(text: str, where: str, *, airspeed_mps: float, max_bank_rad: float, floor_m: float | None,
+               airspeed_limits_mps: tuple[float, float] | None = None) -> tuple[list[str], int]:
     """The report's lines and the exit code (0 or 1) for one mission file's text; ConfigError if unreadable."""
     from companion.guidance.mission_check import legs, problems, turn_radius_m
     from companion.mavlink.mission_items import parse_mission_text, to_mission
@@ -47,13 +48,15 @@ def check_text(text: str, where: str, *, airspeed_mps: float, max_bank_rad: floa
     found = list(conv.errors)
     if conv.mission is not None:
         lines.append(f"{'leg':>4s} {'from':>5s} {'to':>5s} {'distance_m':>11s} {'course_deg':>11s} "
-                     f"{'alt_change_m':>13s}")
+                     f"{'alt_change_m':>13s} {'airspeed_mps':>13s}")
         for k, leg in enumerate(legs(conv.mission), start=1):
             change = "?" if leg.alt_change_m is None else f"{leg.alt_change_m:+.1f}"
             origin = "home" if leg.from_seq is None else str(leg.from_seq)
+            speed = "default" if leg.airspeed_mps is None else f"{leg.airspeed_mps:.1f}"
             lines.append(f"{k:4d} {origin:>5s} {leg.to_seq:5d} {leg.distance_m:11.1f} "
-                         f"{math.degrees(leg.course_rad):11.1f} {change:>13s}")
-        found += problems(conv.mission, turn_radius_m=radius, floor_m=floor_m)
+                         f"{math.degrees(leg.course_rad):11.1f} {change:>13s} {speed:>13s}")
+        found += problems(conv.mission, turn_radius_m=radius, floor_m=floor_m,
+                          airspeed_limits_mps=airspeed_limits_mps)
     for text_ in conv.ignored:
         lines.append(f"warning: {text_}")
     for text_ in found:
@@ -82,6 +85,8 @@ def _check(args: argparse.Namespace) -> int:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: cannot read the mission: {getattr(exc, 'strerror', None) or exc}") from exc
-    lines, code = check_text(text, str(path), airspeed_mps=airspeed, max_bank_rad=bank, floor_m=floor)
+    limits = (config.guidance.airspeed_min_mps, config.guidance.airspeed_max_mps)
+    lines, code = check_text(text, str(path), airspeed_mps=airspeed, max_bank_rad=bank, floor_m=floor,
+                             airspeed_limits_mps=limits)
     print("\n".join(lines))
     return code

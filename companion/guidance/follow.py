@@ -18,7 +18,15 @@ items with NPFG (:mod:`companion.guidance.lateral`) and TECS (:mod:`companion.gu
   ``loiter_capture_m`` of the circle. Unlimited loiters never end (a MissionCurrent moves on).
 - Return to launch: to home at home + ``rtl_alt_rel_m``, then a loiter there. After the last item: a loiter about
   the last waypoint at its altitude. ``mission_seq`` stays the last item flown.
-- Altitude: the item's (AMSL, or relative to the mission's home); airspeed: ``[guidance] airspeed_mps``.
+- Altitude: the item's (AMSL, or relative to the mission's home). On a leg the target is not a step: it ramps
+  linearly from the altitude the leg starts at (the previous waypoint's; the aircraft's own when the leg starts where
+  the aircraft is) to the waypoint's, by the fraction of the leg flown along track, as ArduPlane does
+  (``set_offset_altitude_location``; PX4 likewise). The ramp only moves the target: TECS' climb and sink limits
+  (``climb_max_mps``, ``sink_max_mps``) still bound what is demanded of a steep leg. Loiters hold the item's altitude.
+- Airspeed: the item's (a ``DO_CHANGE_SPEED`` before it in the mission, :mod:`companion.mavlink.mission_items`),
+  else ``[guidance] airspeed_mps``; never outside ``airspeed_min_mps`` .. ``airspeed_max_mps`` (``companion mission
+  check`` calls a mission that asks for more a problem). It is the TECS target from that item on, the final loiter
+  keeping the last item's.
 - Positions: the items in the estimate's local frame about its origin (recomputed when the origin changes).
 """
 
@@ -57,6 +65,7 @@ class _Target:
     path: Path
     alt_msl_m: float
     wp_ne_m: Vec2
+    airspeed_mps: float
 
 
 class MissionGuidance:
@@ -78,6 +87,7 @@ class MissionGuidance:
     def reset(self) -> None:
         self.tecs.reset()
         self._leg_from: Vec2 | None = None  # None: from where the aircraft is at the next update
+        self._leg_from_alt_m = 0.0  # the altitude the leg starts at (the ramp's start)
         self._loiter_since_us: int | None = None
         self._loiter_angle = 0.0
         self._loiter_last: float | None = None
@@ -121,11 +131,11 @@ class MissionGuidance:
             return self._level(nav)
         self._frame(nav.origin)
         if self._leg_from is None:
-            self._leg_from = pos
+            self._leg_from, self._leg_from_alt_m = pos, nav.alt_msl_m
         target, diag = self._target(nav, pos, v_lat)
         lat = self.npfg.update(target.path, pos, vel, nav.yaw_rad, v_lat, nav.wind_ne_mps)
         en = self.tecs.update(nav.time_us, nav.alt_msl_m, -nav.vel_ned_mps[2], tas, target.alt_msl_m,
-                              self.config.airspeed_mps, nav.pitch_rad, nav.roll_rad, synthetic=synthetic)
+                              target.airspeed_mps, nav.pitch_rad, nav.roll_rad, synthetic=synthetic)
         sp = AttitudeSetpoint(nav.time_us, lat.bank_rad, en.pitch_rad, lat.heading_ref_rad, en.throttle)
         point = lat.point
         diag.update({
@@ -141,6 +151,7 @@ class MissionGuidance:
             "wind_known": float(nav.wind_ne_mps is not None),
             "alt_target_m": target.alt_msl_m,
             "alt_err_m": target.alt_msl_m - nav.alt_msl_m,
+            "airspeed_target_mps": target.airspeed_mps,
             "pitch_cmd_rad": en.pitch_rad,
             "throttle_cmd": en.throttle,
         })
@@ -205,11 +216,13 @@ class MissionGuidance:
         assert m is not None and self._leg_from is not None
         g = self.config
         diag: dict[str, float] = {}
+        item = m.items[self._index]
+        airspeed = self._airspeed_mps(item)
         if self._final is not None:
             centre, alt = self._final
             radius = self._loiter_radius_m(None)
-            return _Target(Circle(centre, radius, True), alt, centre), {"final_loiter": 1.0, "loiter_radius_m": radius}
-        item = m.items[self._index]
+            return (_Target(Circle(centre, radius, True), alt, centre, airspeed),
+                    {"final_loiter": 1.0, "loiter_radius_m": radius})
         if item.command is MissionCommand.RETURN_TO_LAUNCH:
             assert m.home is not None and self._home_ne is not None
             wp, alt = self._home_ne, m.home.alt_msl_m + g.rtl_alt_rel_m
@@ -226,7 +239,7 @@ class MissionGuidance:
             if done:
                 self._leave(pos, nav.time_us)
                 return self._target(nav, pos, speed)
-            return _Target(circle, alt, wp), diag
+            return _Target(circle, alt, wp, airspeed), diag
         line = Line(self._leg_from, wp)
         along = line.along_track_m(pos)
         leg = math.hypot(wp[0] - self._leg_from[0], wp[1] - self._leg_from[1])
@@ -239,7 +252,13 @@ class MissionGuidance:
             else:
                 self._leave(wp, nav.time_us)
             return self._target(nav, pos, speed)
-        return _Target(line, alt, wp), diag
+        return _Target(line, ramp_alt_m(self._leg_from_alt_m, alt, along, leg), wp, airspeed), diag
+
+    def _airspeed_mps(self, item: MissionItem) -> float:
+        """The item's airspeed (else the configured one), within the configured limits."""
+        g = self.config
+        v = item.airspeed_mps if item.airspeed_mps is not None else g.airspeed_mps
+        return min(max(v, g.airspeed_min_mps), g.airspeed_max_mps)
 
     def _leave(self, leg_from: Vec2, time_us: int) -> None:
         """Move on from the current item; the next leg starts at ``leg_from``. After the last item: a loiter."""
@@ -247,6 +266,10 @@ class MissionGuidance:
         if self._index + 1 >= len(self.mission.items):
             self._final = (self._ne[self._index], self._alt(self.mission.items[self._index]))
             return
+        left = self.mission.items[self._index]
+        self._leg_from_alt_m = (self.mission.home.alt_msl_m + self.config.rtl_alt_rel_m
+                                if left.command is MissionCommand.RETURN_TO_LAUNCH and self.mission.home is not None
+                                else self._alt(left))
         self._advance(time_us)
         self._leg_from = leg_from
 
@@ -304,6 +327,14 @@ class MissionGuidance:
         t = self.tecs.config
         return GuidanceOutput(AttitudeSetpoint(nav.time_us, 0.0, 0.0, nav.yaw_rad, t.throttle_trim),
                               {"not_ready": 1.0})
+
+
+def ramp_alt_m(from_alt_m: float, to_alt_m: float, along_m: float, leg_m: float) -> float:
+    """The altitude target on a leg: linear from its start's altitude to its end's by the share flown along track."""
+    if leg_m < 1.0:
+        return to_alt_m
+    share = min(max(along_m / leg_m, 0.0), 1.0)
+    return from_alt_m + (to_alt_m - from_alt_m) * share
 
 
 def _ne(frame: LocalFrame, lat_deg: float, lon_deg: float) -> Vec2:

@@ -5,6 +5,8 @@ A :class:`Mission` is what the mission client downloads from the flight controll
 
 Altitudes keep their frame (:class:`AltFrame`): AMSL, or relative to home (the mission's ``home``; ArduPilot's item 0).
 Loiter direction: ``clockwise`` seen from above (MAVLink: a positive radius is clockwise).
+Airspeed: a ``DO_CHANGE_SPEED`` item is not an item of its own here: each navigation item after it carries its
+airspeed (``airspeed_mps``; None: the configured one) until another changes it.
 """
 
 from __future__ import annotations
@@ -51,6 +53,8 @@ class MissionItem:
     clockwise: bool = True
     loiter_turns: float | None = None  # LOITER_TURNS
     loiter_time_s: float | None = None  # LOITER_TIME
+    airspeed_mps: float | None = None  # flying to this item, set by a DO_CHANGE_SPEED before it (None: the default)
+    airspeed_from_seq: int | None = None  # the DO_CHANGE_SPEED item that set it
 
     def alt_msl_m(self, home: Home | None) -> float:
         """The item's altitude above mean sea level (relative altitudes need a home)."""

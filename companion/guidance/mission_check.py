@@ -7,7 +7,8 @@ and the field:
   aircraft cannot turn onto the next leg before it has flown past it;
 - an altitude below the floor (metres above home; AMSL items are compared through home, and cannot be checked
   without one);
-- a loiter radius below the turn radius.
+- a loiter radius below the turn radius;
+- an airspeed (from a ``DO_CHANGE_SPEED`` item) below the minimum or above the maximum airspeed.
 
 The errors of the conversion from MAVLink items (unknown or unsupported commands, terrain frames, relative altitudes
 without home, an empty mission) come first, from :mod:`companion.mavlink.mission_items`.
@@ -31,6 +32,7 @@ class Leg:
     distance_m: float
     course_rad: float  # from north, clockwise, at the start of the leg
     alt_change_m: float | None  # None when an altitude is not comparable (relative altitudes without home)
+    airspeed_mps: float | None = None  # the mission's airspeed on this leg (None: the configured one)
 
 
 def turn_radius_m(airspeed_mps: float, max_bank_rad: float) -> float:
@@ -91,15 +93,27 @@ def legs(mission: Mission) -> list[Leg]:
             change = None if alt is None or prev_alt is None else alt - prev_alt
             if alt is None and prev is not None and prev.alt_frame is item.alt_frame:
                 change = item.alt_m - prev.alt_m  # same frame: the difference is known without home
-            out.append(Leg(None if prev is None else prev.seq, item.seq, d, course, change))
+            out.append(Leg(None if prev is None else prev.seq, item.seq, d, course, change, item.airspeed_mps))
         prev, prev_pos, prev_alt = item, pos, alt
     return out
 
 
-def problems(mission: Mission, *, turn_radius_m: float, floor_m: float | None) -> list[str]:
-    """What forbids flying the mission as planned (empty: none)."""
+def problems(mission: Mission, *, turn_radius_m: float, floor_m: float | None,
+             airspeed_limits_mps: tuple[float, float] | None = None) -> list[str]:
+    """What forbids flying the mission as planned (empty: none). ``airspeed_limits_mps``: (min, max), to check the
+    mission's airspeed changes against."""
     out: list[str] = []
     home = mission.home
+    if airspeed_limits_mps is not None:
+        lo, hi = airspeed_limits_mps
+        said: set[int | None] = set()
+        for item in mission.items:
+            v = item.airspeed_mps
+            if v is None or item.airspeed_from_seq in said or lo <= v <= hi:
+                continue
+            said.add(item.airspeed_from_seq)
+            bound = f"below the minimum airspeed ({lo:g} m/s)" if v < lo else f"above the maximum airspeed ({hi:g} m/s)"
+            out.append(f"item {item.airspeed_from_seq}: speed: {v:g} m/s, {bound}")
     for leg in legs(mission):
         if leg.from_seq is not None and leg.distance_m < 2 * turn_radius_m:
             out.append(f"item {leg.to_seq}: position: the leg from item {leg.from_seq} is {leg.distance_m:.1f} m, "

@@ -10,6 +10,14 @@ QGroundControl ``.plan`` file (:func:`parse_plan`: JSON, SimpleItems only) and t
 :func:`to_mission` keeps the navigation items (waypoint, the three loiters, return to launch), lists the
 non-navigation ones (``DO_*``, ``CONDITION_*``) as ignored, and refuses what it cannot fly (other navigation commands,
 terrain frames, a position at 0/0) with errors that name the item and the field.
+
+``MAV_CMD_DO_CHANGE_SPEED`` (178) is the one non-navigation item flown: param1 the speed type, param2 the speed
+(m/s). Type 0 (airspeed; ArduPlane's 0 too) sets the airspeed of every navigation item after it
+(``MissionItem.airspeed_mps``) until the next change: it applies from the leg to the next navigation item on, as PX4
+executes items in order; param2 -1 is no change, -2 back to the configured airspeed (MAVLink), other values <= 0 no
+change (listed). Ground speed (1), climb (2) and descent (3) speeds are not flown (the follower flies airspeed with
+TECS): listed as ignored, the airspeed stays. Whether the airspeed is within the aircraft's limits is
+:func:`companion.guidance.mission_check.problems`' question (it knows the configuration).
 """
 
 from __future__ import annotations
@@ -32,6 +40,8 @@ NAV_COMMANDS: dict[int, MissionCommand] = {
     mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: MissionCommand.RETURN_TO_LAUNCH,
 }
 NAV_LAST = 95  # MAV_CMD_NAV_LAST: commands 16..95 are navigation commands
+CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED  # 178
+SPEED_NO_CHANGE, SPEED_DEFAULT = -1.0, -2.0  # param2's special values
 FRAMES: dict[int, AltFrame] = {
     mavlink.MAV_FRAME_GLOBAL: AltFrame.AMSL,
     mavlink.MAV_FRAME_GLOBAL_INT: AltFrame.AMSL,
@@ -178,10 +188,23 @@ def to_mission(items: Iterable[tuple[int, WireItem]], home: Home | None, source:
     out: list[MissionItem] = []
     ignored: list[str] = []
     errors: list[str] = []
+    airspeed: float | None = None  # set by DO_CHANGE_SPEED; None: the configured airspeed
+    airspeed_from: int | None = None
     for seq, it in items:
         name = _command_name(it.command)
         what = f"item {seq} ({name})"
         command = NAV_COMMANDS.get(it.command)
+        if it.command == CHANGE_SPEED:
+            change, note = _speed_change(it)
+            if note is not None:
+                ignored.append(f"{what}: {note}")
+            elif change is not None and not math.isfinite(change):
+                errors.append(f"{what}: param2 (speed): {it.params[1]:g}, not finite")
+            elif change == SPEED_DEFAULT:
+                airspeed, airspeed_from = None, seq
+            elif change is not None:
+                airspeed, airspeed_from = change, seq
+            continue
         if command is None:
             if 16 <= it.command <= NAV_LAST:
                 errors.append(f"{what}: command: navigation command not supported (flown: "
@@ -195,7 +218,8 @@ def to_mission(items: Iterable[tuple[int, WireItem]], home: Home | None, source:
             errors.append(f"{what}: params: not finite ({', '.join(f'{v:g}' for v in (*it.params, it.z))})")
             continue
         if command is MissionCommand.RETURN_TO_LAUNCH:
-            out.append(MissionItem(seq, command, 0.0, 0.0, 0.0, AltFrame.RELATIVE_HOME))
+            out.append(MissionItem(seq, command, 0.0, 0.0, 0.0, AltFrame.RELATIVE_HOME, airspeed_mps=airspeed,
+                                   airspeed_from_seq=airspeed_from))
             continue
         frame = FRAMES.get(it.frame)
         if frame is None:
@@ -219,7 +243,8 @@ def to_mission(items: Iterable[tuple[int, WireItem]], home: Home | None, source:
             errors.append(f"{what}: param1 (time): {time_s:g} s, expected >= 0")
             continue
         out.append(MissionItem(seq, command, it.lat_deg, it.lon_deg, it.z, frame, acceptance_radius_m=acceptance,
-                               loiter_radius_m=radius, clockwise=p3 >= 0, loiter_turns=turns, loiter_time_s=time_s))
+                               loiter_radius_m=radius, clockwise=p3 >= 0, loiter_turns=turns, loiter_time_s=time_s,
+                               airspeed_mps=airspeed, airspeed_from_seq=airspeed_from))
     if not errors and not out:
         errors.append("empty mission: no navigation item")
     if not errors and home is None:
@@ -229,6 +254,21 @@ def to_mission(items: Iterable[tuple[int, WireItem]], home: Home | None, source:
             errors.append(f"items {', '.join(relative)}: altitude relative to home, and no home is known")
     mission = None if errors else Mission(tuple(out), home, source)
     return Conversion(mission, tuple(ignored), tuple(errors))
+
+
+def _speed_change(it: WireItem) -> tuple[float | None, str | None]:
+    """A DO_CHANGE_SPEED's new airspeed (m/s; ``SPEED_DEFAULT``: back to the configured one; None: no change), or
+    why it is not flown."""
+    kind, speed = it.params[0], it.params[1]
+    if kind != mavlink.SPEED_TYPE_AIRSPEED:
+        entry = mavlink.enums["SPEED_TYPE"].get(int(kind)) if float(kind).is_integer() else None
+        what = entry.name if entry is not None else f"speed type {kind:g}"
+        return None, f"param1 {what}: not flown (the companion flies airspeed), the airspeed stays"
+    if speed == SPEED_DEFAULT or speed > 0 or not math.isfinite(speed):
+        return speed, None
+    if speed == SPEED_NO_CHANGE:
+        return None, None
+    return None, f"param2 (speed) {speed:g}: no change"
 
 
 def from_wire_list(items: list[WireItem], *, home_in_list: bool, home: Home | None, source: str) -> Conversion:

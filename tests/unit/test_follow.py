@@ -252,3 +252,62 @@ def test_wind_above_airspeed_holds_into_it_and_reports_infeasible() -> None:
     assert abs(math.degrees(plane.psi)) < 2.0
     assert -110.0 < plane.n < -80.0 and abs(plane.e) < 2.0
     assert max(abs(d["bank_cmd_rad"]) for d in seen[25:]) < math.radians(5.0)
+
+
+def test_a_speed_change_is_the_airspeed_target_from_its_item_on_within_the_limits() -> None:
+    # GIVEN a mission whose second leg asks for 2 m/s more (a DO_CHANGE_SPEED before item 3) and whose third asks
+    # for more than the maximum airspeed
+    plane = Plane(h=110.0)
+    law = follower(plane, airspeed_max_mps=plane.v_trim + 3.0)
+    fast = plane.v_trim + 2.0
+    items = (item(1, 300.0, 0.0), item(3, 300.0, 600.0, airspeed_mps=fast, airspeed_from_seq=2),
+             item(5, 0.0, 600.0, airspeed_mps=40.0, airspeed_from_seq=4))
+    law.observe(MissionUpdate(0, Mission(items, HOME, "t")))
+    targets: dict[int, set[float]] = {}
+    speeds: list[float] = []
+
+    def each(_t: float, d: Mapping[str, float]) -> None:
+        seq = law.mission_seq()
+        assert seq is not None
+        targets.setdefault(seq, set()).add(d["airspeed_target_mps"])
+        if seq == 3 and d.get("along_track_m", 0.0) > 0.5 * d.get("leg_m", 1e9):
+            speeds.append(plane.v)
+
+    # WHEN it flies them
+    flown = fly(plane, law, 130.0, each=each)
+    # THEN TECS is asked for the configured airspeed to item 1, the new one from item 3 on, the maximum after that
+    assert flown.seqs[:3] == [1, 3, 5]
+    assert targets[1] == {plane.v_trim}
+    assert targets[3] == {fast}
+    assert targets[5] == {plane.v_trim + 3.0}
+    # AND the aircraft flies it: the second half of the second leg at the new airspeed
+    assert sum(speeds) / len(speeds) == pytest.approx(fast, abs=0.3)
+
+
+def test_the_altitude_target_ramps_along_the_leg_and_tecs_still_bounds_the_climb() -> None:
+    # GIVEN a leg from a waypoint at 110 m to one 600 m on at 140 m, then a steep one: +100 m in 300 m (at 10.4 m/s
+    # the ramp climbs 3.5 m/s, beyond a climb limit of 2 m/s)
+    plane = Plane(h=110.0)
+    law = MissionGuidance(GuidanceConfig(airspeed_mps=plane.v_trim), NpfgConfig(),
+                          TecsConfig(throttle_trim=plane.throttle_trim, climb_max_mps=2.0))
+    items = (item(1, 150.0, 0.0, alt=110.0), item(2, 750.0, 0.0, alt=140.0), item(3, 1050.0, 0.0, alt=240.0))
+    law.observe(MissionUpdate(0, Mission(items, HOME, "t")))
+    on_leg2: list[tuple[float, float]] = []  # (share of the leg flown, altitude target)
+    climb_dem: list[float] = []
+
+    def each(_t: float, d: Mapping[str, float]) -> None:
+        climb_dem.append(d["tecs.climb_dem_mps"])
+        if law.mission_seq() == 2 and "leg_m" in d:
+            on_leg2.append((d["along_track_m"] / d["leg_m"], d["alt_target_m"]))
+
+    # WHEN it flies them
+    fly(plane, law, 120.0, each=each)
+    # THEN on the second leg the target is the straight line from 110 m to 140 m by the share flown, not a step
+    assert on_leg2
+    for share, alt in on_leg2:
+        assert alt == pytest.approx(110.0 + 30.0 * min(max(share, 0.0), 1.0), abs=1e-6)
+    mid = min(on_leg2, key=lambda sa: abs(sa[0] - 0.5))
+    assert mid[1] == pytest.approx(125.0, abs=0.5)
+    # AND the climb demanded never exceeds the climb limit, also on the steep third leg
+    assert max(climb_dem) <= 2.0 + 1e-9
+    assert max(climb_dem) == pytest.approx(2.0, abs=1e-6)  # the steep leg reaches the limit

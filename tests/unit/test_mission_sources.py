@@ -32,6 +32,8 @@ def plan(items: list[dict[str, Any]], home: list[float] | None = None) -> str:
         "items": items, "plannedHomePosition": home or [LAT, LON, 488.0], "version": 2}})
 
 
+GROUND_SPEED_NOTE = ("item 2 (MAV_CMD_DO_CHANGE_SPEED): param1 SPEED_TYPE_GROUNDSPEED: not flown (the companion "
+                     "flies airspeed), the airspeed stays")
 # 1 km north, then 1 km east, a 3-turn loiter, RTL; a DO_CHANGE_SPEED between
 PLAN = plan([
     simple(16, LAT + 0.008993, LON, 100.0, p2=15.0),
@@ -47,7 +49,8 @@ def test_a_plan_becomes_the_mission_guidance_flies() -> None:
     assert f.planned_home == Home(LAT, LON, 488.0)
     conv = to_mission(enumerate(f.items, start=1), f.planned_home, "t.plan")
     assert conv.errors == ()
-    assert conv.ignored == ("item 2 (MAV_CMD_DO_CHANGE_SPEED): not a navigation command, ignored",)
+    # a ground speed change is not flown (documented): listed, the airspeed stays
+    assert conv.ignored == (GROUND_SPEED_NOTE,)
     m = conv.mission
     assert m is not None and [i.seq for i in m.items] == [1, 3, 4, 5]
     wp, _, loiter, rtl = m.items
@@ -163,7 +166,7 @@ def test_cli_mission_check_prints_legs_and_exits_0_1_2(tmp_path: Path, capsys: p
     out = capsys.readouterr().out
     assert "turn radius 34.6 m (airspeed 14 m/s, bank 30 deg), floor 30.0 m above home" in out
     assert "   2     1     3      1001.8        90.0         +20.0" in out
-    assert "warning: item 2 (MAV_CMD_DO_CHANGE_SPEED): not a navigation command, ignored" in out
+    assert "warning: " + GROUND_SPEED_NOTE in out
     assert out.rstrip().endswith("OK")
     assert main(["mission", "check", str(good), "--floor", "110"]) == 1
     out = capsys.readouterr().out
@@ -178,3 +181,81 @@ def test_cli_mission_check_prints_legs_and_exits_0_1_2(tmp_path: Path, capsys: p
     assert "bad.plan: not a QGC .plan file" in capsys.readouterr().err
     assert main(["mission", "check", str(tmp_path / "missing.plan")]) == 2
     assert main(["mission", "check", str(good), "--airspeed", "0"]) == 2
+
+
+def speed(kind: float, v: float) -> WireItem:
+    return WireItem(mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_MISSION, (kind, v, -1.0, 0.0))
+
+
+# WP1, speed 15, WP3, WP4, no change (-1), WP6, back to default (-2), WP8
+SPEED_LIST = [wire(16, LAT + 0.01, LON, 100.0), speed(0, 15.0), wire(16, LAT + 0.01, LON + 0.01, 100.0),
+              wire(16, LAT, LON + 0.01, 100.0), speed(0, -1.0), wire(16, LAT, LON, 100.0), speed(0, -2.0),
+              wire(16, LAT + 0.01, LON, 100.0)]
+SPEED_EXPECTED = [(1, None), (3, 15.0), (4, 15.0), (6, 15.0), (8, None)]
+
+
+def _wpl(items: list[WireItem]) -> str:
+    lines = ["QGC WPL 110", f"0\t1\t0\t16\t0\t0\t0\t0\t{LAT}\t{LON}\t488.0\t1"]
+    for k, it in enumerate(items, start=1):
+        p = "\t".join(f"{v:g}" for v in it.params)
+        lines.append(f"{k}\t0\t{it.frame}\t{it.command}\t{p}\t{it.lat_deg:.7f}\t{it.lon_deg:.7f}\t{it.z:g}\t1")
+    return "\n".join(lines) + "\n"
+
+
+def _plan(items: list[WireItem]) -> str:
+    return plan([simple(it.command, it.lat_deg, it.lon_deg, it.z, *it.params[:3], frame=it.frame) for it in items])
+
+
+@pytest.mark.parametrize("source", ["plan", "wpl", "downloaded"])
+def test_do_change_speed_sets_the_airspeed_of_the_items_after_it(source: str) -> None:
+    # GIVEN a mission with an airspeed change to 15 m/s, a "no change" (-1) and a "back to default" (-2)
+    if source == "plan":
+        f = parse_plan(_plan(SPEED_LIST), "t.plan")
+        conv = to_mission(enumerate(f.items, start=1), f.planned_home, "t.plan")
+    elif source == "wpl":
+        f = parse_wpl(_wpl(SPEED_LIST), "t.txt")
+        conv = to_mission(enumerate(f.items, start=1), f.planned_home, "t.txt")
+    else:  # ArduPlane's list: home first
+        conv = from_wire_list([wire(16, LAT, LON, 488.0, mavlink.MAV_FRAME_GLOBAL), *SPEED_LIST], home_in_list=True,
+                              home=None, source="fc")
+    # WHEN it is converted THEN each navigation item after the change carries its airspeed, until -2 resets it
+    assert conv.errors == () and conv.ignored == ()
+    assert conv.mission is not None
+    assert [(i.seq, i.airspeed_mps) for i in conv.mission.items] == SPEED_EXPECTED
+    assert [leg.airspeed_mps for leg in legs(conv.mission)] == [v for _, v in SPEED_EXPECTED]
+
+
+def test_speed_types_other_than_airspeed_and_odd_speeds_are_listed_and_change_nothing() -> None:
+    # GIVEN ground, climb and descent speed changes, and a speed of 0
+    items = [wire(16, LAT + 0.01, LON, 100.0), speed(1, 18.0), speed(2, 3.0), speed(3, 2.0), speed(0, 0.0),
+             wire(16, LAT, LON, 100.0), speed(0, math.inf)]
+    conv = to_mission(enumerate(items, start=1), Home(LAT, LON, 488.0), "t")
+    # THEN each is listed, the airspeed stays the configured one; an infinite speed is an error
+    assert [t.split(": ", 1)[1] for t in conv.ignored] == [
+        "param1 SPEED_TYPE_GROUNDSPEED: not flown (the companion flies airspeed), the airspeed stays",
+        "param1 SPEED_TYPE_CLIMB_SPEED: not flown (the companion flies airspeed), the airspeed stays",
+        "param1 SPEED_TYPE_DESCENT_SPEED: not flown (the companion flies airspeed), the airspeed stays",
+        "param2 (speed) 0: no change"]
+    assert conv.errors == ("item 7 (MAV_CMD_DO_CHANGE_SPEED): param2 (speed): inf, not finite",)
+
+
+def test_an_airspeed_below_the_minimum_or_above_the_maximum_is_a_problem(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # GIVEN a mission asking for 7 m/s, then 30 m/s, then 15 m/s
+    items = [speed(0, 7.0), wire(16, LAT + 0.01, LON, 100.0), wire(16, LAT + 0.01, LON + 0.01, 100.0),
+             speed(0, 30.0), wire(16, LAT, LON + 0.01, 100.0), speed(0, 15.0), wire(16, LAT, LON, 100.0)]
+    m = to_mission(enumerate(items, start=1), Home(LAT, LON, 488.0), "t").mission
+    assert m is not None
+    # WHEN it is checked against 9..22 m/s THEN each bad change is named once, with the bound it breaks
+    r = turn_radius_m(12.0, math.radians(30.0))
+    assert problems(m, turn_radius_m=r, floor_m=30.0, airspeed_limits_mps=(9.0, 22.0)) == [
+        "item 1: speed: 7 m/s, below the minimum airspeed (9 m/s)",
+        "item 4: speed: 30 m/s, above the maximum airspeed (22 m/s)"]
+    # AND `companion mission check` says so (limits from [guidance]) and exits 1
+    f = tmp_path / "speeds.waypoints"
+    f.write_text(_wpl(items))
+    assert main(["mission", "check", str(f)]) == 1
+    out = capsys.readouterr().out
+    assert "problem: item 1: speed: 7 m/s, below the minimum airspeed (9 m/s)" in out
+    assert "problem: item 4: speed: 30 m/s, above the maximum airspeed (22 m/s)" in out
+    assert "   3     3     5      1112.0       180.0          +0.0          30.0" in out  # the legs say the airspeed
