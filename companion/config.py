@@ -164,6 +164,9 @@ class TecsConfig:
     (a flight-path angle), throttle an energy rate over the throttle's energy-rate range (climb_max + sink_min)."""
 
     time_const_s: float = param(5.0, lo=1.0, hi=30.0, unit="s", doc="height error time constant (TECS_TIME_CONST)")
+    height_rate_ff: float = param(1.0, lo=0.0, hi=1.0, doc="share of the height target's own rate (a mission leg's "
+                                  "altitude ramp) fed forward into the climb-rate demand (PX4 FW_T_HRATE_FF); "
+                                  "0 leaves a ramp's lag of rate x time_const_s")
     speed_time_const_s: float = param(2.5, lo=0.5, hi=30.0, unit="s", doc="airspeed error time constant")
     speed_weight: float = param(1.0, lo=0.0, hi=2.0, doc="0 flies height with pitch, 2 airspeed with pitch "
                                 "(TECS_SPDWEIGHT)")

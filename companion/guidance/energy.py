@@ -5,8 +5,10 @@ Energies are per unit weight, in metres: potential ``h``, kinetic ``V^2 / (2 g)`
 of 1 m/s and an acceleration of ``g / V`` m/s^2 are the same energy rate. That makes the law scale-free: one
 configuration flies a 10 m/s and a 22 m/s aircraft.
 
-- Demands: climb rate ``(h_t - h) / time_const`` limited to [-sink_max, min(climb_rate, climb_max)], rate-limited by
-  ``vert_accel_max`` (no overshoot from a step); airspeed rate ``(V_t - V) / speed_time_const``, limited.
+- Demands: climb rate ``(h_t - h) / time_const + height_rate_ff * h_t_dot`` (the target's own rate fed forward:
+  a mission leg's altitude ramp is then flown without a lag) limited to [-sink_max, min(climb_rate, climb_max)],
+  rate-limited by ``vert_accel_max`` (no overshoot from a step); airspeed rate ``(V_t - V) / speed_time_const``,
+  limited.
 - Total energy rate ``h_dot + V V_dot / g`` -> throttle: ``trim + (dem + damping * err + integral) / range`` with the
   throttle's energy-rate range ``climb_max + sink_min`` (full throttle climbs at climb_max, idle sinks at sink_min,
   ArduPilot's STEdot_max / STEdot_min), plus the bank's induced drag ``(1/cos^2 phi - 1) * induced_drag_ratio * V``
@@ -82,9 +84,10 @@ class Tecs:
 
     def update(self, time_us: int, height_m: float, climb_mps: float, airspeed_mps: float | None,
                height_target_m: float, airspeed_target_mps: float, pitch_rad: float, roll_rad: float,
-               synthetic: bool = False) -> EnergyCommand:
+               synthetic: bool = False, height_target_rate_mps: float = 0.0) -> EnergyCommand:
         """One step. ``airspeed_mps`` None: no airspeed at all (height priority, see the module's notes); give a
-        synthetic one to fly on it."""
+        synthetic one to fly on it. ``height_target_rate_mps``: how fast the height target itself moves (a ramp
+        along a leg), ``height_rate_ff`` of it fed forward into the climb demand, within the same limits."""
         c = self.config
         dt = 0.0 if self._last_us is None else min(max((time_us - self._last_us) * 1e-6, 0.0), MAX_STEP_S)
         self._last_us = time_us
@@ -129,7 +132,8 @@ class Tecs:
 
         # demands
         climb_limit = min(c.climb_rate_mps, c.climb_max_mps)
-        climb = min(max((height_target_m - height_m) / c.time_const_s, -c.sink_max_mps), climb_limit)
+        climb = min(max((height_target_m - height_m) / c.time_const_s + c.height_rate_ff * height_target_rate_mps,
+                        -c.sink_max_mps), climb_limit)
         if self._climb_dem is None:
             self._climb_dem = min(max(climb_mps, -c.sink_max_mps), climb_limit)
         step = c.vert_accel_max_mps2 * dt

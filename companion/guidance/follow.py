@@ -21,8 +21,12 @@ items with NPFG (:mod:`companion.guidance.lateral`) and TECS (:mod:`companion.gu
 - Altitude: the item's (AMSL, or relative to the mission's home). On a leg the target is not a step: it ramps
   linearly from the altitude the leg starts at (the previous waypoint's; the aircraft's own when the leg starts where
   the aircraft is) to the waypoint's, by the fraction of the leg flown along track, as ArduPlane does
-  (``set_offset_altitude_location``; PX4 likewise). The ramp only moves the target: TECS' climb and sink limits
-  (``climb_max_mps``, ``sink_max_mps``) still bound what is demanded of a steep leg. Loiters hold the item's altitude.
+  (``set_offset_altitude_location``; PX4 likewise), except, as ArduPlane, a climb that starts less than
+  ``RAMP_MIN_HEIGHT_M`` above home (or with no home known... then it ramps): that one is a step, so the aircraft
+  climbs away from the ground at once (``setup_glide_slope``: "prevent situations where we try to slowly gain height
+  at low altitudes"). A descent always ramps. Its rate is fed forward to TECS (``[tecs] height_rate_ff``). The
+  ramp only moves the target: TECS' climb and sink limits (``climb_max_mps``, ``sink_max_mps``) still bound what is
+  demanded of a steep leg. Loiters hold the item's altitude.
 - Airspeed: the item's (a ``DO_CHANGE_SPEED`` before it in the mission, :mod:`companion.mavlink.mission_items`),
   else ``[guidance] airspeed_mps``; never outside ``airspeed_min_mps`` .. ``airspeed_max_mps`` (``companion mission
   check`` calls a mission that asks for more a problem). It is the TECS target from that item on, the final loiter
@@ -54,6 +58,7 @@ Vec2 = tuple[float, float]
 STALE_CURRENT_S = 5.0
 MAX_TURN_RAD = math.radians(120.0)
 MIN_SPEED_MPS = 3.0
+RAMP_MIN_HEIGHT_M = 20.0  # ArduPlane: a climb starting lower than this above home is a step, not a ramp
 MIN_LOITER_TURN_RADII = 1.25  # a loiter circle tighter than this many turn radii is flown at this radius
 LOITERS = (MissionCommand.LOITER_UNLIMITED, MissionCommand.LOITER_TURNS, MissionCommand.LOITER_TIME)
 
@@ -66,6 +71,7 @@ class _Target:
     alt_msl_m: float
     wp_ne_m: Vec2
     airspeed_mps: float
+    alt_rate_mps: float = 0.0  # how fast the altitude target moves (a leg's ramp, at the speed along the leg)
 
 
 class MissionGuidance:
@@ -88,6 +94,7 @@ class MissionGuidance:
         self.tecs.reset()
         self._leg_from: Vec2 | None = None  # None: from where the aircraft is at the next update
         self._leg_from_alt_m = 0.0  # the altitude the leg starts at (the ramp's start)
+        self._leg_ramp: bool | None = None  # whether this leg ramps (decided on its first update)
         self._loiter_since_us: int | None = None
         self._loiter_angle = 0.0
         self._loiter_last: float | None = None
@@ -131,11 +138,12 @@ class MissionGuidance:
             return self._level(nav)
         self._frame(nav.origin)
         if self._leg_from is None:
-            self._leg_from, self._leg_from_alt_m = pos, nav.alt_msl_m
+            self._leg_from, self._leg_from_alt_m, self._leg_ramp = pos, nav.alt_msl_m, None
         target, diag = self._target(nav, pos, v_lat)
         lat = self.npfg.update(target.path, pos, vel, nav.yaw_rad, v_lat, nav.wind_ne_mps)
         en = self.tecs.update(nav.time_us, nav.alt_msl_m, -nav.vel_ned_mps[2], tas, target.alt_msl_m,
-                              target.airspeed_mps, nav.pitch_rad, nav.roll_rad, synthetic=synthetic)
+                              target.airspeed_mps, nav.pitch_rad, nav.roll_rad, synthetic=synthetic,
+                              height_target_rate_mps=target.alt_rate_mps)
         sp = AttitudeSetpoint(nav.time_us, lat.bank_rad, en.pitch_rad, lat.heading_ref_rad, en.throttle)
         point = lat.point
         diag.update({
@@ -252,7 +260,16 @@ class MissionGuidance:
             else:
                 self._leave(wp, nav.time_us)
             return self._target(nav, pos, speed)
-        return _Target(line, ramp_alt_m(self._leg_from_alt_m, alt, along, leg), wp, airspeed), diag
+        if self._leg_ramp is None:
+            self._leg_ramp = ramps(self._leg_from_alt_m, alt, nav.alt_msl_m, None if m.home is None
+                                   else m.home.alt_msl_m)
+        if not self._leg_ramp:
+            return _Target(line, alt, wp, airspeed), diag
+        rate = 0.0
+        if leg >= 1.0 and 0.0 < along < leg:
+            t = line.tangent()
+            rate = (alt - self._leg_from_alt_m) / leg * (nav.vel_ned_mps[0] * t[0] + nav.vel_ned_mps[1] * t[1])
+        return _Target(line, ramp_alt_m(self._leg_from_alt_m, alt, along, leg), wp, airspeed, rate), diag
 
     def _airspeed_mps(self, item: MissionItem) -> float:
         """The item's airspeed (else the configured one), within the configured limits."""
@@ -272,6 +289,7 @@ class MissionGuidance:
                                 else self._alt(left))
         self._advance(time_us)
         self._leg_from = leg_from
+        self._leg_ramp = None
 
     def _loiter_radius_m(self, radius_m: float | None) -> float:
         """The item's radius (else the default), at least 1.25 turn radii at the target airspeed and bank limit."""
@@ -327,6 +345,13 @@ class MissionGuidance:
         t = self.tecs.config
         return GuidanceOutput(AttitudeSetpoint(nav.time_us, 0.0, 0.0, nav.yaw_rad, t.throttle_trim),
                               {"not_ready": 1.0})
+
+
+def ramps(from_alt_m: float, to_alt_m: float, alt_msl_m: float, home_alt_msl_m: float | None) -> bool:
+    """Whether a leg's altitude target ramps (ArduPlane's rule): a descent does, and a climb does when the aircraft is
+    more than ``RAMP_MIN_HEIGHT_M`` above home as the leg starts (or home is not known)."""
+    return (to_alt_m <= from_alt_m or home_alt_msl_m is None
+            or alt_msl_m - home_alt_msl_m > RAMP_MIN_HEIGHT_M)
 
 
 def ramp_alt_m(from_alt_m: float, to_alt_m: float, along_m: float, leg_m: float) -> float:

@@ -10,6 +10,13 @@ bank = atan(a / g); a waypoint is reached inside its acceptance radius or once p
 TIME circle their point; NAV_RETURN_TO_LAUNCH and the end of the mission switch to RTL on ArduPlane, PX4 holds round
 the last point; ``loop`` starts the mission again) and RTL (home, then a loiter round it at the altitude RTL was
 entered at).
+
+Height and speed on a mission, as ArduPlane does: the altitude target ramps linearly along a leg from the previous
+waypoint's altitude (the aircraft's own on a leg that starts where it is) to the next one's by the share of the leg
+flown (``set_offset_altitude_location``), unless it climbs from less than 20 m above home (then a step:
+``setup_glide_slope``; the rule is :func:`companion.guidance.follow.ramps`, the companion's too); a
+``DO_CHANGE_SPEED`` with speed type 0 (airspeed) and a speed > 0 sets the airspeed held from the next item on, -2 the cruise airspeed again (other types and values change nothing); it lasts
+until the next change or a mode change (MAVLink: "persists until it is overridden or there is a mode change").
 """
 
 from __future__ import annotations
@@ -21,12 +28,15 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from companion.geo import wrap_pi
+from companion.guidance.follow import ramps
 from sitl.atmosphere import G0_MPS2
 from sitl.fc.mission import MissionItem, MissionProtocol
 from sitl.fc.profile import FcProfile
 from sitl.plant import Truth
 
 AUTO_MODES = frozenset({"AUTO", "AUTO.MISSION"})
+POSITIONED = frozenset({mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_UNLIM,
+                        mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_CMD_NAV_LOITER_TIME})
 RTL_MODES = frozenset({"RTL", "AUTO.RTL"})
 
 
@@ -127,6 +137,9 @@ class MissionNavigator:
         self._swept_rad = 0.0
         self._last_bearing: float | None = None
         self._rtl_alt_m: float | None = None
+        self._leg_start_alt_m = 0.0
+        self._leg_ramp = False
+        self._speed_mps: float | None = None  # DO_CHANGE_SPEED's; None: the cruise airspeed
         self._hold: tuple[float, float, float] | None = None  # PX4 at the end: round the last point
         self.reached: list[tuple[float, int]] = []  # (time, seq) of every item done
 
@@ -137,6 +150,8 @@ class MissionNavigator:
 
     def step(self, mode: str, truth: Truth, t: float) -> NavCommand | None:
         """The command in AUTO or RTL; None in any other mode."""
+        if mode not in AUTO_MODES:
+            self._speed_mps = None  # a mode change ends a speed change
         if mode not in RTL_MODES:
             self._rtl_alt_m = None
         if mode in RTL_MODES:
@@ -152,17 +167,28 @@ class MissionNavigator:
         if not self.mission.mission_items or not 0 <= seq < len(items):
             return self._rtl(truth) if self.p.autopilot_type == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else None
         if seq != self._leg_seq:  # a new item: the leg starts where the last one ended (or here)
-            prev = items[seq - 1] if seq - 1 >= self.mission.offset else None
-            self._leg_start = (self.to_ne(prev.lat_deg, prev.lon_deg) if prev is not None and self._leg_seq >= 0
-                               else (truth.north_m, truth.east_m))
+            prev = next((items[k] for k in range(seq - 1, self.mission.offset - 1, -1)
+                         if items[k].command in POSITIONED), None)  # the last navigation item before it
+            if prev is not None and self._leg_seq >= 0:
+                self._leg_start, self._leg_start_alt_m = self.to_ne(prev.lat_deg, prev.lon_deg), self._alt(prev)
+            else:
+                self._leg_start, self._leg_start_alt_m = (truth.north_m, truth.east_m), truth.alt_msl_m
+            self._leg_ramp = ramps(self._leg_start_alt_m, self._alt(items[seq]), truth.alt_msl_m, self.mission.home.z)
             self._leg_seq = seq
             self._loiter_since_s = None
             self._swept_rad = 0.0
             self._last_bearing = None
         it = items[seq]
+        cmd = it.command
+        if cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:  # not a place to fly to: done at once, then the next item
+            kind, speed = it.params[0], it.params[1]
+            if kind == mavlink.SPEED_TYPE_AIRSPEED and (speed > 0 or speed == -2):
+                self._speed_mps = speed if speed > 0 else None
+            self._done(t, seq)
+            if self.mission.advance():
+                return self.step(mode, truth, t)
         target = self.to_ne(it.lat_deg, it.lon_deg)
         alt = self._alt(it)
-        cmd = it.command
         if cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self._done(t, seq)
             rtl = next((m for m in RTL_MODES if m in self.p.modes), None)
@@ -177,7 +203,10 @@ class MissionNavigator:
                 return self._next(truth, t, seq, target, alt)
             vel = (truth.vel_ned_mps[0], truth.vel_ned_mps[1])
             roll = l1_roll(pos, vel, self._leg_start, target, self.tuning.period_s, self.tuning.damping)
-            return NavCommand(roll, alt, self.p.cruise_airspeed_mps)
+            length = math.hypot(ln, le)
+            share = 1.0 if length < 1.0 or not self._leg_ramp else min(max(
+                (ln * (pos[0] - self._leg_start[0]) + le * (pos[1] - self._leg_start[1])) / length**2, 0.0), 1.0)
+            return NavCommand(roll, self._leg_start_alt_m + (alt - self._leg_start_alt_m) * share, self._airspeed())
         if cmd in (mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_CMD_NAV_LOITER_TIME):
             radius_param = it.params[2]  # param3 of all three: the radius, < 0 counter-clockwise
             radius = abs(radius_param) or self.p.nav.loiter_radius_m
@@ -198,6 +227,9 @@ class MissionNavigator:
         self._done(t, seq)  # a command the emulator does not fly (DO_*, take-off, land): passed over
         return self._next(truth, t, seq, target, alt, already=True)
 
+    def _airspeed(self) -> float:
+        return self._speed_mps if self._speed_mps is not None else self.p.cruise_airspeed_mps
+
     def _done(self, t: float, seq: int) -> None:
         self.reached.append((t, seq))
 
@@ -206,10 +238,10 @@ class MissionNavigator:
         if not already:
             self._done(t, seq)
         if self.mission.advance():
-            return NavCommand(0.0, alt, self.p.cruise_airspeed_mps)
+            return NavCommand(0.0, alt, self._airspeed())
         if self.loop:
             self.mission.set_current(self.mission.offset)
-            return NavCommand(0.0, alt, self.p.cruise_airspeed_mps)
+            return NavCommand(0.0, alt, self._airspeed())
         if self.p.autopilot_type == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:  # ArduPlane: mission end -> RTL
             rtl = next((m for m in RTL_MODES if m in self.p.modes), None)
             return NavCommand(0.0, truth.alt_msl_m, self.p.cruise_airspeed_mps, rtl)
@@ -219,7 +251,7 @@ class MissionNavigator:
     def _orbit(self, truth: Truth, center: tuple[float, float], radius: float, clockwise: bool,
                alt: float) -> NavCommand:
         roll = orbit_roll(truth, center, radius, self.p.nav.course_gain, clockwise)
-        return NavCommand(roll, alt, self.p.cruise_airspeed_mps)
+        return NavCommand(roll, alt, self._airspeed())
 
     def _rtl(self, truth: Truth) -> NavCommand:
         if self._rtl_alt_m is None:

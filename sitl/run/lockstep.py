@@ -280,7 +280,8 @@ class Runner:
         if accept is None:
             accept = next(server.params.get(n) for n in ("WP_RADIUS", "NAV_ACC_RAD") if n in server.params)
         legs = legs_from_items(items, self.sim.frame, server.mission.home.z, accept, server.p.nav.loiter_radius_m)
-        return MissionTracker(legs, self.sc.hold_airspeed_mps, loop=self.sc.mission.loop)
+        return MissionTracker(legs, self.sc.hold_airspeed_mps, loop=self.sc.mission.loop,
+                              home_alt_msl_m=server.mission.home.z)
 
     def _record(self, t: float) -> None:
         s = self.sim.truth

@@ -12,7 +12,11 @@ current), so it judges both the same way:
 - **capture**: cross-track within ``CAPTURE_XTRACK_M`` and ground course within ``CAPTURE_COURSE_DEG`` of the leg's
   bearing, both for ``CAPTURE_S`` without a break. From capture to the point where the remaining along-track
   distance falls below the acceptance radius (where a turn may begin), every loop is a sample of cross-track,
-  altitude error (to the waypoint's altitude) and airspeed error (calibrated, to the target airspeed);
+  altitude error and airspeed error (calibrated). The altitude target is the one ArduPlane and the companion fly:
+  linear along the leg from the previous waypoint's altitude (the first leg: the aircraft's at the first sample) to
+  the waypoint's, by the share of the leg flown, except a climb begun less than 20 m above home, a step (ArduPlane's
+  rule, :func:`companion.guidance.follow.ramps`); the airspeed target is the one a ``DO_CHANGE_SPEED`` (speed type 0,
+  speed > 0; -2 back) before the item set, else the scenario's;
 - a **loiter** (NAV_LOITER_UNLIM / TURNS / TIME) is captured when the radius error (distance to the centre minus the
   radius) stays within ``CAPTURE_XTRACK_M`` for ``CAPTURE_S``; then it samples the radius error, altitude and
   airspeed. It is reached when captured, and left when the aircraft is farther than the acceptance radius off the
@@ -34,6 +38,7 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from companion.geo import LocalFrame, wrap_pi
+from companion.guidance.follow import ramps
 from sitl.plant import Truth
 
 CAPTURE_XTRACK_M = 5.0
@@ -56,22 +61,29 @@ class Leg:
     radius_m: float | None = None
     clockwise: bool = True
     command: int = mavlink.MAV_CMD_NAV_WAYPOINT
+    airspeed_mps: float | None = None  # set by a DO_CHANGE_SPEED before the item (None: the scenario's)
 
 
 def legs_from_items(items: list[Any], frame: LocalFrame, home_alt_msl_m: float, accept_m: float,
                     loiter_radius_m: float) -> list[Leg]:
-    """The flyable items (sitl.fc.mission.MissionItem, home excluded) as legs; other commands are passed over."""
+    """The flyable items (sitl.fc.mission.MissionItem, home excluded) as legs; other commands are passed over
+    (a DO_CHANGE_SPEED sets the airspeed of the legs after it)."""
     out = []
+    speed: float | None = None
     for seq, it in enumerate(items):
+        if it.command == mavlink.MAV_CMD_DO_CHANGE_SPEED and it.params[0] == mavlink.SPEED_TYPE_AIRSPEED:
+            if it.params[1] > 0 or it.params[1] == -2:
+                speed = it.params[1] if it.params[1] > 0 else None
+            continue
         if it.command != mavlink.MAV_CMD_NAV_WAYPOINT and it.command not in LOITERS:
             continue
         n, e, _ = frame.to_ned(it.lat_deg, it.lon_deg, frame.alt_m)
         alt = home_alt_msl_m + it.z if it.frame in RELATIVE else it.z
         if it.command == mavlink.MAV_CMD_NAV_WAYPOINT:
-            out.append(Leg(seq, (n, e), alt, it.params[1] if it.params[1] > 0 else accept_m))
+            out.append(Leg(seq, (n, e), alt, it.params[1] if it.params[1] > 0 else accept_m, airspeed_mps=speed))
         else:
             r = it.params[2]
-            out.append(Leg(seq, (n, e), alt, accept_m, abs(r) or loiter_radius_m, r >= 0.0, it.command))
+            out.append(Leg(seq, (n, e), alt, accept_m, abs(r) or loiter_radius_m, r >= 0.0, it.command, speed))
     return out
 
 
@@ -100,6 +112,9 @@ class MissionTracker:
     loop: bool = False
     idx: int = 0
     leg_from: tuple[float, float] | None = None
+    leg_from_alt_m: float = 0.0  # the altitude the leg starts at (the ramp's start)
+    home_alt_msl_m: float | None = None  # for the ramp's rule
+    leg_ramp: bool | None = None  # whether this leg's altitude target ramps (decided on its first sample)
     captured: bool = False
     ending: bool = False
     capture_since_s: float | None = None
@@ -151,6 +166,8 @@ class MissionTracker:
             self.done = True
             return
         self.leg_from = leg.ne_m
+        self.leg_from_alt_m = leg.alt_msl_m
+        self.leg_ramp = None
         self.idx = nxt
         self.captured = self.ending = False
         self.capture_since_s = self.next_since_s = self.entered_s = self.loiter_captured_s = None
@@ -178,12 +195,15 @@ class MissionTracker:
         if self.done:
             return
         if self.leg_from is None:
-            self.leg_from = pos
+            self.leg_from, self.leg_from_alt_m = pos, s.alt_msl_m
         leg = self.legs[self.idx]
         if leg.radius_m is None:
             self._straight(t, s, pos, course, leg, in_window)
         else:
             self._loiter(t, s, pos, leg, in_window)
+
+    def _airspeed_target(self, leg: Leg) -> float:
+        return leg.airspeed_mps if leg.airspeed_mps is not None else self.airspeed_target_mps
 
     def _course_ok(self, course: float, bearing: float) -> bool:
         return abs(math.degrees(wrap_pi(course - bearing))) < CAPTURE_COURSE_DEG
@@ -194,6 +214,8 @@ class MissionTracker:
         along, xt, length, bearing = self._line(self.leg_from, leg.ne_m, pos)
         if self.entered_s is None:
             self.entered_s, self.entered_along_m = t, along
+        if self.leg_ramp is None:
+            self.leg_ramp = ramps(self.leg_from_alt_m, leg.alt_msl_m, s.alt_msl_m, self.home_alt_msl_m)
         if math.dist(pos, leg.ne_m) <= leg.accept_m or (along >= length and abs(xt) <= leg.accept_m):
             self._advance(t, pos, reached=True)
             return
@@ -212,9 +234,10 @@ class MissionTracker:
         if self.captured and length - along < leg.accept_m:
             self.ending = True
         if self.captured and not self.ending and in_window:
+            share = 1.0 if length < 1.0 or not self.leg_ramp else min(max(along / length, 0.0), 1.0)
             self.xtrack.add(xt)
-            self.alt_err.add(s.alt_msl_m - leg.alt_msl_m)
-            self.airspeed_err.add(s.airspeed_cas_mps - self.airspeed_target_mps)
+            self.alt_err.add(s.alt_msl_m - (self.leg_from_alt_m + (leg.alt_msl_m - self.leg_from_alt_m) * share))
+            self.airspeed_err.add(s.airspeed_cas_mps - self._airspeed_target(leg))
 
     def _missed_to_next(self, t: float, pos: tuple[float, float], course: float, leg: Leg) -> bool:
         nxt = self._next_index()
@@ -245,7 +268,7 @@ class MissionTracker:
             else:
                 self.capture_since_s = None
             return
-        sample = (err, s.alt_msl_m - leg.alt_msl_m, s.airspeed_cas_mps - self.airspeed_target_mps)
+        sample = (err, s.alt_msl_m - leg.alt_msl_m, s.airspeed_cas_mps - self._airspeed_target(leg))
         if abs(err) < CAPTURE_XTRACK_M:
             self.loiter_exit = pos
             self._flush_loiter()

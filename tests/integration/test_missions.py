@@ -96,3 +96,36 @@ def test_a_daemon_killed_mid_leg_hands_the_aircraft_back(name: str, timeout_s: f
     assert m["daemon_killed_at_s"] == pytest.approx(20.0, abs=0.05)
     assert m["guidance"]["fallback_s"] == pytest.approx(timeout_s + 0.03, abs=0.05)
     assert m["sim_time_s"] == pytest.approx(40.0)
+
+
+def _truth(run_dir: Path) -> list[dict[str, float]]:
+    import csv
+
+    with open(run_dir / "truth.csv", newline="", encoding="utf-8") as f:
+        return [{k: float(v) for k, v in row.items() if k != "mode"} for row in csv.DictReader(f)]
+
+
+def _east_leg(rows: list[dict[str, float]]) -> list[dict[str, float]]:
+    """The middle of the 300 m south leg (north 500 -> 200 m, 250 m east) at 734 m and 14 m/s."""
+    return [r for r in rows if r["east_m"] > 200.0 and 260.0 < r["north_m"] < 440.0]
+
+
+def test_speed_and_height_from_the_mission(tmp_path: Path) -> None:
+    # GIVEN a mission with a DO_CHANGE_SPEED to 14 m/s before a leg climbing 20 m (from 30 m above home: a ramp), and
+    # one back to the default (12 m/s) before the leg descending again; WHEN the companion flies it THEN its [pass] holds, judged against the ramped
+    # altitude and each leg's airspeed
+    g = fly("mission-speed-alt", tmp_path / "companion", in_process=True)["guidance"]
+    assert g["waypoints_reached"] == 5 and g["waypoints_missed"] == 0
+    # AND the aircraft flew the fast leg at 14 m/s and 734 m, the last leg back down to 714 m at 12 m/s
+    rows = _truth(tmp_path / "companion")
+    fast = _east_leg(rows)
+    assert fast and sum(r["airspeed_mps"] for r in fast) / len(fast) == pytest.approx(14.0, abs=0.5)
+    assert sum(r["alt_m"] for r in fast) / len(fast) == pytest.approx(734.0, abs=2.0)
+    assert rows[-1]["alt_m"] == pytest.approx(714.0, abs=2.0)
+    # AND the emulated ArduPlane's own AUTO (the --autopilot-only baseline) flies the same speed and height
+    sc = load_scenario(SCENARIOS / "mission-speed-alt.toml")
+    sc = dataclasses.replace(sc, companion=dataclasses.replace(sc.companion, engage=False), thresholds={})
+    Runner(sc, tmp_path / "autopilot", in_process=True, truth_mcap=False).run()
+    fast = _east_leg(_truth(tmp_path / "autopilot"))
+    assert fast and sum(r["airspeed_mps"] for r in fast) / len(fast) == pytest.approx(14.0, abs=1.0)
+    assert sum(r["alt_m"] for r in fast) / len(fast) == pytest.approx(734.0, abs=3.0)
