@@ -112,8 +112,8 @@ def _east_leg(rows: list[dict[str, float]]) -> list[dict[str, float]]:
 
 def test_speed_and_height_from_the_mission(tmp_path: Path) -> None:
     # GIVEN a mission with a DO_CHANGE_SPEED to 14 m/s before a leg climbing 20 m (from 30 m above home: a ramp), and
-    # one back to the default (12 m/s) before the leg descending again; WHEN the companion flies it THEN its [pass] holds, judged against the ramped
-    # altitude and each leg's airspeed
+    # one back to the default (12 m/s) before the leg descending again; WHEN the companion flies it THEN its [pass]
+    # holds, judged against the ramped altitude and each leg's airspeed
     g = fly("mission-speed-alt", tmp_path / "companion", in_process=True)["guidance"]
     assert g["waypoints_reached"] == 5 and g["waypoints_missed"] == 0
     # AND the aircraft flew the fast leg at 14 m/s and 734 m, the last leg back down to 714 m at 12 m/s
