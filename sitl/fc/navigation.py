@@ -16,7 +16,8 @@ waypoint's altitude (the aircraft's own on a leg that starts where it is) to the
 flown (``set_offset_altitude_location``), unless it climbs from less than 20 m above home (then a step:
 ``setup_glide_slope``; the rule is :func:`companion.guidance.follow.ramps`, the companion's too); a
 ``DO_CHANGE_SPEED`` with speed type 0 (airspeed) and a speed > 0 sets the airspeed held from the next item on, -2
-the cruise airspeed again (other types and values change nothing); it lasts until the next change or a mode change (MAVLink: "persists until it is overridden or there is a mode change").
+the cruise airspeed again (other types and values change nothing); it lasts until the next change or a mode change
+(MAVLink: "persists until it is overridden or there is a mode change").
 """
 
 from __future__ import annotations
