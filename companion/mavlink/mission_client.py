@@ -5,8 +5,10 @@ for each item -> MISSION_ITEM_INT (ArduPlane answers MISSION_REQUEST_INT too; a 
 MISSION_ACK. A request unanswered for ``timeout_s`` is sent again, at most ``retries`` times; then the download is
 abandoned and tried again from the list after ``retry_after_s``. It starts on every (re)connection and reboot
 (:meth:`MissionClient.restart`) and again when the flight controller reports a changed mission: MISSION_CURRENT's
-``total`` or ``mission_id`` moves, it acknowledges an upload or a clear by someone else (MISSION_ACK accepted, to a
-ground station), or it pushes a MISSION_COUNT to us.
+``total`` or ``mission_id`` moves (the id, in MAVLink 2's extension fields, is how a re-upload with the same
+item count is noticed: ArduPilot and PX4 send the MISSION_ACK to the uploader only; an id that moves restarts a
+download under way; a flight controller that sends no id (0 throughout) leaves the count only), it acknowledges
+an upload or a clear by someone else (MISSION_ACK accepted, to a ground station), or it pushes a MISSION_COUNT to us.
 
 Samples: each finished download becomes a :class:`~companion.types.MissionUpdate` (the mission, or None when it is
 empty or refused: the reasons are in :attr:`MissionClient.errors`), emitted only when it differs from the last one;
@@ -254,10 +256,12 @@ class MissionClient:
             self._pending.append(MissionCurrent(0, seq))
         total = int(getattr(msg, "total", 0) or 0)
         mission_id = int(getattr(msg, "mission_id", 0) or 0)
-        changed = ((self._fc_total is not None and total and total != self._fc_total)
-                   or (self._fc_mission_id is not None and mission_id != self._fc_mission_id))
+        count_moved = self._fc_total is not None and total and total != self._fc_total
+        id_moved = self._fc_mission_id is not None and mission_id != self._fc_mission_id
         self._fc_mission_id = mission_id
-        if changed and self.phase is Phase.IDLE:
+        if id_moved or (count_moved and self.phase is Phase.IDLE):
+            # a new id: another plan, whatever its count and whatever we are doing (a download under way may be
+            # fetching the list being replaced: it starts again)
             log.info("the flight controller reports a changed mission (%d items, id %d): downloading it",
                      total, mission_id)
             self._fc_total = total

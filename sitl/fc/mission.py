@@ -10,6 +10,9 @@
 - MISSION_CLEAR_ALL, MISSION_SET_CURRENT (and MAV_CMD_DO_SET_MISSION_CURRENT through the server);
 - partial lists (MISSION_WRITE_PARTIAL_LIST, MISSION_REQUEST_PARTIAL_LIST) and the fence and rally types are
   refused with MISSION_ACK MAV_MISSION_UNSUPPORTED;
+- MISSION_CURRENT carries ``mission_id``, a CRC32 of the stored mission's items (0 when there is none), as PX4
+  fills it (its own CRC32 of the plan) and ArduPilot 4.5+ does: a ground station's upload that keeps the item count
+  still changes it. Only the mission: ``fence_id`` and ``rally_points_id`` stay 0 (no fence or rally points here);
 - ArduPlane's item 0 is home: it is always there, a download returns the home position in it, and an uploaded item 0
   is replaced by home (as AP_Mission does); its current item starts at 1. PX4's list holds the mission only.
 
@@ -18,12 +21,15 @@ A :class:`MissionProtocol` is pure: it is handed each message and the time, and 
 
 from __future__ import annotations
 
+import struct
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+import companion.mavlink.dialect  # noqa: F401 - MISSION_CURRENT with its mission_id
 from companion.mavlink.mission_items import WireItem, item_from_message
 
 MissionItem = WireItem  # one stored item, as MISSION_ITEM_INT carries it (the companion's type: one definition)
@@ -209,7 +215,17 @@ class MissionProtocol:
         self.current_changed = False
         total = len(self.items)
         state = (mavlink.MISSION_STATE_NO_MISSION if not self._items else mavlink.MISSION_STATE_ACTIVE)
-        return mavlink.MAVLink_mission_current_message(self.current, total, state, 0)
+        return mavlink.MAVLink_mission_current_message(self.current, total, state, 0, self.mission_id())
+
+    def mission_id(self) -> int:
+        """A CRC32 of the mission's items (home excluded; 0: no mission)."""
+        if not self._items:
+            return 0
+        crc = 0
+        for it in self._items:
+            crc = zlib.crc32(struct.pack("<HB4fiifB", it.command, it.frame, *it.params, it.x, it.y, it.z,
+                                         it.autocontinue), crc)
+        return crc or 1
 
 
 def with_position(item: MissionItem, lat_deg: float, lon_deg: float, alt_m: float) -> MissionItem:

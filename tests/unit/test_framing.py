@@ -156,3 +156,18 @@ def test_every_valid_frame_is_recovered_in_order_from_noise(
     assert balanced(f)
     assert f.buffered == (0 if items[-1][3] < 0 else f.buffered) < 280  # 280 = the longest MAVLink 2 frame
     assert f.frame_bytes == len(expected) * len(att(0)) and f.frames == len(expected)
+
+
+def test_a_mission_current_with_its_mission_id_extension_is_framed_and_decoded() -> None:
+    # GIVEN MISSION_CURRENT as ArduPilot 4.5+ / PX4 send it: 18 payload bytes (seq, total, state, mode, then the
+    # uint32 extensions mission_id, fence_id, rally_points_id), built by hand from the MAVLink definition
+    payload = struct.pack("<HHBBIII", 2, 5, 3, 0, 0x12345678, 9, 0).rstrip(b"\0")  # MAVLink 2 trims trailing zeros
+    header = bytes([0xFD, len(payload), 0, 0, 7, 1, 1, 42, 0, 0])  # msg id 42
+    crc = crc16(header[1:] + payload + bytes([28]))  # MISSION_CURRENT's CRC extra
+    frame = header + payload + struct.pack("<H", crc)
+    # WHEN framed THEN it is one valid frame with every field
+    f = Framer(new_codec(255, 190))
+    msgs = f.feed(frame)
+    assert len(msgs) == 1 and msgs[0].get_type() == "MISSION_CURRENT"
+    m = msgs[0]
+    assert (m.seq, m.total, m.mission_state, m.mission_id, m.fence_id, m.rally_points_id) == (2, 5, 3, 0x12345678, 9, 0)

@@ -138,6 +138,55 @@ def test_downloads_again_after_a_ground_station_uploads_another_mission(profile:
     assert f.service.missions.downloads == 2
 
 
+@pytest.mark.parametrize("profile", ["arduplane", "px4"])
+def test_a_reupload_with_the_same_item_count_is_noticed_by_its_mission_id(profile: str) -> None:
+    # GIVEN the companion flying a downloaded 4-item mission
+    sink = Capture()
+    sim0 = Simulation(load_scenario(SCENARIOS[profile]))
+    lat, lon = sim0.server.frame.lat_deg, sim0.server.frame.lon_deg
+    f = flight(profile, square(lat, lon, 4), sink)
+    f.fly(3.0)
+    assert f.service.missions.downloads == 1
+    first_id = f.sim.server.mission.mission_id()
+    # WHEN a ground station uploads another mission of 4 items (its MISSION_ACK goes to the ground station only)
+    new = square(lat + 0.001, lon, 4)
+    upload(f, ([waypoint(lat, lon, 0.0)] if profile == "arduplane" else []) + new)
+    assert f.sim.server.mission.mission_id() != first_id
+    f.fly(3.0)
+    # THEN MISSION_CURRENT's mission_id moved though its total did not, and the new mission was downloaded
+    updates = sink.of(MissionUpdate)
+    assert len(updates) == 2 and f.service.missions.downloads == 2
+    mission = updates[1].mission
+    assert mission is not None and len(mission.items) == 4
+    assert mission.items[0].lat_deg == pytest.approx(new[0].x / 1e7, abs=1e-9)
+
+
+def test_a_mission_id_that_moves_during_a_download_starts_it_again() -> None:
+    # GIVEN a download under way (the list asked for) and a MISSION_CURRENT with id 7 seen
+    sent: list[Any] = []
+    c = MissionClient(sent.append, system_id=1, component_id=191, home_in_list=False)
+    fc = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def hear(msg: Any, t: float) -> None:
+        for m in fc.parse_buffer(msg.pack(fc)) or []:
+            c.on_message(m, t)
+
+    c.restart((1, 1), 0.0)
+    c.tick(0, 0.0)
+    hear(mavlink.MAVLink_mission_current_message(0, 3, 3, 0, 7), 0.1)
+    hear(mavlink.MAVLink_mission_count_message(1, 191, 3), 0.2)
+    assert c.phase is Phase.ITEMS
+    # WHEN the id moves (another plan of the same count)
+    hear(mavlink.MAVLink_mission_current_message(0, 3, 3, 0, 8), 0.3)
+    # THEN the download starts again from the list; the same id again changes nothing
+    assert c.phase is Phase.WANT_LIST
+    sent.clear()
+    c.tick(0, 0.3)
+    assert [m.get_type() for m in sent] == ["MISSION_REQUEST_LIST"]
+    hear(mavlink.MAVLink_mission_current_message(0, 3, 3, 0, 8), 0.4)
+    assert c.phase is Phase.LISTING
+
+
 def test_an_accepted_upload_acknowledged_to_a_ground_station_starts_a_download() -> None:
     sent: list[Any] = []
     c = MissionClient(sent.append, system_id=1, component_id=191, home_in_list=True)
