@@ -11,7 +11,11 @@ into its segments, on the one clock both processes share (CLOCK_MONOTONIC):
 For the slowest 1% it lists what ran in between: garbage collections in either process (generation, duration) and
 the daemon's recorder thread draining its queue. Diagnostic only (numbers on this machine under its load).
 
-Usage: python scripts/latency_tail.py [SCENARIO.toml] [--out DIR] [--runs N] [--env NAME=VALUE ...]
+A/B knobs for the daemon (``--env``): ``PROBE_GC_FREEZE=1`` collects and freezes the heap before the loop starts
+(``gc.freeze()``); ``PROBE_RECORDER_NICE=N`` runs the recorder's writer thread at nice N (Linux threads have their
+own). Alternate runs and compare medians: on a shared machine one run says little.
+
+Usage: python scripts/latency_tail.py [SCENARIO.toml] [--out DIR] [--show N] [--env NAME=VALUE ...]
 """
 
 from __future__ import annotations
@@ -61,8 +65,6 @@ def drain(self):
         events["drain"].append((t0, time.monotonic(), n))
 recorder.Recorder._drain = drain
 import os
-if os.environ.get("PROBE_NO_IDLE_POINTS") and hasattr(recorder.Recorder, "loop_idle"):  # A/B: without them
-    recorder.Recorder.loop_idle = recorder.Recorder.loop_busy = lambda self: None
 if os.environ.get("PROBE_RECORDER_NICE"):
     import threading
     _rr = recorder.Recorder._run
