@@ -142,3 +142,44 @@ def test_progress_into_a_strong_wind_is_the_along_track_ground_speed() -> None:
         t += DT
     tracker.finish(t, truth(t, 2.4 * t, 0.0, 2.4, 0.0))
     assert tracker.result()["progress_min_mps"] == pytest.approx(2.4, rel=1e-3)
+
+
+
+def _climb_and_speed_flight(home_alt_msl_m: float) -> dict[str, float | int | None]:
+    """300 m north at 100 m and 12 m/s, then 200 m east at 15 m/s climbing to 120 m along the straight line (the
+    ramp), judged against legs whose second item follows a DO_CHANGE_SPEED to 15 m/s."""
+    legs = [Leg(0, (300.0, 0.0), ALT, 10.0), Leg(1, (300.0, 200.0), ALT + 20.0, 10.0, airspeed_mps=15.0)]
+    tracker = MissionTracker(legs, airspeed_target_mps=12.0, home_alt_msl_m=home_alt_msl_m)
+    t = fly_polyline(tracker, [(0.0, 0.0), (300.0, 0.0)], 12.0, 0.0)
+    e = 0.0
+    while e <= 200.0:
+        tracker.sample(t, truth(t, 300.0, e, 0.0, 15.0, alt=ALT + 20.0 * e / 200.0, tas=15.0), True)
+        e += 15.0 * DT
+        t += DT
+    tracker.finish(t, truth(t, 300.0, 200.0, 0.0, 15.0, alt=ALT + 20.0))
+    return tracker.result()
+
+
+def test_a_climb_begun_high_enough_is_judged_against_the_ramp_and_each_leg_against_its_airspeed() -> None:
+    # GIVEN home 40 m below the mission WHEN the aircraft flies the ramp THEN no altitude error, and the fast leg is
+    # judged against 15 m/s (the residue: calibrated against true airspeed at 100 m, 0.5%)
+    r = _climb_and_speed_flight(home_alt_msl_m=ALT - 40.0)
+    assert r["alt_err_rms_m"] == pytest.approx(0.0, abs=1e-6)
+    assert r["airspeed_err_rms_mps"] is not None and r["airspeed_err_rms_mps"] < 0.1
+    # GIVEN home 10 m below instead: the climb is ArduPlane's step, the same flight is 20 m low at the leg's start
+    r = _climb_and_speed_flight(home_alt_msl_m=ALT - 10.0)
+    assert r["alt_err_max_m"] is not None and r["alt_err_max_m"] > 15.0
+
+
+def test_legs_take_the_airspeed_of_the_do_change_speed_before_them() -> None:
+    from companion.geo import LocalFrame
+    from sitl.fc.mission import MissionItem, waypoint
+    from sitl.run.mission_metrics import legs_from_items
+
+    def speed(kind: float, v: float) -> MissionItem:
+        return MissionItem(mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_MISSION, (kind, v, -1.0, 0.0))
+
+    wp = waypoint(-35.0, 149.001, ALT, mavlink.MAV_FRAME_GLOBAL)
+    items = [wp, speed(0, 15.0), wp, speed(1, 20.0), wp, speed(0, -1.0), wp, speed(0, -2.0), wp]
+    legs = legs_from_items(items, LocalFrame(-35.0, 149.0, 0.0), 0.0, 10.0, 60.0)
+    assert [(leg.seq, leg.airspeed_mps) for leg in legs] == [(0, None), (2, 15.0), (4, 15.0), (6, 15.0), (8, None)]
