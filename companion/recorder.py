@@ -5,6 +5,16 @@ length check and an append; when the queue is full the record is dropped and cou
 every ``POLL_S``, turns samples and step results into records of our layout (:mod:`companion.logs.layout`) and
 writes them through the ``mcap`` package's writer.
 
+Idle points: the writer thread's serialisation holds the GIL, so the loop tells it when it is idle
+(:meth:`loop_idle`, before it waits for input) and busy (:meth:`loop_busy`, as soon as input arrives). The writer
+works while the loop is idle and, between two records, stops and waits while it is busy; it never defers longer than
+``MAX_DEFER_S`` at a time (then it writes ``DEFER_BATCH`` records before it looks again), so a loop that is never idle
+still gets its log. Measured with ``scripts/latency_tail.py`` (docs/performance.md): without this the writer's batch
+(about 9 ms for 300 records here) overlapped 81% of the slowest 1% of setpoints; with the daemon and the simulator at
+a real-time priority (so that the scheduler is out of the way) the daemon's own share of the latency went from p99
+1.85 to 1.11 ms (medians of 3 runs each, max 3.0-6.6 -> 1.3-1.9 ms); at normal priority on a loaded machine the
+scheduler's waits hide it.
+
 Crash safety: a chunk is closed when it holds ``chunk_bytes`` or is ``chunk_s`` old (real time), then flushed (and
 fsynced), so a killed process loses at most the open chunk. The file being written is ``NAME.mcap.part``; it gets
 its summary and footer and loses the ``.part`` on rotation (``rotate_bytes``, ``rotate_s``), on disarm (with
@@ -54,6 +64,8 @@ from companion.types import FcStatus, Sample, StepResult
 log = logging.getLogger(__name__)
 
 POLL_S = 0.05  # the writer thread wakes this often
+MAX_DEFER_S = 0.1  # the longest the writer waits for the loop to be idle at a time
+DEFER_BATCH = 50  # then it writes this many records before it waits again
 DROP_REPORT_S = 1.0  # at most one drop report (a /recorder record and a /log line) per this long
 PART = ".part"
 _SAMPLE, _FRAME, _LINK = 0, 1, 2
@@ -96,6 +108,9 @@ class Recorder:
         self._queue: collections.deque[tuple[Any, ...]] = collections.deque()
         self._max_queue = cfg.queue_size
         self._stop = threading.Event()
+        self._idle = threading.Event()  # the loop waits for input: the writer may hold the GIL
+        self._idle.set()  # a caller that never says (tests, tools) is always idle
+        self._unchecked = 0  # records the writer may still write without looking at the loop
         # counters (the caller's thread writes `dropped`, the writer thread the rest)
         self.dropped = 0
         self.records = 0
@@ -145,6 +160,22 @@ class Recorder:
             return
         self._queue.append((_LINK, int(self._clock() * 1e9), state))
 
+    def loop_idle(self) -> None:
+        """The loop is about to wait for input: the writer may work."""
+        self._idle.set()
+
+    def loop_busy(self) -> None:
+        """Input has arrived: the writer stops at its next record until :meth:`loop_idle` (or ``MAX_DEFER_S``)."""
+        self._idle.clear()
+
+    def _wait_idle(self) -> None:
+        """In the writer thread, before each record: wait while the loop is busy (bounded)."""
+        if self._unchecked > 0:
+            self._unchecked -= 1
+            return
+        if not self._idle.is_set() and not self._idle.wait(MAX_DEFER_S):
+            self._unchecked = DEFER_BATCH  # busy for long: write a batch anyway, so the queue drains
+
     def attach(self, link: Any) -> None:
         """Tap a :class:`companion.mavlink.link.Link`'s frames (both ways) and state changes."""
         link.frame_taps.append(self.on_frame)
@@ -152,6 +183,7 @@ class Recorder:
 
     def close(self) -> None:
         """Write what is queued, finish the file (summary and footer) and stop the writer thread."""
+        self._idle.set()  # the loop has stopped: nothing to wait for
         self._stop.set()
         self._thread.join(timeout=30.0)
 
@@ -194,6 +226,7 @@ class Recorder:
     def _drain(self) -> None:
         q = self._queue
         while q:
+            self._wait_idle()
             item = q.popleft()
             kind = item[0]
             if kind == _SAMPLE:
@@ -243,6 +276,7 @@ class Recorder:
         lw, f = self._lw, self._file
         if lw is None or f is None:
             return
+        self._wait_idle()  # closing a chunk compresses and writes it
         now = time.monotonic()
         if now - self._drop_report_at >= DROP_REPORT_S:
             self._report_drops(lw, now)

@@ -174,6 +174,10 @@ class CompanionService:
         attach = getattr(self.sink, "attach", None)  # a recorder taps the link's frames and state
         if attach is not None:
             attach(self.link)
+        # a recorder works while the loop waits for input and pauses while it handles it (companion/recorder.py)
+        self._sink_idle: Callable[[], None] = getattr(self.sink, "loop_idle", _nothing)
+        self._sink_busy: Callable[[], None] = getattr(self.sink, "loop_busy", _nothing)
+        self._busy = False
         self.stats = ServiceStats()
         self._clock = clock
         self._fault_logged_s: dict[str, float] = {}
@@ -196,6 +200,8 @@ class CompanionService:
 
     # -- one iteration ------------------------------------------------------------------------------------------
     def step(self, timeout_s: float = POLL_S) -> None:
+        self._busy = False
+        self._sink_idle()  # the loop waits for input now: the recorder's turn
         self.link.poll(timeout_s, self.handle)
         if self._nmea is not None and self._nmea_reader is not None:
             for line in self._nmea_reader.take():
@@ -212,13 +218,18 @@ class CompanionService:
     def step_messages(self, messages: list[Any]) -> None:
         """One iteration on messages handed over whole instead of read from the link (the simulator's in-process
         driver, sitl/run/port.py): the same handling, in order, then the same housekeeping as :meth:`step`."""
+        self._busy = False
         self.link.deliver(messages, self.handle)
         self.link.housekeeping(self.decoder.fc_time_us)
         self._report()
+        self._sink_idle()  # back to the simulator: the recorder's turn
 
     def handle(self, msg: Any) -> None:
         """One message, in arrival order: the link and its services (TIMESYNC answered here), then, if the flight
         controller sent it, its samples."""
+        if not self._busy:  # the first message since the loop was idle: the recorder pauses
+            self._busy = True
+            self._sink_busy()
         try:
             if self.link.observe(msg) is not Speaker.FC:
                 return  # counted by the link; only the flight controller drives the decoder and the core
@@ -441,6 +452,10 @@ class CompanionService:
                 signal.signal(sig, handler)
             log.info("stopped: %s", self.status_line())
         return 0
+
+
+def _nothing() -> None:
+    pass
 
 
 def _changed_keys(old: CompanionConfig, new: CompanionConfig) -> list[str]:

@@ -11,11 +11,16 @@ into its segments, on the one clock both processes share (CLOCK_MONOTONIC):
 For the slowest 1% it lists what ran in between: garbage collections in either process (generation, duration) and
 the daemon's recorder thread draining its queue. Diagnostic only (numbers on this machine under its load).
 
-A/B knobs for the daemon (``--env``): ``PROBE_GC_FREEZE=1`` collects and freezes the heap before the loop starts
+A/B knobs for the daemon (``--env``): ``PROBE_NO_IDLE_POINTS=1`` runs the recorder without the loop's idle points
+(companion/recorder.py); ``PROBE_GC_FREEZE=1`` collects and freezes the heap before the loop starts
 (``gc.freeze()``); ``PROBE_RECORDER_NICE=N`` runs the recorder's writer thread at nice N (Linux threads have their
 own). Alternate runs and compare medians: on a shared machine one run says little.
 
+``--daemon-prefix 'chrt -f 10'`` runs the daemon at a real-time priority (run the script itself under ``chrt`` for
+the simulator too): what is left is then the processes' own work.
+
 Usage: python scripts/latency_tail.py [SCENARIO.toml] [--out DIR] [--show N] [--env NAME=VALUE ...]
+       [--daemon-prefix CMD]
 """
 
 from __future__ import annotations
@@ -65,6 +70,8 @@ def drain(self):
         events["drain"].append((t0, time.monotonic(), n))
 recorder.Recorder._drain = drain
 import os
+if os.environ.get("PROBE_NO_IDLE_POINTS"):  # A/B: the recorder without the loop's idle points
+    recorder.Recorder.loop_idle = recorder.Recorder.loop_busy = lambda self: None
 if os.environ.get("PROBE_RECORDER_NICE"):
     import threading
     _rr = recorder.Recorder._run
@@ -89,7 +96,7 @@ sys.exit(main())
 """
 
 
-def fly(scenario: Path, out: Path, env: dict[str, str]) -> dict[str, Any]:
+def fly(scenario: Path, out: Path, env: dict[str, str], prefix: list[str] | None = None) -> dict[str, Any]:
     import gc
     import socket
 
@@ -106,8 +113,8 @@ def fly(scenario: Path, out: Path, env: dict[str, str]) -> dict[str, Any]:
     probe_out = out / "daemon-probe.json"
     child_env = {**os.environ, **env}
     with open(out / "companion.log", "wb") as logf:
-        daemon = subprocess.Popen([sys.executable, "-c", PROBE, str(probe_out), "run", "--config", str(cfg),
-                                   "--summary", str(out / "companion-summary.json")],
+        daemon = subprocess.Popen([*(prefix or []), sys.executable, "-c", PROBE, str(probe_out), "run", "--config",
+                                   str(cfg), "--summary", str(out / "companion-summary.json")],
                                   stdout=logf, stderr=subprocess.STDOUT, env=child_env)
         try:
             sim: dict[str, list[Any]] = {"send": [], "recv": [], "sp": [], "gc": []}
@@ -226,10 +233,12 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--env", action="append", default=[], help="NAME=VALUE for the daemon's environment")
     ap.add_argument("--show", type=int, default=15)
+    ap.add_argument("--daemon-prefix", default="", help="a command the daemon runs under, e.g. 'chrt -f 10' (a "
+                    "real-time priority) or 'taskset -c 1'")
     args = ap.parse_args()
     env = dict(e.split("=", 1) for e in args.env)
     out = args.out or Path(tempfile.mkdtemp(prefix="latency-tail-"))
-    data = fly(args.scenario, out, env)
+    data = fly(args.scenario, out, env, args.daemon_prefix.split())
     (out / "latency-tail.json").write_text(json.dumps(data, default=str))
     p = analyse(data, args.show)
     print(json.dumps(p))

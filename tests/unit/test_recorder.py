@@ -18,6 +18,7 @@ import pytest
 from _sitl_flight import flight_config, start_flight
 from mcap.reader import make_reader
 
+from companion import recorder as recorder_module
 from companion.config import RecordConfig
 from companion.logs import foxglove as fg
 from companion.logs import layout
@@ -360,3 +361,75 @@ def test_every_engagement_state_makes_a_foxglove_log_line() -> None:
         records = result_records(StepResult(1_000, events=(EngageEvent(1_000, state, "why"),)))
         logs = [value for topic, value in records if topic == FG_LOG]
         assert len(logs) == 1 and state.value in logs[0].message
+
+
+def test_the_writer_waits_while_the_loop_is_busy_and_writes_once_it_is_idle(tmp_path: Path,
+                                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    # GIVEN a recorder whose loop has said it is busy (and a deferral far longer than this test)
+    monkeypatch.setattr(recorder_module, "MAX_DEFER_S", 60.0)
+    rec = Recorder(RecordConfig(dir=str(tmp_path), fsync=False, sample_max_hz=0))
+    rec.loop_busy()
+    # WHEN records arrive and the writer thread has had several of its periods
+    for k in range(20):
+        rec.record(*sample_result(k * 1000))
+    time.sleep(0.3)
+    # THEN none is written yet; once the loop says it is idle, all are
+    assert rec.records == 0
+    rec.loop_idle()
+    deadline = time.monotonic() + 10.0
+    while rec.records < 20 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert rec.records == 20
+    rec.close()
+
+
+def test_a_loop_that_is_never_idle_still_gets_its_log(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # GIVEN a loop that says busy and never idle, and a short deferral
+    monkeypatch.setattr(recorder_module, "MAX_DEFER_S", 0.01)
+    monkeypatch.setattr(recorder_module, "DEFER_BATCH", 5)
+    rec = Recorder(RecordConfig(dir=str(tmp_path), fsync=False, sample_max_hz=0))
+    rec.loop_busy()
+    for k in range(30):
+        rec.record(*sample_result(k * 1000))
+    # THEN the writer writes batches after each deferral: everything is in before close
+    deadline = time.monotonic() + 10.0
+    while rec.records < 30 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert rec.records == 30
+    rec.close()  # and closing does not wait for an idle loop
+    data, _, _ = read_all(next(tmp_path.glob("*.mcap")))
+    assert len(data["/samples/imu"]) == 30
+
+
+def test_the_service_says_idle_before_it_waits_and_busy_at_the_first_message() -> None:
+    from companion.config import CompanionConfig
+    from companion.mavlink.dialect import mavlink as mav
+    from companion.mavlink.transport import MemoryTransport
+    from companion.service import CompanionService
+
+    calls: list[str] = []
+
+    class Sink:
+        def record(self, sample: Any, result: Any) -> None:
+            calls.append("record")
+
+        def close(self) -> None:
+            pass
+
+        def loop_idle(self) -> None:
+            calls.append("idle")
+
+        def loop_busy(self) -> None:
+            calls.append("busy")
+
+    tr = MemoryTransport()
+    svc = CompanionService(CompanionConfig(), tr, clock=lambda: 0.0, sink=Sink())
+    svc.step(0.0)  # opens the transport
+    fc = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+    hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_FIXED_WING, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 0, 3)
+    calls.clear()
+    tr.feed(hb.pack(fc) + hb.pack(fc))
+    svc.step(0.0)
+    # GIVEN two messages in one read WHEN the loop steps THEN idle before the read, busy once, at the first message
+    assert calls[0] == "idle" and calls.count("busy") == 1
+    assert calls.index("busy") == 1
