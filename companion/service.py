@@ -214,6 +214,8 @@ class CompanionService:
                     self._run_core(fix)
         self.link.housekeeping(self.decoder.fc_time_us)
         self._report()
+        self._busy = False
+        self._sink_idle()  # done until the next input (the in-process simulator runs now, too)
 
     def step_messages(self, messages: list[Any]) -> None:
         """One iteration on messages handed over whole instead of read from the link (the simulator's in-process

@@ -430,6 +430,8 @@ def test_the_service_says_idle_before_it_waits_and_busy_at_the_first_message() -
     calls.clear()
     tr.feed(hb.pack(fc) + hb.pack(fc))
     svc.step(0.0)
-    # GIVEN two messages in one read WHEN the loop steps THEN idle before the read, busy once, at the first message
+    # GIVEN two messages in one read WHEN the loop steps THEN idle before the read, busy once, at the first message,
+    # and idle again when the step is done
     assert calls[0] == "idle" and calls.count("busy") == 1
     assert calls.index("busy") == 1
+    assert calls[-1] == "idle"
