@@ -122,7 +122,15 @@ class GuidanceConfig:
     law: str = param("hold", choices=("hold", "mission"),
                      doc="hold: the heading-and-altitude hold of [hold]; mission: fly the flight controller's "
                      "mission with NPFG ([npfg]) and TECS ([tecs])")
-    airspeed_mps: float = param(12.0, lo=3.0, hi=100.0, unit="m/s", doc="airspeed target on every mission leg")
+    airspeed_mps: float = param(12.0, lo=3.0, hi=100.0, unit="m/s",
+                                doc="airspeed target on mission legs, until a DO_CHANGE_SPEED item sets another")
+    airspeed_min_mps: float = param(9.0, lo=1.0, hi=100.0, unit="m/s",
+                                    doc="lowest airspeed a mission may ask for (ArduPlane AIRSPEED_MIN, PX4 "
+                                    "FW_AIRSPD_MIN); `companion mission check` calls a slower DO_CHANGE_SPEED a "
+                                    "problem and the follower never flies slower")
+    airspeed_max_mps: float = param(22.0, lo=1.0, hi=200.0, unit="m/s",
+                                    doc="highest airspeed a mission may ask for (ArduPlane AIRSPEED_MAX, PX4 "
+                                    "FW_AIRSPD_MAX); likewise")
     acceptance_radius_m: float = param(10.0, lo=0.5, hi=1000.0, unit="m",
                                        doc="waypoint acceptance radius when the item gives none")
     loiter_radius_m: float = param(40.0, lo=5.0, hi=5000.0, unit="m", doc="loiter radius when the item gives none, "
@@ -156,6 +164,9 @@ class TecsConfig:
     (a flight-path angle), throttle an energy rate over the throttle's energy-rate range (climb_max + sink_min)."""
 
     time_const_s: float = param(5.0, lo=1.0, hi=30.0, unit="s", doc="height error time constant (TECS_TIME_CONST)")
+    height_rate_ff: float = param(1.0, lo=0.0, hi=1.0, doc="share of the height target's own rate (a mission leg's "
+                                  "altitude ramp) fed forward into the climb-rate demand (PX4 FW_T_HRATE_FF); "
+                                  "0 leaves a ramp's lag of rate x time_const_s")
     speed_time_const_s: float = param(2.5, lo=0.5, hi=30.0, unit="s", doc="airspeed error time constant")
     speed_weight: float = param(1.0, lo=0.0, hi=2.0, doc="0 flies height with pitch, 2 airspeed with pitch "
                                 "(TECS_SPDWEIGHT)")
