@@ -83,7 +83,8 @@ def startup_and_idle(sc: Scenario, sections: dict[str, Any]) -> tuple[float, flo
     with tempfile.TemporaryDirectory() as tmp_s, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         tmp = Path(tmp_s)
         sock.bind(("127.0.0.1", 0))
-        sock.settimeout(10.0)
+        # the compiled filter compiles its kernels before the link opens (11-15 s here, longer under load)
+        sock.settimeout(180.0)
         cfg = write_config(tmp, sc, f"udpout:127.0.0.1:{sock.getsockname()[1]}", sections)
         t0 = time.perf_counter()
         proc = spawn(cfg, tmp / "companion.log")
