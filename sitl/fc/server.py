@@ -309,6 +309,8 @@ class MavlinkServer:
         encode = self._encoder(name)
         for imu in samples:
             ts = imu.time_s
+            if ts < self.boot_s - 1e-9:  # taken while it was down (a reboot at this loop's tick): never sent
+                continue
             nxt = self._next_send.get(name, ts)
             if ts + 1e-9 >= nxt:
                 self._next_send[name] = max(nxt + 1.0 / hz, ts + 0.5 / hz)

@@ -3,6 +3,7 @@ from the plant's state at its own time within the loop, carries that time, and r
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from pathlib import Path
 from typing import Any
@@ -114,3 +115,35 @@ def test_the_companion_asks_px4_for_highres_imu_at_the_imu_rate() -> None:
     sc = simulation({"rate_hz": 250.0}).sc
     assert daemon_config(sc, "udpin:x")["streams"] == {"highres_imu": 250.0}
     assert "streams" not in daemon_config(simulation({"rate_hz": 50.0}).sc, "udpin:x")
+
+
+def test_highres_imu_after_an_fc_reboot_starts_from_the_boots_first_sample() -> None:
+    """The samples taken while the flight controller was still down (before the reboot's loop tick) are not sent
+    after it comes up, stamped 0: the first message after the reboot is the sample at the reboot's time, then on
+    strictly in time (at PX4's default 50 Hz, and at 250 Hz)."""
+    for default_hz in (50.0, 250.0):
+        reboot = {"kind": "fc_reboot", "at_s": 0.5, "duration_s": 0.5}
+        sim = simulation({"rate_hz": 250.0, **EXACT_IMU}, faults=(reboot,))  # the message is the sample
+        defaults = {**sim.server.p.default_intervals_hz, "HIGHRES_IMU": default_hz}
+        sim.server.p = dataclasses.replace(sim.server.p, default_intervals_hz=defaults)
+        sim.server.intervals_hz["HIGHRES_IMU"] = 250.0
+        sample = sim.sensors._imu
+        gyro_at: dict[float, float] = {}
+
+        def recording_imu(s: Truth, sample: Any = sample, gyro_at: dict[float, float] = gyro_at) -> Any:
+            r = sample(s)
+            gyro_at[round(r.time_s, 6)] = r.gyro_frd_radps[0]
+            return r
+
+        sim.sensors._imu = recording_imu  # type: ignore[method-assign]
+        sent: list[Any] = []
+        for _ in range(round(1.5 * LOOP_HZ)):
+            msgs = sim.step()
+            if not sim.faults.fc_down():
+                sent += imu_messages(msgs)
+        stamps = [m.time_usec for m in sent]
+        k = stamps.index(0)
+        after = stamps[k:]
+        assert all(b > a for a, b in itertools.pairwise(after)), default_hz  # none repeated, none back in time
+        assert after[-1] == 500_000  # on to the end (1.5 s), on its clock from the reboot at 1.0 s
+        assert sent[k].xgyro == pytest.approx(gyro_at[1.0], abs=1e-6)  # the sample at the reboot, not one before
