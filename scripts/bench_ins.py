@@ -7,7 +7,8 @@ Medians in microseconds over many steps, each on a filter initialised by 10 s of
 - IMU predict: one error-state prediction (nominal step + F P F^T + Q + constraints);
 - IMU sample: everything ``InsEkf.update(ImuSample)`` does (buffer, output predictor, delayed predict);
 - GPS update: one fix fused (5 scalars: NE velocity, NED position; H built, gated, injected);
-- airspeed update: TAS + synthetic sideslip (filterpy: two 1-D updates, each injected, like ours).
+- airspeed update: TAS + synthetic sideslip (filterpy: two 1-D updates, each injected, like ours);
+- baro update: one baro height fused (ours only: filterpy's would be the 1-D update of the airspeed's).
 The columns of each step are timed interleaved (alternating blocks of calls after a warm-up), so a change of load
 on this shared machine falls on ours and the reference alike.
 The share of one core at 250 Hz IMU counts 250 IMU samples, 5 GPS fixes, 10 airspeed and 10 baro updates per
@@ -88,7 +89,7 @@ def interleaved_medians(cases: dict[str, Callable[[], object]], steps: int, bloc
 def our_cases(cfg: NavConfig) -> dict[str, Callable[[], object]]:
     """Our filter's steps, each on its own copy of a filter after 10 s of level flight."""
     base = level_flight(cfg)
-    ekf_p, ekf_i, ekf_g, ekf_a = (copy.deepcopy(base) for _ in range(4))
+    ekf_p, ekf_i, ekf_g, ekf_a, ekf_b = (copy.deepcopy(base) for _ in range(5))
     k = base.kernels
     _, x0, P0 = ekf_p.delayed()
     gyro, acc = np.array([0.001, -0.002, 0.003]), np.array([0.1, -0.05, -G_MPS2])
@@ -112,7 +113,17 @@ def our_cases(cfg: NavConfig) -> dict[str, Callable[[], object]]:
     def air() -> None:
         ekf_a._fuse_tas(SPEED, ekf_a._t_d)
 
-    return {"IMU predict": predict, "IMU sample": imu_sample, "GPS update": gps, "airspeed update": air}
+    probe = copy.deepcopy(base)
+    probe._fuse_baro(ALT0)
+    height = ALT0 - float(probe._baro_out[0]) + 0.1  # the filter's predicted baro height, 0.1 m off: fused
+    probe._fuse_baro(height)
+    assert probe._baro_out[2] > 0.5  # accepted: the full update (gated, injected) is what is timed
+
+    def baro() -> None:
+        ekf_b._fuse_baro(height)
+
+    return {"IMU predict": predict, "IMU sample": imu_sample, "GPS update": gps, "airspeed update": air,
+            "baro update": baro}
 
 
 def jacobian(x: np.ndarray, gyro: np.ndarray, acc: np.ndarray, dt: float) -> np.ndarray:
@@ -246,12 +257,12 @@ def main() -> None:
         builders["numba"] = lambda: our_cases(cfg)
     cases = {col: build() for col, build in builders.items()}
     cols: dict[str, dict[str, float]] = {col: {} for col in cases}
-    for step in ("IMU predict", "IMU sample", "GPS update", "airspeed update"):
+    names = ["IMU predict", "IMU sample", "GPS update", "airspeed update", "baro update"]
+    for step in names:
         # the columns of one step interleaved, so a change of load on this shared machine falls on all alike
         timed = interleaved_medians({col: c[step] for col, c in cases.items() if step in c}, args.steps)
         for col, us in timed.items():
             cols[col][step] = us
-    names = ["IMU predict", "IMU sample", "GPS update", "airspeed update"]
     print(f"medians over {args.steps} steps after 100 of warm-up, the columns interleaved in blocks of 20, "
           "microseconds, 18 error states")
     print("| step | " + " | ".join(cols) + " | filterpy / plain | filterpy / numba |")
@@ -268,7 +279,7 @@ def main() -> None:
         if c == "filterpy":
             continue
         share = shares[c] = (250 * v["IMU sample"] + 5 * v["GPS update"] + 10 * v["airspeed update"]
-                             + 10 * 0.5 * v["GPS update"]) * 1e-6
+                             + 10 * v["baro update"]) * 1e-6
         print(f"{c}: share of one core at 250 Hz IMU (+ 5 Hz GPS, 10 Hz airspeed, 10 Hz baro): {100 * share:.1f} %")
     if args.json:
         Path(args.json).write_text(json.dumps({**cols, "core_share_250hz": shares}, indent=2) + "\n",
