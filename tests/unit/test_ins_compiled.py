@@ -48,6 +48,7 @@ def test_the_two_spellings_of_the_gps_fusion_are_bit_identical_with_caps_and_fro
     without velocity) gives the same bits in both."""
     rng = np.random.default_rng(7)
     plain, fast = ins_kernels.PLAIN, ins_kernels.compiled()
+    assert fast.compiled and not plain.compiled and fast.gps_fuse is not plain.gps_fuse  # two codes compared
     lo, hi = np.full(ins_kernels.NE, 0.05), np.full(ins_kernels.NE, 1.5)
     for trial in range(40):
         x = np.zeros(ins_kernels.NX)
