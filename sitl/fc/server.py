@@ -311,9 +311,12 @@ class MavlinkServer:
             ts = imu.time_s
             if ts < self.boot_s - 1e-9:  # taken while it was down (a reboot at this loop's tick): never sent
                 continue
-            nxt = self._next_send.get(name, ts)
-            if ts + 1e-9 >= nxt:
-                self._next_send[name] = max(nxt + 1.0 / hz, ts + 0.5 / hz)
+            # in whole microseconds (the samples' grid, time_usec's unit): 4 ms summed in floats drifts past a
+            # sample's time after a few hundred seconds and that sample would not be sent
+            ts_us = round(ts * 1e6)
+            nxt_us = round(self._next_send.get(name, ts) * 1e6)
+            if ts_us >= nxt_us:
+                self._next_send[name] = max(round(nxt_us + 1e6 / hz), round(ts_us + 0.5e6 / hz)) / 1e6
                 x = dataclasses.replace(snapshot, readings=dataclasses.replace(snapshot.readings, imu=imu))
                 out.append(encode(x, max(0.0, ts - self.boot_s)))
         return out

@@ -147,3 +147,19 @@ def test_highres_imu_after_an_fc_reboot_starts_from_the_boots_first_sample() -> 
         assert all(b > a for a, b in itertools.pairwise(after)), default_hz  # none repeated, none back in time
         assert after[-1] == 500_000  # on to the end (1.5 s), on its clock from the reboot at 1.0 s
         assert sent[k].xgyro == pytest.approx(gyro_at[1.0], abs=1e-6)  # the sample at the reboot, not one before
+
+
+def test_a_250_hz_imu_stream_drops_no_sample_in_a_long_flight() -> None:
+    """The stream's schedule is kept in whole microseconds: summing 4 ms in floats drifted 1 ns past a sample's
+    time after 514.42 s (within nav-standard-px4's 10 minutes) and that HIGHRES_IMU was not sent (an 8 ms gap)."""
+    sim = simulation({"rate_hz": 250.0})
+    server = sim.server
+    server.intervals_hz = {"HIGHRES_IMU": 250.0}  # the IMU stream alone: the schedule is what is under test
+    imu = sim.fc.readings.imu
+    assert imu is not None
+    stamps: list[int] = []
+    for loop in range(round(515.0 * LOOP_HZ)):
+        samples = [dataclasses.replace(imu, time_s=(loop * 5 + i) / (LOOP_HZ * 5)) for i in range(1, 6)]
+        stamps += [m.time_usec for m in imu_messages(server.due_messages((loop + 1) / LOOP_HZ, samples))]
+    assert len(stamps) == round(515.0 * 250)
+    assert {b - a for a, b in itertools.pairwise(stamps)} == {4000}
