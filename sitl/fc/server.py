@@ -284,9 +284,10 @@ class MavlinkServer:
                 snapshot = snapshot or self.telemetry()
                 out.extend(self._imu_stream(name, hz, snapshot, imu_samples))
                 continue
-            nxt = self._next_send.get(name, t)
-            if t + 1e-9 >= nxt:
-                self._next_send[name] = max(nxt + 1.0 / hz, t + 0.5 / hz)
+            t_us = round(t * 1e6)  # the schedule in whole microseconds: summed floats drift (see _imu_stream)
+            nxt_us = round(self._next_send.get(name, t) * 1e6)
+            if t_us >= nxt_us:
+                self._next_send[name] = max(round(nxt_us + 1e6 / hz), round(t_us + 0.5e6 / hz)) / 1e6
                 snapshot = snapshot or self.telemetry()
                 out.append(self._encoder(name)(snapshot, t - self.boot_s))
         upload = self.mission.upload
@@ -312,7 +313,7 @@ class MavlinkServer:
             if ts < self.boot_s - 1e-9:  # taken while it was down (a reboot at this loop's tick): never sent
                 continue
             # in whole microseconds (the samples' grid, time_usec's unit): 4 ms summed in floats drifts past a
-            # sample's time after a few hundred seconds and that sample would not be sent
+            # sample's time after a few hundred seconds (514 s) and that sample would not be sent
             ts_us = round(ts * 1e6)
             nxt_us = round(self._next_send.get(name, ts) * 1e6)
             if ts_us >= nxt_us:

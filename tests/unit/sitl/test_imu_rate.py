@@ -163,3 +163,16 @@ def test_a_250_hz_imu_stream_drops_no_sample_in_a_long_flight() -> None:
         stamps += [m.time_usec for m in imu_messages(server.due_messages((loop + 1) / LOOP_HZ, samples))]
     assert len(stamps) == round(515.0 * 250)
     assert {b - a for a, b in itertools.pairwise(stamps)} == {4000}
+
+
+def test_a_loop_rate_stream_keeps_its_rate_for_hours() -> None:
+    """Every stream's schedule is kept in whole microseconds: a 10 Hz stream's next time summed in floats drifted past
+    the loop's time after 5093.8 s and from there the stream sent every other period (5 Hz)."""
+    sim = simulation({"rate_hz": 50.0})
+    server = sim.server
+    server.intervals_hz = {"ATTITUDE": 10.0}
+    loops = round(5100.0 * LOOP_HZ)
+    stamps = [m.time_boot_ms for k in range(1, loops + 1) for m in server.due_messages(k / LOOP_HZ)
+              if m.get_type() == "ATTITUDE"]
+    assert {b - a for a, b in itertools.pairwise(stamps)} == {100}
+    assert len(stamps) == loops // 5
