@@ -153,7 +153,7 @@ class SensorSuite:
         self._history: collections.deque[tuple[float, float, float, float, tuple[float, float, float]]] = (
             collections.deque(maxlen=256)
         )
-        self._next = {"gps": 0.0, "imu": 0.0, "airspeed": 0.0, "baro": 0.0}
+        self._next_us = {"gps": 0, "imu": 0, "airspeed": 0, "baro": 0}  # whole us: summed float periods drift
         self.gps: GpsReading | None = None
         self.imu: ImuReading | None = None
         self.airspeed_cas_mps: float | None = None
@@ -161,9 +161,12 @@ class SensorSuite:
         self.baro_temp_k: float | None = None
 
     def _due(self, name: str, t: float, rate_hz: float) -> bool:
-        if t + 1e-9 < self._next[name]:
+        """Whether the sensor samples at t; its schedule in whole microseconds (4 ms or 50 ms summed in floats
+        drifts past the loop's times within an hour, and the sensor then samples every other period)."""
+        t_us, nxt_us = round(t * 1e6), self._next_us[name]
+        if t_us < nxt_us:
             return False
-        self._next[name] = max(self._next[name] + 1.0 / rate_hz, t)
+        self._next_us[name] = max(round(nxt_us + 1e6 / rate_hz), t_us)
         return True
 
     def readings(self) -> SensorReadings:

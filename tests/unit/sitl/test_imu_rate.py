@@ -176,3 +176,14 @@ def test_a_loop_rate_stream_keeps_its_rate_for_hours() -> None:
               if m.get_type() == "ATTITUDE"]
     assert {b - a for a, b in itertools.pairwise(stamps)} == {100}
     assert len(stamps) == loops // 5
+
+
+def test_a_sensor_keeps_its_rate_for_hours() -> None:
+    """The sensors' schedule is kept in whole microseconds: a 20 Hz baro's next time summed in floats drifted past
+    the loop's time after 2684.5 s (a 45 min flight) and from there it sampled every other period (10 Hz)."""
+    sim = simulation({"rate_hz": 50.0})
+    sensors = sim.sensors
+    loops = round(2700.0 * LOOP_HZ)
+    due = [k for k in range(1, loops + 1) if sensors._due("baro", k / LOOP_HZ, 20.0)]
+    assert {b - a for a, b in itertools.pairwise(due)} == {2, 3}  # 50 ms on the 20 ms loop: 40 or 60 ms apart
+    assert len(due) == loops * 20 // 50 - 1  # every 50 ms from 0.1 s (sampled at 0 s at its own 10 Hz)
