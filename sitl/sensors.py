@@ -53,7 +53,10 @@ class ImuParams:
     rate_hz: float = param(50.0, lo=10.0, hi=250.0, unit="Hz",
                            doc="up to the loop's 50 Hz: sampled at the loop's times; above it (a multiple of 50 Hz, "
                            "250 Hz for PX4's HIGHRES_IMU): at its own times within the loop, from the plant's state "
-                           "at each (the loop is stepped in sub-steps of one IMU period)")
+                           "at each (the loop is stepped in sub-steps of one IMU period, so the flight is not the "
+                           "same as with a 50 Hz IMU: the 6-DOF and JSBSim integrate in steps of one IMU period, the "
+                           "point mass's attitude loop runs at the IMU's rate, the flight controller's estimator "
+                           "takes every sample)")
     gyro_sigma_radps: float = param(0.002, lo=0.0, hi=1.0, unit="rad/s")
     accel_sigma_mps2: float = param(0.05, lo=0.0, hi=10.0, unit="m/s^2")
     gyro_bias_radps: float = param(0.0, lo=-0.5, hi=0.5, unit="rad/s", doc="on each axis")
