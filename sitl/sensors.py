@@ -53,7 +53,10 @@ class ImuParams:
     rate_hz: float = param(50.0, lo=10.0, hi=250.0, unit="Hz",
                            doc="up to the loop's 50 Hz: sampled at the loop's times; above it (a multiple of 50 Hz, "
                            "250 Hz for PX4's HIGHRES_IMU): at its own times within the loop, from the plant's state "
-                           "at each (the loop is stepped in sub-steps of one IMU period)")
+                           "at each (the loop is stepped in sub-steps of one IMU period, so the flight is not the "
+                           "same as with a 50 Hz IMU: the 6-DOF and JSBSim integrate in steps of one IMU period, the "
+                           "point mass's attitude loop runs at the IMU's rate, the flight controller's estimator "
+                           "takes every sample)")
     gyro_sigma_radps: float = param(0.002, lo=0.0, hi=1.0, unit="rad/s")
     accel_sigma_mps2: float = param(0.05, lo=0.0, hi=10.0, unit="m/s^2")
     gyro_bias_radps: float = param(0.0, lo=-0.5, hi=0.5, unit="rad/s", doc="on each axis")
@@ -153,7 +156,7 @@ class SensorSuite:
         self._history: collections.deque[tuple[float, float, float, float, tuple[float, float, float]]] = (
             collections.deque(maxlen=256)
         )
-        self._next = {"gps": 0.0, "imu": 0.0, "airspeed": 0.0, "baro": 0.0}
+        self._next_us = {"gps": 0, "imu": 0, "airspeed": 0, "baro": 0}  # whole us: summed float periods drift
         self.gps: GpsReading | None = None
         self.imu: ImuReading | None = None
         self.airspeed_cas_mps: float | None = None
@@ -161,9 +164,12 @@ class SensorSuite:
         self.baro_temp_k: float | None = None
 
     def _due(self, name: str, t: float, rate_hz: float) -> bool:
-        if t + 1e-9 < self._next[name]:
+        """Whether the sensor samples at t; its schedule in whole microseconds (4 ms or 50 ms summed in floats
+        drifts past the loop's times within an hour, and the sensor then samples every other period)."""
+        t_us, nxt_us = round(t * 1e6), self._next_us[name]
+        if t_us < nxt_us:
             return False
-        self._next[name] = max(self._next[name] + 1.0 / rate_hz, t)
+        self._next_us[name] = max(round(nxt_us + 1e6 / rate_hz), t_us)
         return True
 
     def readings(self) -> SensorReadings:

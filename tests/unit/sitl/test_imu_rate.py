@@ -3,6 +3,7 @@ from the plant's state at its own time within the loop, carries that time, and r
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from pathlib import Path
 from typing import Any
@@ -114,3 +115,75 @@ def test_the_companion_asks_px4_for_highres_imu_at_the_imu_rate() -> None:
     sc = simulation({"rate_hz": 250.0}).sc
     assert daemon_config(sc, "udpin:x")["streams"] == {"highres_imu": 250.0}
     assert "streams" not in daemon_config(simulation({"rate_hz": 50.0}).sc, "udpin:x")
+
+
+def test_highres_imu_after_an_fc_reboot_starts_from_the_boots_first_sample() -> None:
+    """The samples taken while the flight controller was still down (before the reboot's loop tick) are not sent
+    after it comes up, stamped 0: the first message after the reboot is the sample at the reboot's time, then on
+    strictly in time (at PX4's default 50 Hz, and at 250 Hz)."""
+    for default_hz in (50.0, 250.0):
+        reboot = {"kind": "fc_reboot", "at_s": 0.5, "duration_s": 0.5}
+        sim = simulation({"rate_hz": 250.0, **EXACT_IMU}, faults=(reboot,))  # the message is the sample
+        defaults = {**sim.server.p.default_intervals_hz, "HIGHRES_IMU": default_hz}
+        sim.server.p = dataclasses.replace(sim.server.p, default_intervals_hz=defaults)
+        sim.server.intervals_hz["HIGHRES_IMU"] = 250.0
+        sample = sim.sensors._imu
+        gyro_at: dict[float, float] = {}
+
+        def recording_imu(s: Truth, sample: Any = sample, gyro_at: dict[float, float] = gyro_at) -> Any:
+            r = sample(s)
+            gyro_at[round(r.time_s, 6)] = r.gyro_frd_radps[0]
+            return r
+
+        sim.sensors._imu = recording_imu  # type: ignore[method-assign]
+        sent: list[Any] = []
+        for _ in range(round(1.5 * LOOP_HZ)):
+            msgs = sim.step()
+            if not sim.faults.fc_down():
+                sent += imu_messages(msgs)
+        stamps = [m.time_usec for m in sent]
+        k = stamps.index(0)
+        after = stamps[k:]
+        assert all(b > a for a, b in itertools.pairwise(after)), default_hz  # none repeated, none back in time
+        assert after[-1] == 500_000  # on to the end (1.5 s), on its clock from the reboot at 1.0 s
+        assert sent[k].xgyro == pytest.approx(gyro_at[1.0], abs=1e-6)  # the sample at the reboot, not one before
+
+
+def test_a_250_hz_imu_stream_drops_no_sample_in_a_long_flight() -> None:
+    """The stream's schedule is kept in whole microseconds: summing 4 ms in floats drifted 1 ns past a sample's
+    time after 514.42 s (within nav-standard-px4's 10 minutes) and that HIGHRES_IMU was not sent (an 8 ms gap)."""
+    sim = simulation({"rate_hz": 250.0})
+    server = sim.server
+    server.intervals_hz = {"HIGHRES_IMU": 250.0}  # the IMU stream alone: the schedule is what is under test
+    imu = sim.fc.readings.imu
+    assert imu is not None
+    stamps: list[int] = []
+    for loop in range(round(515.0 * LOOP_HZ)):
+        samples = [dataclasses.replace(imu, time_s=(loop * 5 + i) / (LOOP_HZ * 5)) for i in range(1, 6)]
+        stamps += [m.time_usec for m in imu_messages(server.due_messages((loop + 1) / LOOP_HZ, samples))]
+    assert len(stamps) == round(515.0 * 250)
+    assert {b - a for a, b in itertools.pairwise(stamps)} == {4000}
+
+
+def test_a_loop_rate_stream_keeps_its_rate_for_hours() -> None:
+    """Every stream's schedule is kept in whole microseconds: a 10 Hz stream's next time summed in floats drifted past
+    the loop's time after 5093.8 s and from there the stream sent every other period (5 Hz)."""
+    sim = simulation({"rate_hz": 50.0})
+    server = sim.server
+    server.intervals_hz = {"ATTITUDE": 10.0}
+    loops = round(5100.0 * LOOP_HZ)
+    stamps = [m.time_boot_ms for k in range(1, loops + 1) for m in server.due_messages(k / LOOP_HZ)
+              if m.get_type() == "ATTITUDE"]
+    assert {b - a for a, b in itertools.pairwise(stamps)} == {100}
+    assert len(stamps) == loops // 5
+
+
+def test_a_sensor_keeps_its_rate_for_hours() -> None:
+    """The sensors' schedule is kept in whole microseconds: a 20 Hz baro's next time summed in floats drifted past
+    the loop's time after 2684.5 s (a 45 min flight) and from there it sampled every other period (10 Hz)."""
+    sim = simulation({"rate_hz": 50.0})
+    sensors = sim.sensors
+    loops = round(2700.0 * LOOP_HZ)
+    due = [k for k in range(1, loops + 1) if sensors._due("baro", k / LOOP_HZ, 20.0)]
+    assert {b - a for a, b in itertools.pairwise(due)} == {2, 3}  # 50 ms on the 20 ms loop: 40 or 60 ms apart
+    assert len(due) == loops * 20 // 50 - 1  # every 50 ms from 0.1 s (sampled at 0 s at its own 10 Hz)
