@@ -16,7 +16,9 @@ configuration flies a 10 m/s and a 22 m/s aircraft.
 - Energy balance rate ``spe_w h_dot - ske_w V V_dot / g`` (weights from speed_weight w: spe_w = min(2 - w, 1),
   ske_w = min(w, 1)) -> pitch: ``(dem + damping * err + integral) / V`` (a flight-path angle), limited.
 - Integrators are frozen while their output is saturated in the direction they would push (anti-windup); the pitch
-  integrator starts from the attitude at engagement (its angle of attack) so engagement is bumpless.
+  integrator starts from the attitude at engagement (its angle of attack) and, when the flight controller reports its
+  throttle, the throttle integrator from that throttle, so engagement is bumpless and a ``throttle_trim`` that is not
+  the aircraft's own does not cost an energy error the integrator must first wind away.
 - Underspeed (airspeed below ``underspeed_ratio * V_t``): full throttle and speed weight 2 (pitch flies airspeed:
   nose down first), until the airspeed is back above ``(underspeed_ratio + 0.05) * V_t``.
 - No airspeed measurement: the synthetic airspeed ``|v_ground - wind|`` (the horizontal speed through the air
@@ -84,10 +86,14 @@ class Tecs:
 
     def update(self, time_us: int, height_m: float, climb_mps: float, airspeed_mps: float | None,
                height_target_m: float, airspeed_target_mps: float, pitch_rad: float, roll_rad: float,
-               synthetic: bool = False, height_target_rate_mps: float = 0.0) -> EnergyCommand:
+               synthetic: bool = False, height_target_rate_mps: float = 0.0,
+               throttle_frac: float | None = None) -> EnergyCommand:
         """One step. ``airspeed_mps`` None: no airspeed at all (height priority, see the module's notes); give a
         synthetic one to fly on it. ``height_target_rate_mps``: how fast the height target itself moves (a ramp
-        along a leg), ``height_rate_ff`` of it fed forward into the climb demand, within the same limits."""
+        along a leg), ``height_rate_ff`` of it fed forward into the climb demand, within the same limits.
+        ``throttle_frac``: the throttle the flight controller applies now, if known; read on the first update only
+        (bumpless engagement: the throttle integrator starts at its difference from what the law would command, the
+        throttle the aircraft really trims at, not ``throttle_trim``)."""
         c = self.config
         dt = 0.0 if self._last_us is None else min(max((time_us - self._last_us) * 1e-6, 0.0), MAX_STEP_S)
         self._last_us = time_us
@@ -96,7 +102,7 @@ class Tecs:
         v_t = max(airspeed_target_mps, MIN_SPEED_MPS)
 
         # airspeed and its rate: a complementary filter. The fast parts of the airspeed rate are the exchange with
-        # height, -g h_dot / V (from the climb rate), and the last throttle's departure from trim (the throttle range
+        # height, -g h_dot / V (from the climb rate), and the last throttle's departure from its trim (the throttle range
         # spans climb_max + sink_min of energy rate at the target airspeed, a thrust of that times g / V_t; less the
         # turn's induced drag); the slow rest (drag with speed, a
         # trim that is not quite right) is tracked from the airspeed measurement, critically damped with bandwidth
@@ -105,8 +111,11 @@ class Tecs:
         span = c.climb_max_mps + c.sink_min_mps
         cos2 = max(math.cos(roll_rad) ** 2, 0.1)
         turn = (1.0 / cos2 - 1.0) * c.induced_drag_ratio * v
-        last_thr = c.throttle_trim if self._throttle is None else self._throttle
-        model = -G_MPS2 * climb_mps / v + ((last_thr - c.throttle_trim) * span - turn) * G_MPS2 / v_t
+        # the throttle's departure from the trim it has learned (throttle_trim + the integrator): a throttle_trim that
+        # is not the aircraft's own would otherwise be a steady phantom thrust the slow part must first cancel, and
+        # every change of the integrator a new one
+        last_thr = c.throttle_trim + self._thr_i if self._throttle is None else self._throttle
+        model = -G_MPS2 * climb_mps / v + ((last_thr - c.throttle_trim - self._thr_i) * span - turn) * G_MPS2 / v_t
         if not have_speed or self._speed is None:
             self._speed, self._speed_rate = (v if have_speed else None), 0.0
         elif dt > 0.0:
@@ -152,7 +161,11 @@ class Tecs:
         # throttle
         ste_dem_lim = min(max(ste_dem, -c.sink_min_mps), c.climb_max_mps)
         ste_err = ste_dem_lim - ste
-        thr_unsat = c.throttle_trim + (ste_dem_lim + turn + c.throttle_damping * ste_err) / span + self._thr_i
+        thr_ff = c.throttle_trim + (ste_dem_lim + turn + c.throttle_damping * ste_err) / span
+        if self._throttle is None and throttle_frac is not None:  # bumpless: start from the throttle flown now
+            lim = c.throttle_max - c.throttle_min
+            self._thr_i = min(max(min(max(throttle_frac, c.throttle_min), c.throttle_max) - thr_ff, -lim), lim)
+        thr_unsat = thr_ff + self._thr_i
         if self._underspeed:
             throttle = c.throttle_max
         else:

@@ -25,12 +25,13 @@ class Trace:
 
 
 def fly(plane: Plane, tecs: Tecs, seconds: float, h_target: float, v_target: float, roll: float = 0.0,
-        airspeed: bool = True) -> Trace:
+        airspeed: bool = True, fc_throttle: float | None = None) -> Trace:
     out = Trace()
     for _ in range(round(seconds / DT)):
         climb = plane.v * math.sin(plane.gamma)
         cmd = tecs.update(round(plane.time_s * 1e6), plane.h, climb, plane.v if airspeed else None, h_target,
-                          v_target, plane.theta, plane.phi)
+                          v_target, plane.theta, plane.phi, throttle_frac=fc_throttle)
+        fc_throttle = cmd.throttle  # what the flight controller then reports: the command
         out.t.append(plane.time_s)
         out.h.append(plane.h)
         out.climb.append(climb)
@@ -146,3 +147,42 @@ def test_reset_starts_from_rest() -> None:
     assert cmd.throttle_integ == 0.0
     assert cmd.throttle == pytest.approx(plane.throttle_trim)
     assert cmd.pitch_rad == pytest.approx(plane.alpha_trim)  # bumpless: the attitude it flies at
+
+
+@pytest.mark.parametrize("v_target", [8.5, 13.0])
+@pytest.mark.parametrize("trim_error", [0.0, -0.1])
+def test_an_off_trim_airspeed_leaves_no_steady_height_or_speed_error(v_target: float, trim_error: float) -> None:
+    # GIVEN an aircraft trimmed at 10.4 m/s, a throttle_trim right or 0.1 below its own (as the SITL's XB-MIA flies
+    # the default 0.5 at about 0.72), 30 m below the target
+    plane = Plane(h=100.0)
+    tecs = Tecs(TecsConfig(throttle_trim=plane.throttle_trim + trim_error, climb_max_mps=plane.climb_max))
+    # WHEN it is asked for an airspeed off its trim
+    tr = fly(plane, tecs, 60.0, 130.0, v_target)
+    # THEN the integrators remove the height and speed errors: none is left after 60 s
+    print(f"\nV_t {v_target} trim error {trim_error:+}: final height error {tr.h[-1] - 130.0:+.3f} m, "
+          f"airspeed error {tr.v[-1] - v_target:+.3f} m/s, throttle integrator {tr.cmds[-1].throttle_integ:+.3f}")
+    last = range(len(tr.t) - round(10.0 / DT), len(tr.t))
+    assert max(abs(tr.h[i] - 130.0) for i in last) < 0.05
+    assert max(abs(tr.v[i] - v_target) for i in last) < 0.05
+
+
+def test_the_throttle_the_flight_controller_flies_starts_the_integrator() -> None:
+    # GIVEN trimmed level flight on the aircraft's own throttle, and a throttle_trim 0.1 below it
+    def engage(fc_throttle: float | None) -> Trace:
+        plane = Plane(h=100.0)
+        tecs = Tecs(TecsConfig(throttle_trim=plane.throttle_trim - 0.1, climb_max_mps=plane.climb_max))
+        return fly(plane, tecs, 20.0, 100.0, plane.v_trim, fc_throttle=fc_throttle)
+
+    plane = Plane(h=100.0)
+    # WHEN TECS engages told the throttle the flight controller applies
+    told = engage(plane.throttle_trim)
+    # THEN its first throttle is that one (bumpless) and height and speed stay put
+    assert told.cmds[0].throttle == pytest.approx(plane.throttle_trim)
+    assert told.cmds[0].throttle_integ == pytest.approx(0.1)
+    assert max(abs(h - 100.0) for h in told.h) < 0.15  # 0.09 m: the airspeed filter starting
+    assert max(abs(v - plane.v_trim) for v in told.v) < 0.05
+    # while without it, the wrong trim costs an energy error first (more than 0.3 m, 0.3 m/s here)
+    blind = engage(None)
+    assert blind.cmds[0].throttle == pytest.approx(plane.throttle_trim - 0.1)
+    assert max(abs(h - 100.0) for h in blind.h) > 0.3
+    assert max(abs(v - plane.v_trim) for v in blind.v) > 0.3
