@@ -16,9 +16,9 @@ configuration flies a 10 m/s and a 22 m/s aircraft.
 - Energy balance rate ``spe_w h_dot - ske_w V V_dot / g`` (weights from speed_weight w: spe_w = min(2 - w, 1),
   ske_w = min(w, 1)) -> pitch: ``(dem + damping * err + integral) / V`` (a flight-path angle), limited.
 - Integrators are frozen while their output is saturated in the direction they would push (anti-windup); the pitch
-  integrator starts from the attitude at engagement (its angle of attack) and, when the flight controller reports its
-  throttle, the throttle integrator from that throttle, so engagement is bumpless and a ``throttle_trim`` that is not
-  the aircraft's own does not cost an energy error the integrator must first wind away.
+  integrator starts from the attitude at engagement (its angle of attack) so engagement is bumpless. The throttle
+  integrator is the trim the law has learned (``throttle_trim`` + it): the airspeed-rate filter's thrust model counts
+  the throttle's departure from that, so a ``throttle_trim`` that is not the aircraft's own is no phantom thrust.
 - Underspeed (airspeed below ``underspeed_ratio * V_t``): full throttle and speed weight 2 (pitch flies airspeed:
   nose down first), until the airspeed is back above ``(underspeed_ratio + 0.05) * V_t``.
 - No airspeed measurement: the synthetic airspeed ``|v_ground - wind|`` (the horizontal speed through the air
@@ -86,14 +86,10 @@ class Tecs:
 
     def update(self, time_us: int, height_m: float, climb_mps: float, airspeed_mps: float | None,
                height_target_m: float, airspeed_target_mps: float, pitch_rad: float, roll_rad: float,
-               synthetic: bool = False, height_target_rate_mps: float = 0.0,
-               throttle_frac: float | None = None) -> EnergyCommand:
+               synthetic: bool = False, height_target_rate_mps: float = 0.0) -> EnergyCommand:
         """One step. ``airspeed_mps`` None: no airspeed at all (height priority, see the module's notes); give a
         synthetic one to fly on it. ``height_target_rate_mps``: how fast the height target itself moves (a ramp
-        along a leg), ``height_rate_ff`` of it fed forward into the climb demand, within the same limits.
-        ``throttle_frac``: the throttle the flight controller applies now, if known; read on the first update only
-        (bumpless engagement: the throttle integrator starts at its difference from what the law would command, the
-        throttle the aircraft really trims at, not ``throttle_trim``)."""
+        along a leg), ``height_rate_ff`` of it fed forward into the climb demand, within the same limits."""
         c = self.config
         dt = 0.0 if self._last_us is None else min(max((time_us - self._last_us) * 1e-6, 0.0), MAX_STEP_S)
         self._last_us = time_us
@@ -102,12 +98,12 @@ class Tecs:
         v_t = max(airspeed_target_mps, MIN_SPEED_MPS)
 
         # airspeed and its rate: a complementary filter. The fast parts of the airspeed rate are the exchange with
-        # height, -g h_dot / V (from the climb rate), and the last throttle's departure from its trim (the throttle range
-        # spans climb_max + sink_min of energy rate at the target airspeed, a thrust of that times g / V_t; less the
-        # turn's induced drag); the slow rest (drag with speed, a
-        # trim that is not quite right) is tracked from the airspeed measurement, critically damped with bandwidth
-        # 1 / speed_filter_s. A difference of raw airspeeds (0.3 m/s of noise at 10 Hz) would be all noise, and a plain
-        # low-pass lags the exchange by its time constant.
+        # height, -g h_dot / V (from the climb rate), and the last throttle's departure from its trim (the throttle
+        # range spans climb_max + sink_min of energy rate at the target airspeed, a thrust of that times g / V_t;
+        # less the turn's induced drag); the slow rest (drag with speed, a trim that is not quite right) is tracked
+        # from the airspeed measurement, critically damped with bandwidth 1 / speed_filter_s. A difference of raw
+        # airspeeds (0.3 m/s of noise at 10 Hz) would be all noise, and a plain low-pass lags the exchange by its time
+        # constant.
         span = c.climb_max_mps + c.sink_min_mps
         cos2 = max(math.cos(roll_rad) ** 2, 0.1)
         turn = (1.0 / cos2 - 1.0) * c.induced_drag_ratio * v
@@ -162,9 +158,6 @@ class Tecs:
         ste_dem_lim = min(max(ste_dem, -c.sink_min_mps), c.climb_max_mps)
         ste_err = ste_dem_lim - ste
         thr_ff = c.throttle_trim + (ste_dem_lim + turn + c.throttle_damping * ste_err) / span
-        if self._throttle is None and throttle_frac is not None:  # bumpless: start from the throttle flown now
-            lim = c.throttle_max - c.throttle_min
-            self._thr_i = min(max(min(max(throttle_frac, c.throttle_min), c.throttle_max) - thr_ff, -lim), lim)
         thr_unsat = thr_ff + self._thr_i
         if self._underspeed:
             throttle = c.throttle_max

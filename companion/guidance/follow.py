@@ -45,7 +45,6 @@ from companion.guidance.energy import Tecs
 from companion.guidance.lateral import Circle, Line, Npfg, Path, turn_radius_m
 from companion.guidance.mission import AltFrame, Mission, MissionCommand, MissionItem
 from companion.types import (
-    AirData,
     AttitudeSetpoint,
     GuidanceOutput,
     MissionCurrent,
@@ -57,7 +56,6 @@ from companion.types import (
 
 Vec2 = tuple[float, float]
 STALE_CURRENT_S = 5.0
-THROTTLE_MAX_AGE_US = 2_000_000  # the flight controller's reported throttle, this fresh, starts TECS' throttle
 MAX_TURN_RAD = math.radians(120.0)
 MIN_SPEED_MPS = 3.0
 RAMP_MIN_HEIGHT_M = 20.0  # ArduPlane: a climb starting lower than this above home is a step, not a ramp
@@ -89,8 +87,6 @@ class MissionGuidance:
         self._stale_seq: int | None = None
         self._stale_until_us = 0
         self._last_time_us = 0
-        self._fc_throttle: float | None = None  # the throttle the flight controller last reported (VFR_HUD)
-        self._fc_throttle_us = 0
         self.reset()
 
     # --- the Guidance protocol ---------------------------------------------------------------------------------
@@ -109,8 +105,6 @@ class MissionGuidance:
             self._set_mission(sample.mission)
         elif isinstance(sample, MissionCurrent):
             self._on_current(sample)
-        elif isinstance(sample, AirData) and sample.throttle_frac is not None:
-            self._fc_throttle, self._fc_throttle_us = sample.throttle_frac, sample.time_us
 
     def not_ready(self) -> str | None:
         m = self.mission
@@ -149,8 +143,7 @@ class MissionGuidance:
         lat = self.npfg.update(target.path, pos, vel, nav.yaw_rad, v_lat, nav.wind_ne_mps)
         en = self.tecs.update(nav.time_us, nav.alt_msl_m, -nav.vel_ned_mps[2], tas, target.alt_msl_m,
                               target.airspeed_mps, nav.pitch_rad, nav.roll_rad, synthetic=synthetic,
-                              height_target_rate_mps=target.alt_rate_mps,
-                              throttle_frac=self._fresh_throttle(nav.time_us))
+                              height_target_rate_mps=target.alt_rate_mps)
         sp = AttitudeSetpoint(nav.time_us, lat.bank_rad, en.pitch_rad, lat.heading_ref_rad, en.throttle)
         point = lat.point
         diag.update({
@@ -172,11 +165,6 @@ class MissionGuidance:
         })
         diag.update(en.diagnostics())
         return GuidanceOutput(sp, diag)
-
-    def _fresh_throttle(self, time_us: int) -> float | None:
-        if self._fc_throttle is None or time_us - self._fc_throttle_us > THROTTLE_MAX_AGE_US:
-            return None
-        return self._fc_throttle
 
     # --- mission bookkeeping -----------------------------------------------------------------------------------
     def _set_mission(self, mission: Mission | None) -> None:

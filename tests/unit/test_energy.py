@@ -25,13 +25,12 @@ class Trace:
 
 
 def fly(plane: Plane, tecs: Tecs, seconds: float, h_target: float, v_target: float, roll: float = 0.0,
-        airspeed: bool = True, fc_throttle: float | None = None) -> Trace:
+        airspeed: bool = True) -> Trace:
     out = Trace()
     for _ in range(round(seconds / DT)):
         climb = plane.v * math.sin(plane.gamma)
         cmd = tecs.update(round(plane.time_s * 1e6), plane.h, climb, plane.v if airspeed else None, h_target,
-                          v_target, plane.theta, plane.phi, throttle_frac=fc_throttle)
-        fc_throttle = cmd.throttle  # what the flight controller then reports: the command
+                          v_target, plane.theta, plane.phi)
         out.t.append(plane.time_s)
         out.h.append(plane.h)
         out.climb.append(climb)
@@ -165,24 +164,3 @@ def test_an_off_trim_airspeed_leaves_no_steady_height_or_speed_error(v_target: f
     assert max(abs(tr.h[i] - 130.0) for i in last) < 0.05
     assert max(abs(tr.v[i] - v_target) for i in last) < 0.05
 
-
-def test_the_throttle_the_flight_controller_flies_starts_the_integrator() -> None:
-    # GIVEN trimmed level flight on the aircraft's own throttle, and a throttle_trim 0.1 below it
-    def engage(fc_throttle: float | None) -> Trace:
-        plane = Plane(h=100.0)
-        tecs = Tecs(TecsConfig(throttle_trim=plane.throttle_trim - 0.1, climb_max_mps=plane.climb_max))
-        return fly(plane, tecs, 20.0, 100.0, plane.v_trim, fc_throttle=fc_throttle)
-
-    plane = Plane(h=100.0)
-    # WHEN TECS engages told the throttle the flight controller applies
-    told = engage(plane.throttle_trim)
-    # THEN its first throttle is that one (bumpless) and height and speed stay put
-    assert told.cmds[0].throttle == pytest.approx(plane.throttle_trim)
-    assert told.cmds[0].throttle_integ == pytest.approx(0.1)
-    assert max(abs(h - 100.0) for h in told.h) < 0.15  # 0.09 m: the airspeed filter starting
-    assert max(abs(v - plane.v_trim) for v in told.v) < 0.05
-    # while without it, the wrong trim costs an energy error first (more than 0.3 m, 0.3 m/s here)
-    blind = engage(None)
-    assert blind.cmds[0].throttle == pytest.approx(plane.throttle_trim - 0.1)
-    assert max(abs(h - 100.0) for h in blind.h) > 0.3
-    assert max(abs(v - plane.v_trim) for v in blind.v) > 0.3
