@@ -16,7 +16,9 @@ configuration flies a 10 m/s and a 22 m/s aircraft.
 - Energy balance rate ``spe_w h_dot - ske_w V V_dot / g`` (weights from speed_weight w: spe_w = min(2 - w, 1),
   ske_w = min(w, 1)) -> pitch: ``(dem + damping * err + integral) / V`` (a flight-path angle), limited.
 - Integrators are frozen while their output is saturated in the direction they would push (anti-windup); the pitch
-  integrator starts from the attitude at engagement (its angle of attack) so engagement is bumpless.
+  integrator starts from the attitude at engagement (its angle of attack) so engagement is bumpless. The throttle
+  integrator is the trim the law has learned (``throttle_trim`` + it): the airspeed-rate filter's thrust model counts
+  the throttle's departure from that, so a ``throttle_trim`` that is not the aircraft's own is no phantom thrust.
 - Underspeed (airspeed below ``underspeed_ratio * V_t``): full throttle and speed weight 2 (pitch flies airspeed:
   nose down first), until the airspeed is back above ``(underspeed_ratio + 0.05) * V_t``.
 - No airspeed measurement: the synthetic airspeed ``|v_ground - wind|`` (the horizontal speed through the air
@@ -96,17 +98,20 @@ class Tecs:
         v_t = max(airspeed_target_mps, MIN_SPEED_MPS)
 
         # airspeed and its rate: a complementary filter. The fast parts of the airspeed rate are the exchange with
-        # height, -g h_dot / V (from the climb rate), and the last throttle's departure from trim (the throttle range
-        # spans climb_max + sink_min of energy rate at the target airspeed, a thrust of that times g / V_t; less the
-        # turn's induced drag); the slow rest (drag with speed, a
-        # trim that is not quite right) is tracked from the airspeed measurement, critically damped with bandwidth
-        # 1 / speed_filter_s. A difference of raw airspeeds (0.3 m/s of noise at 10 Hz) would be all noise, and a plain
-        # low-pass lags the exchange by its time constant.
+        # height, -g h_dot / V (from the climb rate), and the last throttle's departure from its trim (the throttle
+        # range spans climb_max + sink_min of energy rate at the target airspeed, a thrust of that times g / V_t;
+        # less the turn's induced drag); the slow rest (drag with speed, a trim that is not quite right) is tracked
+        # from the airspeed measurement, critically damped with bandwidth 1 / speed_filter_s. A difference of raw
+        # airspeeds (0.3 m/s of noise at 10 Hz) would be all noise, and a plain low-pass lags the exchange by its time
+        # constant.
         span = c.climb_max_mps + c.sink_min_mps
         cos2 = max(math.cos(roll_rad) ** 2, 0.1)
         turn = (1.0 / cos2 - 1.0) * c.induced_drag_ratio * v
-        last_thr = c.throttle_trim if self._throttle is None else self._throttle
-        model = -G_MPS2 * climb_mps / v + ((last_thr - c.throttle_trim) * span - turn) * G_MPS2 / v_t
+        # the throttle's departure from the trim it has learned (throttle_trim + the integrator): a throttle_trim that
+        # is not the aircraft's own would otherwise be a steady phantom thrust the slow part must first cancel, and
+        # every change of the integrator a new one
+        last_thr = c.throttle_trim + self._thr_i if self._throttle is None else self._throttle
+        model = -G_MPS2 * climb_mps / v + ((last_thr - c.throttle_trim - self._thr_i) * span - turn) * G_MPS2 / v_t
         if not have_speed or self._speed is None:
             self._speed, self._speed_rate = (v if have_speed else None), 0.0
         elif dt > 0.0:
@@ -152,7 +157,8 @@ class Tecs:
         # throttle
         ste_dem_lim = min(max(ste_dem, -c.sink_min_mps), c.climb_max_mps)
         ste_err = ste_dem_lim - ste
-        thr_unsat = c.throttle_trim + (ste_dem_lim + turn + c.throttle_damping * ste_err) / span + self._thr_i
+        thr_ff = c.throttle_trim + (ste_dem_lim + turn + c.throttle_damping * ste_err) / span
+        thr_unsat = thr_ff + self._thr_i
         if self._underspeed:
             throttle = c.throttle_max
         else:

@@ -146,3 +146,21 @@ def test_reset_starts_from_rest() -> None:
     assert cmd.throttle_integ == 0.0
     assert cmd.throttle == pytest.approx(plane.throttle_trim)
     assert cmd.pitch_rad == pytest.approx(plane.alpha_trim)  # bumpless: the attitude it flies at
+
+
+@pytest.mark.parametrize("v_target", [8.5, 13.0])
+@pytest.mark.parametrize("trim_error", [0.0, -0.1])
+def test_an_off_trim_airspeed_leaves_no_steady_height_or_speed_error(v_target: float, trim_error: float) -> None:
+    # GIVEN an aircraft trimmed at 10.4 m/s, a throttle_trim right or 0.1 below its own (as the SITL's XB-MIA flies
+    # the default 0.5 at about 0.72), 30 m below the target
+    plane = Plane(h=100.0)
+    tecs = Tecs(TecsConfig(throttle_trim=plane.throttle_trim + trim_error, climb_max_mps=plane.climb_max))
+    # WHEN it is asked for an airspeed off its trim
+    tr = fly(plane, tecs, 60.0, 130.0, v_target)
+    # THEN the integrators remove the height and speed errors: none is left after 60 s
+    print(f"\nV_t {v_target} trim error {trim_error:+}: final height error {tr.h[-1] - 130.0:+.3f} m, "
+          f"airspeed error {tr.v[-1] - v_target:+.3f} m/s, throttle integrator {tr.cmds[-1].throttle_integ:+.3f}")
+    last = range(len(tr.t) - round(10.0 / DT), len(tr.t))
+    assert max(abs(tr.h[i] - 130.0) for i in last) < 0.05
+    assert max(abs(tr.v[i] - v_target) for i in last) < 0.05
+
