@@ -32,8 +32,9 @@ class NullSink:
 
 
 class TeeSink:
-    """Hands every pair to each of its sinks in turn (the recorder and the live view); ``attach`` and ``close`` go to
-    each sink that has them. Each sink only queues (neither waits on disk or network in the caller's thread)."""
+    """Hands every pair to each of its sinks in turn (the recorder and the live view); ``attach``, ``close`` and the
+    loop's idle points (``loop_idle``, ``loop_busy``: companion/recorder.py) go to each sink that has them. Each sink
+    only queues (neither waits on disk or network in the caller's thread)."""
 
     def __init__(self, sinks: list[StepSink]) -> None:
         self.sinks = list(sinks)
@@ -47,6 +48,18 @@ class TeeSink:
             attach = getattr(sink, "attach", None)
             if attach is not None:
                 attach(link)
+
+    def loop_idle(self) -> None:
+        for sink in self.sinks:
+            idle = getattr(sink, "loop_idle", None)
+            if idle is not None:
+                idle()
+
+    def loop_busy(self) -> None:
+        for sink in self.sinks:
+            busy = getattr(sink, "loop_busy", None)
+            if busy is not None:
+                busy()
 
     def close(self) -> None:
         for sink in self.sinks:
