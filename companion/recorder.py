@@ -5,15 +5,15 @@ length check and an append; when the queue is full the record is dropped and cou
 every ``POLL_S``, turns samples and step results into records of our layout (:mod:`companion.logs.layout`) and
 writes them through the ``mcap`` package's writer.
 
-Idle points: the writer thread's serialisation holds the GIL, so the loop tells it when it is idle
-(:meth:`loop_idle`, before it waits for input) and busy (:meth:`loop_busy`, as soon as input arrives). The writer
-works while the loop is idle and, between two records, stops and waits while it is busy; it never defers longer than
-``MAX_DEFER_S`` at a time (then it writes ``DEFER_BATCH`` records before it looks again), so a loop that is never idle
-still gets its log. Measured with ``scripts/latency_tail.py`` (docs/performance.md): without this the writer's batch
-(about 9 ms for 300 records here) overlapped 81% of the slowest 1% of setpoints; with the daemon and the simulator at
-a real-time priority (so that the scheduler is out of the way) the daemon's own share of the latency went from p99
-1.85 to 1.11 ms (medians of 3 runs each, max 3.0-6.6 -> 1.3-1.9 ms); at normal priority on a loaded machine the
-scheduler's waits hide it.
+Idle points: the writer thread's serialisation holds the GIL, so the loop tells it when it is idle (:meth:`loop_idle`,
+before it waits for input) and busy (:meth:`loop_busy`, as soon as input arrives). The writer works while the loop is
+idle and, between two records, stops and waits while it is busy; it never defers longer than ``MAX_DEFER_S`` at a time
+(then it writes what is queued, at least ``DEFER_BATCH`` records, before it looks again), so a loop that is never idle
+still gets its whole log, at most ``MAX_DEFER_S`` later per wait. Measured with ``scripts/latency_tail.py``
+(docs/performance.md): without this the writer's batch (about 9 ms for 300 records here) overlapped 81% of the slowest
+1% of setpoints; with the daemon and the simulator at a real-time priority (so that the scheduler is out of the way) the
+daemon's own share of the latency went from p99 1.85 to 1.11 ms (medians of 3 runs each, max 3.0-6.6 -> 1.3-1.9 ms); at
+normal priority on a loaded machine the scheduler's waits hide it.
 
 Crash safety: a chunk is closed when it holds ``chunk_bytes`` or is ``chunk_s`` old (real time), then flushed (and
 fsynced), so a killed process loses at most the open chunk. The file being written is ``NAME.mcap.part``; it gets
@@ -174,7 +174,9 @@ class Recorder:
             self._unchecked -= 1
             return
         if not self._idle.is_set() and not self._idle.wait(MAX_DEFER_S):
-            self._unchecked = DEFER_BATCH  # busy for long: write a batch anyway, so the queue drains
+            # busy for long: write the whole backlog anyway (at least a batch), so that the queue drains however
+            # fast records come (a fixed batch per deferral caps the writer at DEFER_BATCH / MAX_DEFER_S records/s)
+            self._unchecked = max(DEFER_BATCH, len(self._queue))
 
     def attach(self, link: Any) -> None:
         """Tap a :class:`companion.mavlink.link.Link`'s frames (both ways) and state changes."""

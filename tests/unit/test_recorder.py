@@ -443,3 +443,34 @@ def test_the_service_says_idle_before_it_waits_and_busy_at_the_first_message() -
     assert calls[0] == "idle" and calls.count("busy") == 1
     assert calls.index("busy") == 1
     assert calls[-1] == "idle"
+
+
+def test_after_a_deferral_runs_out_the_writer_writes_the_whole_backlog(tmp_path: Path,
+                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    # GIVEN a loop that says busy and never idle (a busy link), with 500 records waiting: a deferral that runs out
+    # must let the writer catch up with all of them, else it writes DEFER_BATCH per MAX_DEFER_S (500/s at the
+    # defaults) and a link faster than that fills the queue and drops records
+    monkeypatch.setattr(recorder_module, "MAX_DEFER_S", 0.02)
+    monkeypatch.setattr(recorder_module, "DEFER_BATCH", 5)
+    rec = Recorder(RecordConfig(dir=str(tmp_path), fsync=False, sample_max_hz=0))
+    timeouts: list[int] = []
+    idle = rec._idle
+    real_wait = idle.wait
+
+    def counting_wait(timeout: float | None = None) -> bool:
+        ok = real_wait(timeout)
+        if not ok:
+            timeouts.append(len(rec._queue))
+        return ok
+
+    monkeypatch.setattr(idle, "wait", counting_wait)
+    rec.loop_busy()
+    for k in range(500):
+        rec.record(*sample_result(k * 1000))
+    deadline = time.monotonic() + 20.0
+    while rec.records < 500 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert rec.records == 500
+    # THEN one deferral for the backlog (and at most one more for the chunk's close), not one per DEFER_BATCH
+    assert len(timeouts) <= 3, timeouts
+    rec.close()
