@@ -77,7 +77,7 @@ def export(path: Path | str, out_dir: Path | str, fmt: str = "csv",
             flatten(json.loads(r.data), "", row)
             tables.setdefault(r.topic, []).append(row)
             continue
-        for log_ns, data in raw_entries(r.encoding, r.log_ns, r.data):  # one row per frame, at its read's time
+        for log_ns, data in raw_entries(r.encoding, r.log_ns, r.data, r.topic):  # one row per frame, at its read's time
             for frame in split_frames(data):
                 tables.setdefault(r.topic, []).append({"log_time_ns": log_ns, "publish_time_ns": r.publish_ns,
                                                        **_raw_row(frame)})

@@ -14,6 +14,7 @@ from typing import Any
 from companion.logs.export import split_frames
 from companion.logs.layout import ENGAGEMENT, LINK, NAV, RAW_IN, RAW_OUT, RECORDER, raw_entries
 from companion.logs.mcapio import ScanReport, scan
+from companion.logs.rawblock import RawBlockError
 
 GAP_FACTOR = 5.0  # a gap: an interval this many times the channel's median interval, and at least GAP_MIN_S
 GAP_MIN_S = 0.5
@@ -62,12 +63,20 @@ def log_info(path: Path | str, progress: Callable[[float], None] | None = None) 
     nav_total = nav_healthy = 0
     recorder: dict[str, Any] | None = None
     fc_first = fc_last = None
+    damaged, first_damage = 0, ""
     for r in scan(path, rep, progress):
         ch = channels.get(r.topic)
         if ch is None:
             ch = channels[r.topic] = _Channel(r.schema_name)
         if r.topic in (RAW_IN, RAW_OUT):  # frames, at the local time of each read or send
-            for log_ns, data in raw_entries(r.encoding, r.log_ns, r.data):
+            try:
+                entries = raw_entries(r.encoding, r.log_ns, r.data, r.topic)
+            except RawBlockError as exc:  # counted and said; the rest of the file still counts
+                damaged += 1
+                if damaged == 1:
+                    first_damage = str(exc)
+                continue
+            for log_ns, data in entries:
                 ch.add(log_ns, len(split_frames(data)))
             continue
         ch.add(r.publish_ns)
@@ -99,7 +108,9 @@ def log_info(path: Path | str, progress: Callable[[float], None] | None = None) 
     return {
         "file": str(path),
         "complete": rep.complete,
-        "integrity": rep.lost_text(),
+        "integrity": rep.lost_text() + (f"; {damaged} raw block{'s' * (damaged != 1)} damaged (their frames "
+                                         f"are not counted; the first: {first_damage})" if damaged else ""),
+        "damaged_raw_blocks": damaged,
         "lost_bytes": rep.lost_bytes,
         "file_bytes": rep.file_bytes,
         "messages": rep.messages,

@@ -22,7 +22,7 @@ from typing import IO, Any
 
 from companion.logs import foxglove as fg
 from companion.logs.mcapwrite import LeanWriter
-from companion.logs.rawblock import decode_block, encode_block
+from companion.logs.rawblock import RawBlockError, decode_block, encode_block
 from companion.logs.schema import fast_dumps, schema_bytes, schema_name, to_jsonable
 from companion.types import (
     AirData,
@@ -216,12 +216,17 @@ class Thinning:
         return False
 
 
-def raw_entries(encoding: str, log_ns: int, data: bytes) -> list[tuple[int, bytes]]:
+def raw_entries(encoding: str, log_ns: int, data: bytes, topic: str = "") -> list[tuple[int, bytes]]:
     """The (local time ns, bytes) of each read or send in a raw message of either layout (layout 1: the message
-    itself, at its log time); ValueError for a block that is not one."""
+    itself, at its log time); :class:`~companion.logs.rawblock.RawBlockError` (naming the topic and the message's log
+    time) for a block that is not one."""
     if encoding != RAW_ENCODING:
         return [(log_ns, data)]
-    return decode_block(data)
+    try:
+        return decode_block(data)
+    except RawBlockError as exc:
+        raise RawBlockError(f"{topic or 'raw'} message at log time {log_ns / 1e9:.6f} s ({len(data)} bytes): "
+                       f"damaged raw block: {exc}") from exc
 
 
 def log_line(time_us: int, level: int, message: str, name: str) -> fg.Log:

@@ -23,6 +23,7 @@ import struct
 
 import numpy as np
 
+from companion.errors import CompanionError
 from companion.mavlink.framing import frame_length
 
 _HEAD = struct.Struct("<QBI")
@@ -31,6 +32,10 @@ _GROUP = struct.Struct("<II")
 _PIECES = struct.Struct("<IB")
 PLAIN, GROUPED = 0, 1
 MAX_GROUPS = 255
+
+
+class RawBlockError(CompanionError, ValueError):
+    """Bytes that are no raw block (a damaged message, or one of another writer)."""
 
 
 def _pieces(data: bytes) -> list[bytes]:
@@ -88,7 +93,7 @@ def encode_block(base_ns: int, entries: list[tuple[int, bytes]]) -> bytes:
 
 
 def decode_block(data: bytes) -> list[tuple[int, bytes]]:
-    """The (local time ns, bytes) of each entry of a block; ValueError if it is not one."""
+    """The (local time ns, bytes) of each entry of a block; :class:`RawBlockError` (a ValueError) if it is not one."""
     try:
         base, mode, n = _HEAD.unpack_from(data, 0)
         i = _HEAD.size
@@ -112,7 +117,7 @@ def decode_block(data: bytes) -> list[tuple[int, bytes]]:
             for length, count in shapes:
                 size = length * count
                 if i + size > len(data):
-                    raise ValueError("group runs past the block's end")
+                    raise RawBlockError("group runs past the block's end")
                 d = np.frombuffer(data, np.uint8, size, i).reshape(length, count)
                 i += size
                 starts.append(len(rows))
@@ -124,18 +129,18 @@ def decode_block(data: bytes) -> list[tuple[int, bytes]]:
                 parts.append(rows[starts[grp] + taken[grp]])
                 taken[grp] += 1
             if taken != [count for _, count in shapes]:
-                raise ValueError("the piece list does not match the groups")
+                raise RawBlockError("the piece list does not match the groups")
             payload = b"".join(parts)
         else:
-            raise ValueError(f"unknown raw block mode {mode}")
+            raise RawBlockError(f"unknown raw block mode {mode}")
     except (struct.error, IndexError) as exc:
-        raise ValueError(f"not a raw block: {exc}") from exc
+        raise RawBlockError(f"not a raw block: {exc}") from exc
     out, j = [], 0
     for dt, length in table:
         if j + length > len(payload):
-            raise ValueError("an entry runs past the block's bytes")
+            raise RawBlockError("an entry runs past the block's bytes")
         out.append((base + dt, payload[j : j + length]))
         j += length
     if j != len(payload):
-        raise ValueError("bytes left over after the block's entries")
+        raise RawBlockError("bytes left over after the block's entries")
     return out

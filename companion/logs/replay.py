@@ -58,7 +58,8 @@ Reads = Iterator[tuple[bytes | None, list[Entry]]]  # a raw message of layout 2 
 def _mcap_frames(path: Path | str, rep: ScanReport, progress: Progress) -> Reads:
     for r in scan(path, rep, progress, RAW_TOPICS):
         fc_us = r.publish_ns // 1000
-        entries = [(r.topic, log_ns, fc_us, data) for log_ns, data in raw_entries(r.encoding, r.log_ns, r.data)]
+        entries = [(r.topic, log_ns, fc_us, data)
+                   for log_ns, data in raw_entries(r.encoding, r.log_ns, r.data, r.topic)]
         yield (r.data if r.encoding == RAW_ENCODING else None), entries
 
 

@@ -216,3 +216,41 @@ def test_the_ins_ekf_records_its_diagnostics_and_replays_bit_for_bit(tmp_path: P
         "nav.tr_gps_vel", "nav.tr_gps_pos", "nav.tr_gps_hgt", "nav.tr_tas", "nav.tr_beta", "nav.tr_baro"}
     written = {p.name for p in plot(path, tmp_path / "plots")}
     assert {"nav_innovations.png", "nav_state.png"} <= written
+
+
+def _log_with_a_damaged_raw_block(path: Path) -> None:
+    from companion.config import CompanionConfig
+    from companion.logs.layout import RAW_IN, LogWriter, metadata_for
+    from companion.logs.rawblock import encode_block
+
+    good = encode_block(1000, [(1000, bytes([0xFD, 2, 0, 0, 0, 1, 1, 30, 0, 0, 5, 6, 7, 8]))])
+    with path.open("wb") as f:
+        lw = LogWriter(f, metadata=metadata_for(CompanionConfig()))
+        lw.write_raw_block(RAW_IN, good, 1000, 1)
+        lw.write_raw_block(RAW_IN, good[:-3], 2000, 2)  # a block whose bytes stop short (chunk CRC intact)
+        lw.write_raw_block(RAW_IN, good, 3000, 3)
+        lw.finish()
+
+
+def test_info_on_a_damaged_raw_block_counts_it_and_reads_on(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # GIVEN a log whose second raw block is damaged
+    path = tmp_path / "damaged.mcap"
+    _log_with_a_damaged_raw_block(path)
+    # WHEN log info reads it THEN the damaged block is reported, the others' frames counted, no traceback
+    d = log_info(path)
+    assert d["damaged_raw_blocks"] == 1
+    (raw,) = [c for c in d["channels"] if c["topic"] == "/mavlink/in"]
+    assert raw["count"] == 2
+    assert main(["log", "info", str(path)]) == 0
+    assert "1 raw block damaged" in capsys.readouterr().out
+
+
+def test_replay_and_export_of_a_damaged_raw_block_fail_with_one_clear_line(tmp_path: Path,
+                                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "damaged.mcap"
+    _log_with_a_damaged_raw_block(path)
+    for argv in (["log", "replay", str(path), "--out", str(tmp_path / "r.mcap")],
+                 ["log", "export", str(path), "--out", str(tmp_path / "csv")]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "damaged raw block" in err and "/mavlink/in" in err and "Traceback" not in err
