@@ -3,11 +3,14 @@ frames of any kind (v1, v2, signed), runs of them, garbage between and after the
 
 from __future__ import annotations
 
+import contextlib
+import struct
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.logs.rawblock import GROUPED, MAX_GROUPS, PLAIN, decode_block, encode_block
+from companion.logs.rawblock import GROUPED, MAX_GROUPS, PLAIN, RawBlockError, decode_block, encode_block
 
 
 @st.composite
@@ -58,3 +61,35 @@ def test_a_damaged_block_is_refused() -> None:
     for cut in (3, 20, len(block) - 1):
         with pytest.raises(ValueError):
             decode_block(block[:cut])
+
+
+_SOME = encode_block(0, [(k * 1000, bytes([0xFD, 4, 0, k, 1, 1, 30, 0, 0, k, 1, 2, 3, 1, 2])) for k in range(20)]
+                     + [(30_000, b"junk")])
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(["cut", "byte", "word"]), st.integers(0, 10**6),
+                          st.sampled_from([0, 1, 255, 256, 2**31, 2**32 - 1])), min_size=1, max_size=4))
+def test_a_damaged_block_raises_only_raw_block_error(edits: list[tuple[str, int, int]]) -> None:
+    # GIVEN a block cut short or with bytes and length words overwritten anywhere
+    b = bytearray(_SOME)
+    for op, where, value in edits:
+        if not b:
+            break
+        i = where % len(b)
+        if op == "cut":
+            del b[i:]
+        elif op == "byte":
+            b[i] = value & 0xFF
+        else:
+            b[i : i + 4] = struct.pack("<I", value)
+    # THEN decoding gives entries or a RawBlockError, never another exception
+    with contextlib.suppress(RawBlockError):
+        decode_block(bytes(b))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=300))
+def test_any_bytes_decode_or_raise_raw_block_error(data: bytes) -> None:
+    with contextlib.suppress(RawBlockError):
+        decode_block(data)
