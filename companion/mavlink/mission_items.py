@@ -16,7 +16,8 @@ terrain frames, a position at 0/0) with errors that name the item and the field.
 (``MissionItem.airspeed_mps``) until the next change: it applies from the leg to the next navigation item on, as PX4
 executes items in order; param2 -1 is no change, -2 back to the configured airspeed (MAVLink), other values <= 0 no
 change (listed). Ground speed (1), climb (2) and descent (3) speeds are not flown (the follower flies airspeed with
-TECS): listed as ignored, the airspeed stays. Whether the airspeed is within the aircraft's limits is
+TECS): listed as ignored, the airspeed stays; so are a throttle (param3 > 0: TECS sets the throttle) and a change
+after the last navigation item (no leg flies it). Whether the airspeed is within the aircraft's limits is
 :func:`companion.guidance.mission_check.problems`' question (it knows the configuration).
 """
 
@@ -190,6 +191,7 @@ def to_mission(items: Iterable[tuple[int, WireItem]], home: Home | None, source:
     errors: list[str] = []
     airspeed: float | None = None  # set by DO_CHANGE_SPEED; None: the configured airspeed
     airspeed_from: int | None = None
+    unflown: str | None = None  # the last speed change, while no navigation item has followed it
     for seq, it in items:
         name = _command_name(it.command)
         what = f"item {seq} ({name})"
@@ -201,10 +203,13 @@ def to_mission(items: Iterable[tuple[int, WireItem]], home: Home | None, source:
             elif change is not None and not math.isfinite(change):
                 errors.append(f"{what}: param2 (speed): {it.params[1]:g}, not finite")
             elif change == SPEED_DEFAULT:
-                airspeed, airspeed_from = None, seq
+                airspeed, airspeed_from, unflown = None, seq, what
             elif change is not None:
-                airspeed, airspeed_from = change, seq
+                airspeed, airspeed_from, unflown = change, seq, what
+            if it.params[2] > 0:  # -1 (and 0 for ArduPlane): no change
+                ignored.append(f"{what}: param3 (throttle) {it.params[2]:g} %: not flown (TECS sets the throttle)")
             continue
+        unflown = None  # a navigation item: the speed change so far is flown
         if command is None:
             if 16 <= it.command <= NAV_LAST:
                 errors.append(f"{what}: command: navigation command not supported (flown: "
@@ -245,6 +250,8 @@ def to_mission(items: Iterable[tuple[int, WireItem]], home: Home | None, source:
         out.append(MissionItem(seq, command, it.lat_deg, it.lon_deg, it.z, frame, acceptance_radius_m=acceptance,
                                loiter_radius_m=radius, clockwise=p3 >= 0, loiter_turns=turns, loiter_time_s=time_s,
                                airspeed_mps=airspeed, airspeed_from_seq=airspeed_from))
+    if unflown is not None and out:
+        ignored.append(f"{unflown}: after the last navigation item: no leg is flown at this speed")
     if not errors and not out:
         errors.append("empty mission: no navigation item")
     if not errors and home is None:

@@ -259,3 +259,24 @@ def test_an_airspeed_below_the_minimum_or_above_the_maximum_is_a_problem(
     assert "problem: item 1: speed: 7 m/s, below the minimum airspeed (9 m/s)" in out
     assert "problem: item 4: speed: 30 m/s, above the maximum airspeed (22 m/s)" in out
     assert "   3     3     5      1112.0       180.0          +0.0          30.0" in out  # the legs say the airspeed
+
+
+def test_a_speed_change_after_the_last_navigation_item_is_listed_not_dropped_silently() -> None:
+    # GIVEN a mission whose last item is a DO_CHANGE_SPEED (nothing is flown after it)
+    items = [wire(16, LAT + 0.01, LON, 100.0), speed(0, 20.0)]
+    conv = to_mission(enumerate(items, start=1), Home(LAT, LON, 488.0), "t")
+    # THEN it is listed as ignored, naming the item, and the waypoint keeps the configured airspeed
+    assert conv.errors == ()
+    assert conv.mission is not None and conv.mission.items[0].airspeed_mps is None
+    assert len(conv.ignored) == 1 and conv.ignored[0].startswith("item 2 (MAV_CMD_DO_CHANGE_SPEED)")
+    assert "after the last navigation item" in conv.ignored[0]
+
+
+def test_a_speed_changes_throttle_is_listed_as_not_flown() -> None:
+    # GIVEN a DO_CHANGE_SPEED that sets the throttle (param3 60 %) and no speed (-1)
+    items = [WireItem(mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_MISSION, (0.0, -1.0, 60.0, 0.0)),
+             wire(16, LAT + 0.01, LON, 100.0)]
+    conv = to_mission(enumerate(items, start=1), Home(LAT, LON, 488.0), "t")
+    # THEN the throttle is said not to be flown (TECS sets the throttle)
+    assert conv.errors == ()
+    assert len(conv.ignored) == 1 and "param3 (throttle) 60" in conv.ignored[0]
