@@ -70,7 +70,9 @@ def _crc_step(crc: int, b: int) -> int:
 
 
 def _base_lengths(msgtype: Any) -> set[int]:
-    """Payload lengths of a message without its extension fields (what a MAVLink 1 sender sends).
+    """Payload lengths a MAVLink 1 sender sends: the message without its extension fields (the C library), or with
+    those of them its own, maybe older, definition has (pymavlink packs every field it knows: 2.4.50's
+    MISSION_CURRENT is 6 bytes, ours 18, companion/mavlink/dialect.py), i.e. every field boundary from the base on.
 
     pymavlink does not say which fields are extensions; CRC_EXTRA covers exactly the base fields, so the base is
     the prefix of the wire-ordered fields whose CRC_EXTRA matches.
@@ -87,8 +89,8 @@ def _base_lengths(msgtype: Any) -> set[int]:
         if count:
             crc = _crc_step(crc, count)
         size += _FIELD_SIZE.get(typ, 0) * max(count, 1)
-        if (crc & 0xFF) ^ (crc >> 8) == msgtype.crc_extra:
-            found.add(size)
+        if found or (crc & 0xFF) ^ (crc >> 8) == msgtype.crc_extra:
+            found.add(size)  # the base, then each extension field's end
     return found
 
 

@@ -171,3 +171,19 @@ def test_a_mission_current_with_its_mission_id_extension_is_framed_and_decoded()
     assert len(msgs) == 1 and msgs[0].get_type() == "MISSION_CURRENT"
     m = msgs[0]
     assert (m.seq, m.total, m.mission_state, m.mission_id, m.fence_id, m.rally_points_id) == (2, 5, 3, 0x12345678, 9, 0)
+
+
+def test_a_mavlink_1_mission_current_with_the_extensions_an_older_dialect_knows_still_decodes() -> None:
+    # GIVEN MISSION_CURRENT in MAVLink 1 as a sender with pymavlink 2.4.50's definition sends it (seq, total,
+    # mission_state, mission_mode: 6 bytes; MAVLink 1 does not trim) or as the C library does (seq only: 2 bytes)
+    for fields, fmt in (((2, 5, 3, 1), "<HHBB"), ((2,), "<H")):
+        payload = struct.pack(fmt, *fields)
+        header = bytes([0xFE, len(payload), 0, 1, 1, 42])
+        crc = crc16(header[1:] + payload + bytes([28]))
+        frame = header + payload + struct.pack("<H", crc)
+        # WHEN framed THEN it is one valid frame, the fields it lacks 0
+        f = Framer(new_codec(255, 190))
+        msgs = f.feed(frame)
+        assert len(msgs) == 1 and msgs[0].get_type() == "MISSION_CURRENT", (fmt, f.counters)
+        m = msgs[0]
+        assert (m.seq, m.total, m.mission_id) == (2, 5 if len(fields) > 1 else 0, 0)
