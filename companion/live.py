@@ -1,14 +1,15 @@
 """The live view: the flight log's channels served to Foxglove while flying, over its WebSocket protocol.
 
-A :class:`~companion.sink.StepSink` like the recorder, and like it never in the control loop's way: ``record`` and
-the link's state tap only append to a bounded queue (full: the record is dropped and counted); a thread of its own
-drains it every ``POLL_S`` and hands the records to the ``foxglove-sdk`` package's WebSocket server (Foxglove's
-reference implementation of the protocol; its server runs on its own threads, in Rust, and drops the oldest
-messages for a slow client). The channels are the MCAP file's typed ones (:mod:`companion.logs.layout`): the same
+A :class:`~companion.sink.StepSink` like the recorder, and like it never in the control loop's way: ``record`` and the
+link's state tap only append to a bounded queue (full: the record is dropped and counted); a thread of its own drains it
+every ``POLL_S`` and hands the records to the ``foxglove-sdk`` package's WebSocket server (Foxglove's reference
+implementation of the protocol; its server runs on its own threads, in Rust, and drops the oldest messages for a slow
+client). Like the recorder's writer it builds records only while the loop waits for input (``loop_idle``, ``loop_busy``;
+at most ``MAX_DEFER_S`` late). The channels are the MCAP file's typed ones (:mod:`companion.logs.layout`): the same
 topics, the same JSON Schemas named after their types, the same JSON payloads, the same thinning (``[record]
-sample_max_hz`` and ``foxglove_hz``), ``log_time`` the local monotonic clock as in the file. The raw MAVLink
-channels are not served (Foxglove has no decoder for them). Every channel is advertised at start; records are
-built and serialised only while some client is subscribed to something.
+sample_max_hz`` and ``foxglove_hz``), ``log_time`` the local monotonic clock as in the file. The raw MAVLink channels
+are not served (Foxglove has no decoder for them). Every channel is advertised at start; records are built and
+serialised only while some client is subscribed to something.
 
 The server listens on ``[live] host`` (loopback by default; any other address is logged as a warning, the protocol
 has no authentication) and ``port``. Without the ``foxglove-sdk`` package (the ``[live]`` extra), or when the port
@@ -46,6 +47,8 @@ from companion.types import Sample, StepResult
 log = logging.getLogger(__name__)
 
 POLL_S = 0.05
+MAX_DEFER_S = 0.1  # the longest the live thread waits for the loop to be idle at a time (as the recorder's writer)
+DEFER_BATCH = 50  # then it serves what is queued, at least this many records, before it waits again
 SERVER_NAME = "companion-nav"
 # the topics a flight has (the simulator's truth and the recorder's own status are not the live view's)
 LIVE_TOPICS = {t: cls for t, cls in TOPIC_TYPES.items() if t not in (TRUTH, FG_TRUTH, RECORDER)}
@@ -90,6 +93,9 @@ class LiveView:
         self.sent = 0  # the live thread: messages handed to the server
         self.skipped = 0  # records not built: no client subscribed
         self._stop = threading.Event()
+        self._idle = threading.Event()  # the loop waits for input: the live thread may hold the GIL
+        self._idle.set()  # a caller that never says is always idle
+        self._unchecked = 0  # records the live thread may still build without looking at the loop
         self._thread = threading.Thread(target=self._run, name="live-view", daemon=True)
         self._thread.start()
         log.info("live view for Foxglove on ws://%s:%d", cfg.host, self.port)
@@ -111,7 +117,23 @@ class LiveView:
         """Follow a :class:`companion.mavlink.link.Link`'s state changes (the raw frames are not served)."""
         link.state_taps.append(self.on_link_state)
 
+    def loop_idle(self) -> None:
+        """The loop is about to wait for input: the live thread may work (companion/recorder.py's idle points)."""
+        self._idle.set()
+
+    def loop_busy(self) -> None:
+        """Input has arrived: the live thread stops at its next record until :meth:`loop_idle` (or ``MAX_DEFER_S``)."""
+        self._idle.clear()
+
+    def _wait_idle(self) -> None:
+        if self._unchecked > 0:
+            self._unchecked -= 1
+            return
+        if not self._idle.is_set() and not self._idle.wait(MAX_DEFER_S):
+            self._unchecked = max(DEFER_BATCH, len(self._queue))  # busy for long: serve the backlog anyway
+
     def close(self) -> None:
+        self._idle.set()  # the loop has stopped
         self._stop.set()
         self._thread.join(timeout=10.0)
         self.server.stop()
@@ -135,6 +157,8 @@ class LiveView:
         q = self._queue
         watched = self._subscribed()
         while q:
+            if watched:
+                self._wait_idle()
             item = q.popleft()
             log_ns = item[1]
             if item[0] == _SAMPLE:

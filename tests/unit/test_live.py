@@ -164,3 +164,46 @@ def test_not_loopback_is_a_warning_and_a_taken_port_leaves_control_alone(caplog:
         assert any(r.levelno == logging.ERROR and "live view off" in r.message for r in caplog.records)
     finally:
         view.close()
+
+
+def test_the_live_thread_waits_while_the_loop_is_busy_and_serves_once_it_is_idle(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # GIVEN a watched live view whose loop has said it is busy (its thread's JSON building holds the GIL, as the
+    # recorder's writer's does), with a deferral far longer than this test
+    import companion.live as live_module
+
+    monkeypatch.setattr(live_module, "MAX_DEFER_S", 60.0)
+    view = LiveView(LiveConfig(enabled=True, port=0))
+    try:
+        with connect(view.port) as ws:
+            subs = subscribe(ws, advertised(ws), [LINK])
+            time.sleep(0.3)
+            view.loop_busy()
+            for state in ("connected", "disconnected", "connected"):
+                view.on_link_state(state)
+            time.sleep(0.3)  # several of the live thread's periods
+            # THEN nothing is built or sent while the loop is busy; all of it once the loop is idle
+            assert view.sent == 0
+            view.loop_idle()
+            got = receive(ws, subs, 1.0)
+    finally:
+        view.close()
+    assert [v["state"] for _, v in got[LINK]] == ["connected", "disconnected", "connected"]
+
+
+def test_a_loop_that_is_never_idle_still_gets_its_live_view(monkeypatch: pytest.MonkeyPatch) -> None:
+    import companion.live as live_module
+
+    monkeypatch.setattr(live_module, "MAX_DEFER_S", 0.02)
+    view = LiveView(LiveConfig(enabled=True, port=0))
+    try:
+        with connect(view.port) as ws:
+            subs = subscribe(ws, advertised(ws), [LINK])
+            time.sleep(0.3)
+            view.loop_busy()
+            for k in range(40):
+                view.on_link_state(f"s{k}")
+            got = receive(ws, subs, 2.0)
+    finally:
+        view.close()
+    assert [v["state"] for _, v in got[LINK]] == [f"s{k}" for k in range(40)]
