@@ -228,7 +228,7 @@ class MissionGuidance:
         airspeed = self._airspeed_mps(item)
         if self._final is not None:
             centre, alt = self._final
-            radius = self._loiter_radius_m(None)
+            radius = self._loiter_radius_m(None, airspeed)
             return (_Target(Circle(centre, radius, True), alt, centre, airspeed),
                     {"final_loiter": 1.0, "loiter_radius_m": radius})
         if item.command is MissionCommand.RETURN_TO_LAUNCH:
@@ -237,7 +237,7 @@ class MissionGuidance:
         else:
             wp, alt = self._ne[self._index], self._alt(item)
         if item.command in LOITERS:
-            radius = self._loiter_radius_m(item.loiter_radius_m)
+            radius = self._loiter_radius_m(item.loiter_radius_m, airspeed)
             circle = Circle(wp, radius, item.clockwise)
             done = self._loiter_progress(item, circle, pos, nav.time_us)
             diag.update({"loiter_radius_m": radius, "loiter_angle_rad": self._loiter_angle,
@@ -291,10 +291,11 @@ class MissionGuidance:
         self._leg_from = leg_from
         self._leg_ramp = None
 
-    def _loiter_radius_m(self, radius_m: float | None) -> float:
-        """The item's radius (else the default), at least 1.25 turn radii at the target airspeed and bank limit."""
+    def _loiter_radius_m(self, radius_m: float | None, airspeed_mps: float) -> float:
+        """The item's radius (else the default), at least 1.25 turn radii at the airspeed flown there (the item's,
+        after a DO_CHANGE_SPEED) and the bank limit."""
         radius = radius_m if radius_m is not None else self.config.loiter_radius_m
-        tightest = MIN_LOITER_TURN_RADII * turn_radius_m(self.config.airspeed_mps, self.npfg.config.max_bank_rad)
+        tightest = MIN_LOITER_TURN_RADII * turn_radius_m(airspeed_mps, self.npfg.config.max_bank_rad)
         return max(radius, tightest)
 
     def _switch_distance_m(self, item: MissionItem, wp: Vec2, line: Line, speed: float) -> float:

@@ -311,3 +311,20 @@ def test_the_altitude_target_ramps_along_the_leg_and_tecs_still_bounds_the_climb
     # AND the climb demanded never exceeds the climb limit, also on the steep third leg
     assert max(climb_dem) <= 2.0 + 1e-9
     assert max(climb_dem) == pytest.approx(2.0, abs=1e-6)  # the steep leg reaches the limit
+
+
+def test_a_loiter_flown_faster_after_a_speed_change_is_widened_for_that_speed() -> None:
+    # GIVEN a loiter of radius 30 m that a DO_CHANGE_SPEED asks to fly at 20 m/s (the configured airspeed ~10 m/s)
+    from companion.guidance.mission_check import turn_radius_m
+
+    plane = Plane(h=110.0)
+    law = follower(plane)
+    fast = 20.0
+    loiter = item(3, 400.0, 0.0, command=MissionCommand.LOITER_UNLIMITED, loiter_radius_m=30.0,
+                  airspeed_mps=fast, airspeed_from_seq=2)
+    law.observe(MissionUpdate(0, Mission((item(1, 100.0, 0.0), loiter), HOME, "t")))
+    radii: list[float] = []
+    fly(plane, law, 60.0, each=lambda t, d: radii.append(d["loiter_radius_m"]) if "loiter_angle_rad" in d else None)
+    # THEN the circle is at least 1.25 turn radii at 20 m/s, not at the configured airspeed
+    assert radii
+    assert min(radii) >= 1.25 * turn_radius_m(fast, NpfgConfig().max_bank_rad) - 1e-6
