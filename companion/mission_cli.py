@@ -56,7 +56,7 @@ def check_text(text: str, where: str, *, airspeed_mps: float, max_bank_rad: floa
             lines.append(f"{k:4d} {origin:>5s} {leg.to_seq:5d} {leg.distance_m:11.1f} "
                          f"{math.degrees(leg.course_rad):11.1f} {change:>13s} {speed:>13s}")
         found += problems(conv.mission, turn_radius_m=radius, floor_m=floor_m,
-                          airspeed_limits_mps=airspeed_limits_mps)
+                          airspeed_limits_mps=airspeed_limits_mps, airspeed_mps=airspeed_mps)
     for text_ in conv.ignored:
         lines.append(f"warning: {text_}")
     for text_ in found:

@@ -7,7 +7,7 @@ and the field:
   aircraft cannot turn onto the next leg before it has flown past it;
 - an altitude below the floor (metres above home; AMSL items are compared through home, and cannot be checked
   without one);
-- a loiter radius below the turn radius;
+- a loiter radius below the turn radius (legs and loiters flown at a ``DO_CHANGE_SPEED``'s airspeed: at that airspeed);
 - an airspeed (from a ``DO_CHANGE_SPEED`` item) below the minimum or above the maximum airspeed.
 
 The errors of the conversion from MAVLink items (unknown or unsupported commands, terrain frames, relative altitudes
@@ -99,9 +99,17 @@ def legs(mission: Mission) -> list[Leg]:
 
 
 def problems(mission: Mission, *, turn_radius_m: float, floor_m: float | None,
-             airspeed_limits_mps: tuple[float, float] | None = None) -> list[str]:
+             airspeed_limits_mps: tuple[float, float] | None = None, airspeed_mps: float | None = None) -> list[str]:
     """What forbids flying the mission as planned (empty: none). ``airspeed_limits_mps``: (min, max), to check the
-    mission's airspeed changes against."""
+    mission's airspeed changes against. ``airspeed_mps``: the airspeed ``turn_radius_m`` is for; with it, a leg or a
+    loiter flown at a ``DO_CHANGE_SPEED``'s airspeed is checked against the turn radius at that airspeed (it grows
+    with its square)."""
+
+    def radius_at(v: float | None) -> float:
+        if v is None or airspeed_mps is None or airspeed_mps <= 0:
+            return turn_radius_m
+        return turn_radius_m * (v / airspeed_mps) ** 2
+
     out: list[str] = []
     home = mission.home
     if airspeed_limits_mps is not None:
@@ -115,13 +123,17 @@ def problems(mission: Mission, *, turn_radius_m: float, floor_m: float | None,
             bound = f"below the minimum airspeed ({lo:g} m/s)" if v < lo else f"above the maximum airspeed ({hi:g} m/s)"
             out.append(f"item {item.airspeed_from_seq}: speed: {v:g} m/s, {bound}")
     for leg in legs(mission):
-        if leg.from_seq is not None and leg.distance_m < 2 * turn_radius_m:
+        r = radius_at(leg.airspeed_mps)
+        if leg.from_seq is not None and leg.distance_m < 2 * r:
+            at = "" if r == turn_radius_m else f" at {leg.airspeed_mps:g} m/s"
             out.append(f"item {leg.to_seq}: position: the leg from item {leg.from_seq} is {leg.distance_m:.1f} m, "
-                       f"shorter than two turn radii ({2 * turn_radius_m:.1f} m)")
+                       f"shorter than two turn radii ({2 * r:.1f} m{at})")
     for item in mission.items:
-        if item.loiter_radius_m is not None and item.loiter_radius_m < turn_radius_m:
+        r = radius_at(item.airspeed_mps)
+        if item.loiter_radius_m is not None and item.loiter_radius_m < r:
+            at = "" if r == turn_radius_m else f" at {item.airspeed_mps:g} m/s"
             out.append(f"item {item.seq}: loiter radius: {item.loiter_radius_m:.1f} m, below the turn radius "
-                       f"({turn_radius_m:.1f} m)")
+                       f"({r:.1f} m{at})")
         if floor_m is None or item.command is MissionCommand.RETURN_TO_LAUNCH:
             continue
         h = _height_m(item, home)

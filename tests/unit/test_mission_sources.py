@@ -280,3 +280,25 @@ def test_a_speed_changes_throttle_is_listed_as_not_flown() -> None:
     # THEN the throttle is said not to be flown (TECS sets the throttle)
     assert conv.errors == ()
     assert len(conv.ignored) == 1 and "param3 (throttle) 60" in conv.ignored[0]
+
+
+def test_mission_check_takes_the_turn_radius_at_the_airspeed_of_each_leg_and_loiter() -> None:
+    # GIVEN a leg of about 115 m and a 60 m loiter, fine at 14 m/s (turn radius 34.6 m at 30 deg), both flown at
+    # 22 m/s after a DO_CHANGE_SPEED (turn radius 85.5 m: two of them are more than the leg, one more than the loiter)
+    bank = math.radians(30.0)
+    r14 = turn_radius_m(14.0, bank)
+    items = [wire(16, LAT + 0.0027, LON, 100.0), speed(0, 22.0), wire(16, LAT + 0.0027, LON + 0.0015, 100.0),
+             WireItem(mavlink.MAV_CMD_NAV_LOITER_UNLIM, REL, (0.0, 0.0, 60.0, 0.0), round((LAT + 0.0054) * 1e7),
+                      round((LON + 0.0015) * 1e7), 100.0)]
+    conv = to_mission(enumerate(items, start=1), Home(LAT, LON, 488.0), "t")
+    assert conv.mission is not None and conv.errors == ()
+    # WHEN checked with the turn radius at 14 m/s
+    found = problems(conv.mission, turn_radius_m=r14, floor_m=None, airspeed_mps=14.0)
+    # THEN the leg to item 3 (about 115 m, flown at 22 m/s) and the loiter (60 m at 22 m/s) are problems
+    assert any(p.startswith("item 3: position: the leg from item 1") for p in found), found
+    assert any(p.startswith("item 4: loiter radius: 60.0 m") for p in found), found
+    # AND at the configured airspeed throughout they are not
+    plain = [it for k, it in enumerate(items) if k != 1]
+    conv2 = to_mission(enumerate(plain, start=1), Home(LAT, LON, 488.0), "t")
+    assert conv2.mission is not None
+    assert problems(conv2.mission, turn_radius_m=r14, floor_m=None, airspeed_mps=14.0) == []
