@@ -175,8 +175,9 @@ class Recorder:
             return
         if not self._idle.is_set() and not self._idle.wait(MAX_DEFER_S):
             # busy for long: write the whole backlog anyway (at least a batch), so that the queue drains however
-            # fast records come (a fixed batch per deferral caps the writer at DEFER_BATCH / MAX_DEFER_S records/s)
-            self._unchecked = max(DEFER_BATCH, len(self._queue))
+            # fast records come (a fixed batch per deferral caps the writer at DEFER_BATCH / MAX_DEFER_S records/s),
+            # and the chunk's close after it (+1), so that it is not put off once more
+            self._unchecked = max(DEFER_BATCH, len(self._queue) + 1)
 
     def attach(self, link: Any) -> None:
         """Tap a :class:`companion.mavlink.link.Link`'s frames (both ways) and state changes."""
