@@ -39,6 +39,7 @@ AUTO_MODES = frozenset({"AUTO", "AUTO.MISSION"})
 POSITIONED = frozenset({mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_UNLIM,
                         mavlink.MAV_CMD_NAV_LOITER_TURNS, mavlink.MAV_CMD_NAV_LOITER_TIME})
 RTL_MODES = frozenset({"RTL", "AUTO.RTL"})
+NAV_LAST = 95  # MAV_CMD_NAV_LAST: commands above it are DO_* and CONDITION_* (no place to fly to)
 
 
 @dataclass(frozen=True, slots=True)
@@ -188,6 +189,8 @@ class MissionNavigator:
             self._done(t, seq)
             if self.mission.advance():
                 return self.step(mode, truth, t)
+            target, alt = self._last_point(items, seq, truth)  # the mission's end: its last place, not 0/0
+            return self._next(truth, t, seq, target, alt, already=True)
         target = self.to_ne(it.lat_deg, it.lon_deg)
         alt = self._alt(it)
         if cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
@@ -226,7 +229,17 @@ class MissionNavigator:
                     return self._next(truth, t, seq, target, alt)
             return self._orbit(truth, target, radius, clockwise, alt)
         self._done(t, seq)  # a command the emulator does not fly (DO_*, take-off, land): passed over
+        if cmd > NAV_LAST:  # DO_* / CONDITION_*: its lat/lon/alt are no position; the end holds at the last one
+            target, alt = self._last_point(items, seq, truth)
         return self._next(truth, t, seq, target, alt, already=True)
+
+    def _last_point(self, items: list[MissionItem], seq: int, truth: Truth) -> tuple[tuple[float, float], float]:
+        """The last positioned item at or before ``seq`` (north-east, altitude AMSL), else where the aircraft is."""
+        prev = next((items[k] for k in range(seq, self.mission.offset - 1, -1) if items[k].command in POSITIONED),
+                    None)
+        if prev is None:
+            return (truth.north_m, truth.east_m), truth.alt_msl_m
+        return self.to_ne(prev.lat_deg, prev.lon_deg), self._alt(prev)
 
     def _airspeed(self) -> float:
         return self._speed_mps if self._speed_mps is not None else self.p.cruise_airspeed_mps
