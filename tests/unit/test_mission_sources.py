@@ -259,3 +259,46 @@ def test_an_airspeed_below_the_minimum_or_above_the_maximum_is_a_problem(
     assert "problem: item 1: speed: 7 m/s, below the minimum airspeed (9 m/s)" in out
     assert "problem: item 4: speed: 30 m/s, above the maximum airspeed (22 m/s)" in out
     assert "   3     3     5      1112.0       180.0          +0.0          30.0" in out  # the legs say the airspeed
+
+
+def test_a_speed_change_after_the_last_navigation_item_is_listed_not_dropped_silently() -> None:
+    # GIVEN a mission whose last item is a DO_CHANGE_SPEED (nothing is flown after it)
+    items = [wire(16, LAT + 0.01, LON, 100.0), speed(0, 20.0)]
+    conv = to_mission(enumerate(items, start=1), Home(LAT, LON, 488.0), "t")
+    # THEN it is listed as ignored, naming the item, and the waypoint keeps the configured airspeed
+    assert conv.errors == ()
+    assert conv.mission is not None and conv.mission.items[0].airspeed_mps is None
+    assert len(conv.ignored) == 1 and conv.ignored[0].startswith("item 2 (MAV_CMD_DO_CHANGE_SPEED)")
+    assert "after the last navigation item" in conv.ignored[0]
+
+
+def test_a_speed_changes_throttle_is_listed_as_not_flown() -> None:
+    # GIVEN a DO_CHANGE_SPEED that sets the throttle (param3 60 %) and no speed (-1)
+    items = [WireItem(mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_FRAME_MISSION, (0.0, -1.0, 60.0, 0.0)),
+             wire(16, LAT + 0.01, LON, 100.0)]
+    conv = to_mission(enumerate(items, start=1), Home(LAT, LON, 488.0), "t")
+    # THEN the throttle is said not to be flown (TECS sets the throttle)
+    assert conv.errors == ()
+    assert len(conv.ignored) == 1 and "param3 (throttle) 60" in conv.ignored[0]
+
+
+def test_mission_check_takes_the_turn_radius_at_the_airspeed_of_each_leg_and_loiter() -> None:
+    # GIVEN a leg of about 115 m and a 60 m loiter, fine at 14 m/s (turn radius 34.6 m at 30 deg), both flown at
+    # 22 m/s after a DO_CHANGE_SPEED (turn radius 85.5 m: two of them are more than the leg, one more than the loiter)
+    bank = math.radians(30.0)
+    r14 = turn_radius_m(14.0, bank)
+    items = [wire(16, LAT + 0.0027, LON, 100.0), speed(0, 22.0), wire(16, LAT + 0.0027, LON + 0.0015, 100.0),
+             WireItem(mavlink.MAV_CMD_NAV_LOITER_UNLIM, REL, (0.0, 0.0, 60.0, 0.0), round((LAT + 0.0054) * 1e7),
+                      round((LON + 0.0015) * 1e7), 100.0)]
+    conv = to_mission(enumerate(items, start=1), Home(LAT, LON, 488.0), "t")
+    assert conv.mission is not None and conv.errors == ()
+    # WHEN checked with the turn radius at 14 m/s
+    found = problems(conv.mission, turn_radius_m=r14, floor_m=None, airspeed_mps=14.0)
+    # THEN the leg to item 3 (about 115 m, flown at 22 m/s) and the loiter (60 m at 22 m/s) are problems
+    assert any(p.startswith("item 3: position: the leg from item 1") for p in found), found
+    assert any(p.startswith("item 4: loiter radius: 60.0 m") for p in found), found
+    # AND at the configured airspeed throughout they are not
+    plain = [it for k, it in enumerate(items) if k != 1]
+    conv2 = to_mission(enumerate(plain, start=1), Home(LAT, LON, 488.0), "t")
+    assert conv2.mission is not None
+    assert problems(conv2.mission, turn_radius_m=r14, floor_m=None, airspeed_mps=14.0) == []
