@@ -352,7 +352,8 @@ class Runner:
         }
         if self.metrics.mission is not None:
             self.metrics.mission.finish(self.sim.time_s, self.sim.truth)
-        # the daemon's logs scanned once; the truth from memory (what truth.mcap holds, not read back)
+        # the daemon's logs scanned once; the truth read back from truth.mcap after the flight (kept in memory, a
+        # two-hour flight's 360,000 truth records grew the simulator by 195 MB: tests/integration/test_soak.py)
         recs = daemon_records(self.out, NAV_TOPICS)
         measured: dict[str, float | None] = {
             "infeasible_fraction": infeasible_fraction_from_logs(self.out, self.metrics.window_start_s,
@@ -362,9 +363,8 @@ class Runner:
         self.metrics.guidance_measured = measured
         dropout = next((f for f in self.sc.faults if isinstance(f, GpsDropout) and f.duration_s is not None), None)
         outage = (dropout.at_s, dropout.at_s + (dropout.duration_s or 0.0)) if dropout is not None else None
-        truth = self._truth_log.records() if self._truth_log is not None else None
         self.metrics.nav_measured = nav_errors_from_logs(self.out, self.sim.frame, self.metrics.window_start_s,
-                                                         self.metrics.window_end_s, outage, truth, recs)
+                                                         self.metrics.window_end_s, outage, None, recs)
         result = self.metrics.result(
             scenario=self.sc.scenario.name, seed=self.sc.scenario.seed, sim_time_s=self.sim.time_s,
             wall_time_s=flight_wall_s, thresholds=self.sc.thresholds, extra_failures=failures, extra=extra,

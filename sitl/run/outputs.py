@@ -77,23 +77,14 @@ class TruthLog:
         self._f = open(path, "wb")  # noqa: SIM115 - closed by close()
         self._lw = LogWriter(self._f, 256 * 1024, {"layout": "1", "source": "sitl truth"})
         self._frame = frame
-        self.states: list[TruthState] = []  # what /truth/state holds, kept for the run's metrics
 
     def truth(self, s: Truth) -> None:
         t_us = round(s.time_s * 1e6)
         lat, lon, _ = self._frame.to_geodetic(*s.pos_ned_m)
         rec = TruthState(t_us, lat, lon, s.alt_msl_m, s.vel_ned_mps, s.roll_rad, s.pitch_rad, s.yaw_rad,
                          s.airspeed_tas_mps, s.wind_ned_mps)
-        self.states.append(rec)
         self._lw.write(TRUTH, rec, t_us * 1000)
         self._lw.write(FG_TRUTH, location_fix(t_us, "truth", lat, lon, s.alt_msl_m), t_us * 1000)
-
-    def records(self) -> list[dict[str, Any]]:
-        """The /truth/state records as their JSON reads back (float repr round-trips exactly): for the metrics."""
-        return [{"time_us": r.time_us, "lat_deg": r.lat_deg, "lon_deg": r.lon_deg, "alt_msl_m": r.alt_msl_m,
-                 "vel_ned_mps": list(r.vel_ned_mps), "roll_rad": r.roll_rad, "pitch_rad": r.pitch_rad,
-                 "yaw_rad": r.yaw_rad, "airspeed_tas_mps": r.airspeed_tas_mps,
-                 "wind_ned_mps": None if r.wind_ned_mps is None else list(r.wind_ned_mps)} for r in self.states]
 
     def frames(self, topic: str, data: bytes, t_s: float) -> None:
         """Bytes sent (RAW_OUT) or received (RAW_IN): the frames of one datagram, as in the daemon's log."""
