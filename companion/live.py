@@ -42,6 +42,7 @@ from companion.logs.layout import (
     sample_records,
 )
 from companion.logs.schema import fast_dumps, schema_bytes, schema_name
+from companion.sink import IdleGate
 from companion.types import Sample, StepResult
 
 log = logging.getLogger(__name__)
@@ -93,9 +94,7 @@ class LiveView:
         self.sent = 0  # the live thread: messages handed to the server
         self.skipped = 0  # records not built: no client subscribed
         self._stop = threading.Event()
-        self._idle = threading.Event()  # the loop waits for input: the live thread may hold the GIL
-        self._idle.set()  # a caller that never says is always idle
-        self._unchecked = 0  # records the live thread may still build without looking at the loop
+        self._gate = IdleGate()  # the loop waits for input: the live thread may hold the GIL
         self._thread = threading.Thread(target=self._run, name="live-view", daemon=True)
         self._thread.start()
         log.info("live view for Foxglove on ws://%s:%d", cfg.host, self.port)
@@ -119,21 +118,17 @@ class LiveView:
 
     def loop_idle(self) -> None:
         """The loop is about to wait for input: the live thread may work (companion/recorder.py's idle points)."""
-        self._idle.set()
+        self._gate.idle()
 
     def loop_busy(self) -> None:
         """Input has arrived: the live thread stops at its next record until :meth:`loop_idle` (or ``MAX_DEFER_S``)."""
-        self._idle.clear()
+        self._gate.busy()
 
     def _wait_idle(self) -> None:
-        if self._unchecked > 0:
-            self._unchecked -= 1
-            return
-        if not self._idle.is_set() and not self._idle.wait(MAX_DEFER_S):
-            self._unchecked = max(DEFER_BATCH, len(self._queue))  # busy for long: serve the backlog anyway
+        self._gate.wait(len(self._queue), MAX_DEFER_S, DEFER_BATCH)  # busy for long: serve the backlog anyway
 
     def close(self) -> None:
-        self._idle.set()  # the loop has stopped
+        self._gate.idle()  # the loop has stopped
         self._stop.set()
         self._thread.join(timeout=10.0)
         self.server.stop()

@@ -59,6 +59,7 @@ from companion.logs.layout import (
     sample_records,
 )
 from companion.logs.mcapio import LogError, recover
+from companion.sink import IdleGate
 from companion.types import FcStatus, Sample, StepResult
 
 log = logging.getLogger(__name__)
@@ -108,9 +109,7 @@ class Recorder:
         self._queue: collections.deque[tuple[Any, ...]] = collections.deque()
         self._max_queue = cfg.queue_size
         self._stop = threading.Event()
-        self._idle = threading.Event()  # the loop waits for input: the writer may hold the GIL
-        self._idle.set()  # a caller that never says (tests, tools) is always idle
-        self._unchecked = 0  # records the writer may still write without looking at the loop
+        self._gate = IdleGate()  # the loop waits for input: the writer may hold the GIL
         # counters (the caller's thread writes `dropped`, the writer thread the rest)
         self.dropped = 0
         self.records = 0
@@ -162,22 +161,16 @@ class Recorder:
 
     def loop_idle(self) -> None:
         """The loop is about to wait for input: the writer may work."""
-        self._idle.set()
+        self._gate.idle()
 
     def loop_busy(self) -> None:
         """Input has arrived: the writer stops at its next record until :meth:`loop_idle` (or ``MAX_DEFER_S``)."""
-        self._idle.clear()
+        self._gate.busy()
 
     def _wait_idle(self) -> None:
-        """In the writer thread, before each record: wait while the loop is busy (bounded)."""
-        if self._unchecked > 0:
-            self._unchecked -= 1
-            return
-        if not self._idle.is_set() and not self._idle.wait(MAX_DEFER_S):
-            # busy for long: write the whole backlog anyway (at least a batch), so that the queue drains however
-            # fast records come (a fixed batch per deferral caps the writer at DEFER_BATCH / MAX_DEFER_S records/s),
-            # and the chunk's close after it (+1), so that it is not put off once more
-            self._unchecked = max(DEFER_BATCH, len(self._queue) + 1)
+        """In the writer thread, before each record: wait while the loop is busy (bounded); after a wait that ran out,
+        the whole backlog and the chunk's close after it (+1), so that the close is not put off once more."""
+        self._gate.wait(len(self._queue) + 1, MAX_DEFER_S, DEFER_BATCH)
 
     def attach(self, link: Any) -> None:
         """Tap a :class:`companion.mavlink.link.Link`'s frames (both ways) and state changes."""
@@ -186,7 +179,7 @@ class Recorder:
 
     def close(self) -> None:
         """Write what is queued, finish the file (summary and footer) and stop the writer thread."""
-        self._idle.set()  # the loop has stopped: nothing to wait for
+        self._gate.idle()  # the loop has stopped: nothing to wait for
         self._stop.set()
         self._thread.join(timeout=30.0)
 

@@ -454,7 +454,7 @@ def test_after_a_deferral_runs_out_the_writer_writes_the_whole_backlog(tmp_path:
     monkeypatch.setattr(recorder_module, "DEFER_BATCH", 5)
     rec = Recorder(RecordConfig(dir=str(tmp_path), fsync=False, sample_max_hz=0))
     timeouts: list[int] = []
-    idle = rec._idle
+    idle = rec._gate._idle
     real_wait = idle.wait
 
     def counting_wait(timeout: float | None = None) -> bool:
