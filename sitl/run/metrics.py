@@ -376,7 +376,8 @@ def nav_errors_from_logs(out_dir: Path, frame: LocalFrame, start_s: float | None
     """``nav.*`` from the daemon's MCAP logs and ``truth.mcap`` in a run folder ({} when either is missing): ours,
     the flight controller's (``fc_*``), the test ratios' p95 and, given a GPS outage (start, end), its figures.
 
-    ``truth``: the truth.mcap records if the caller has them already (else read back from the file); ``recs``: the daemon's records of :data:`NAV_TOPICS` already scanned."""
+    ``truth``: the truth.mcap records if the caller has them already (else read back from the file); ``recs``: the
+    daemon's records of :data:`NAV_TOPICS` already scanned."""
     truth_path = out_dir / "truth.mcap"
     if not truth_path.exists() or not daemon_logs(out_dir):
         return {}
