@@ -78,8 +78,10 @@ def test_in_process_flies_the_same_flight_as_over_udp(tmp_path: Path) -> None:
     # The one difference: the emulator's acks go out with the first loop, and over UDP the start-up takes over a
     # second after the daemon's stream requests (the first TIMESYNC barrier usually waits out its 1 s), so the
     # daemon's 1 s ack timeout asks each of the 8 streams again; in process the barrier answers at once. A request
-    # for the same rate keeps the stream's phase, so the flight is the same.
-    assert inproc.pop("interval_requests") == 8 and udp.pop("interval_requests") in (8, 16)
+    # for the same rate keeps the stream's phase, so the flight is the same. Under load the start-up can outlast
+    # more than one ack timeout: the 8 requests come again once per timeout.
+    requests = udp.pop("interval_requests")
+    assert inproc.pop("interval_requests") == 8 and requests >= 8 and requests % 8 == 0
     assert udp == inproc
 
 
