@@ -119,14 +119,20 @@ def test_downloads_the_mission_on_connect_and_feeds_it_to_the_core(profile: str)
     assert f.service.summary()["mission"]["items"] == 6
 
 
-@pytest.mark.parametrize("profile", ["arduplane", "px4"])
-def test_downloads_again_after_a_ground_station_uploads_another_mission(profile: str) -> None:
+def flying_a_downloaded_square(profile: str) -> tuple[Any, Capture, float, float]:
+    """The companion 3 s into a flight with a 4-item square downloaded once: (flight, its sink, lat, lon of home)."""
     sink = Capture()
     sim0 = Simulation(load_scenario(SCENARIOS[profile]))
     lat, lon = sim0.server.frame.lat_deg, sim0.server.frame.lon_deg
     f = flight(profile, square(lat, lon, 4), sink)
     f.fly(3.0)
     assert f.service.missions.downloads == 1
+    return f, sink, lat, lon
+
+
+@pytest.mark.parametrize("profile", ["arduplane", "px4"])
+def test_downloads_again_after_a_ground_station_uploads_another_mission(profile: str) -> None:
+    f, sink, lat, lon = flying_a_downloaded_square(profile)
     new = square(lat + 0.001, lon, 5)
     upload(f, ([waypoint(lat, lon, 0.0)] if profile == "arduplane" else []) + new)
     f.fly(3.0)  # MISSION_CURRENT's total moved: downloaded again
@@ -141,12 +147,7 @@ def test_downloads_again_after_a_ground_station_uploads_another_mission(profile:
 @pytest.mark.parametrize("profile", ["arduplane", "px4"])
 def test_a_reupload_with_the_same_item_count_is_noticed_by_its_mission_id(profile: str) -> None:
     # GIVEN the companion flying a downloaded 4-item mission
-    sink = Capture()
-    sim0 = Simulation(load_scenario(SCENARIOS[profile]))
-    lat, lon = sim0.server.frame.lat_deg, sim0.server.frame.lon_deg
-    f = flight(profile, square(lat, lon, 4), sink)
-    f.fly(3.0)
-    assert f.service.missions.downloads == 1
+    f, sink, lat, lon = flying_a_downloaded_square(profile)
     first_id = f.sim.server.mission.mission_id()
     # WHEN a ground station uploads another mission of 4 items (its MISSION_ACK goes to the ground station only)
     new = square(lat + 0.001, lon, 4)
