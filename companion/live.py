@@ -27,6 +27,7 @@ from collections.abc import Callable
 from typing import Any
 
 from companion.config import LiveConfig, RecordConfig
+from companion.idle_gate import IdleGate
 from companion.logs import foxglove as fg
 from companion.logs.layout import (
     FG_LOG,
@@ -42,7 +43,6 @@ from companion.logs.layout import (
     sample_records,
 )
 from companion.logs.schema import fast_dumps, schema_bytes, schema_name
-from companion.sink import IdleGate
 from companion.types import Sample, StepResult
 
 log = logging.getLogger(__name__)

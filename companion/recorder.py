@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from companion.config import CompanionConfig, RecordConfig
+from companion.idle_gate import IdleGate
 from companion.logs import foxglove as fg
 from companion.logs.layout import (
     FG_LOG,
@@ -59,7 +60,6 @@ from companion.logs.layout import (
     sample_records,
 )
 from companion.logs.mcapio import LogError, recover
-from companion.sink import IdleGate
 from companion.types import FcStatus, Sample, StepResult
 
 log = logging.getLogger(__name__)
