@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 
 import numpy as np
 import pytest
@@ -39,7 +40,7 @@ class Run:
 
 
 def fly(sc: Scenario, cfg: NavConfig = BASE, every_us: int = 200_000,
-        inject: dict[int, Sample] | None = None) -> Run:
+        inject: Mapping[int, Sample] | None = None) -> Run:
     smp, tr = ins_sim.samples(sc)
     ekf = InsEkf(cfg)
     rows: list[tuple[float, ...]] = []
