@@ -144,6 +144,9 @@ def latency_rows(quick: bool) -> list[Row]:
             Row("closed loop", f"{what}: p99", c.get("setpoint_latency_p99_ms"), "ms", goal="<= 2 ms",
                 met=_le(c.get("setpoint_latency_p99_ms"), 2.0)),
             Row("closed loop", f"{what}: max", c.get("setpoint_latency_max_ms"), "ms"),
+            # the simulator's end-to-end figure beside it (its own packing, logging, wake-up and parsing included)
+            Row("closed loop", "setpoint round trip in the simulator, same flight: p99",
+                c.get("setpoint_roundtrip_p99_ms"), "ms"),
             Row("closed loop", "setpoint rate (configured 25 Hz)", rate, "Hz", higher_is_better=True,
                 goal="within 5 % of configured", met=None if rate is None else abs(rate - 25.0) <= 1.25)]
 

@@ -1,6 +1,16 @@
 """Where the setpoint latency's tail comes from: fly a scenario over UDP with probes on both sides and split each
-setpoint's latency (``sitl run``'s measure: the loop's ATTITUDE stamped before packing -> the setpoint parsed back)
-into its segments, on the one clock both processes share (CLOCK_MONOTONIC):
+setpoint's two figures into segments.
+
+The latency (``sitl run``'s ``setpoint_latency_*``, issue 12's definition: the input on the wire -> the setpoint on
+the wire), on CLOCK_REALTIME, from the kernel's transmit stamp of the loop's datagram to the kernel's receive stamp
+of the setpoint's (sitl/run/port.py):
+
+- ``wake``: the input on the wire until the daemon's ``recvfrom`` returned it (the daemon's wake-up);
+- ``work``: the daemon's decode, core and encode until the setpoint was on the wire (the kernel's receive stamp, taken
+  inside the daemon's ``sendto``).
+
+The round trip (``setpoint_roundtrip_*``: the loop's ATTITUDE stamped before packing -> the setpoint parsed back),
+on the one clock both processes share (CLOCK_MONOTONIC):
 
 - ``sim_send``: the simulator packing and sending the loop's chunk (stamp -> after ``sendto``);
 - ``to_daemon``: the datagram until the daemon's ``recvfrom`` returned it;
@@ -39,13 +49,14 @@ PROBE = r"""
 import atexit, gc, json, sys, time
 from companion.mavlink import transport
 from companion import recorder
-events = {"recv": [], "sp": [], "gc": [], "drain": []}
+events = {"recv": [], "recv_wall": [], "sp": [], "gc": [], "drain": []}
 OUT = sys.argv.pop(1)
 _rd = transport.UdpInTransport.read_datagrams
 def read_datagrams(self, timeout_s):
     out = _rd(self, timeout_s)
     if out:
         events["recv"].append(time.monotonic())
+        events["recv_wall"].append(time.time_ns())
     return out
 _wr = transport.UdpInTransport.write
 def write(self, data):
@@ -117,7 +128,8 @@ def fly(scenario: Path, out: Path, env: dict[str, str], prefix: list[str] | None
                                    str(cfg), "--summary", str(out / "companion-summary.json")],
                                   stdout=logf, stderr=subprocess.STDOUT, env=child_env)
         try:
-            sim: dict[str, list[Any]] = {"send": [], "recv": [], "sp": [], "gc": []}
+            # "wire": (time_boot_ms, the input's kernel transmit stamp, the setpoint's kernel receive stamp)
+            sim: dict[str, list[Any]] = {"send": [], "recv": [], "sp": [], "gc": [], "wire": []}
             gc_t = [0.0]
 
             def on_gc(phase: str, info: dict[str, Any]) -> None:
@@ -144,6 +156,8 @@ def fly(scenario: Path, out: Path, env: dict[str, str], prefix: list[str] | None
                 if msg.get_type() == "SET_ATTITUDE_TARGET":
                     sent = self._att_sent_wall.get(int(msg.time_boot_ms))
                     sim["sp"].append((int(msg.time_boot_ms), sent, time.monotonic()))
+                    sim["wire"].append((int(msg.time_boot_ms), self._att_on_wire_ns.get(int(msg.time_boot_ms)),
+                                        self._rx_ns))
                 return bool(on_message(self, msg, until))
 
             port.UdpDaemonPort.send, port.UdpDaemonPort.receive = p_send, p_receive  # type: ignore[method-assign]
@@ -175,7 +189,40 @@ def _before(times: list[float], t: float) -> float | None:
     return times[k - 1] if k > 0 else None
 
 
+def _quantiles(v: list[float]) -> tuple[float, float, float]:
+    v = sorted(v)
+    return 1e3 * v[len(v) // 2], 1e3 * v[int(0.99 * (len(v) - 1))], 1e3 * v[-1]
+
+
+def analyse_latency(data: dict[str, Any]) -> dict[str, float]:
+    """The latency as ``sitl run`` reports it, split at the daemon's read (CLOCK_REALTIME, ns)."""
+    sim, dmn = data["sim"], data["daemon"]
+    recv_wall = dmn["recv_wall"]
+    rows = []
+    for _tbm, tx, rx in sim["wire"]:
+        if tx is None or rx is None:
+            continue
+        got = _after(recv_wall, tx)  # the daemon's read that returned the loop's datagram
+        if got is None or got > rx:
+            got = rx  # (a read the probe missed: all of it counts as work)
+        rows.append({"total": (rx - tx) / 1e9, "wake": (got - tx) / 1e9, "work": (rx - got) / 1e9})
+    if not rows:
+        print("latency: no setpoint with both wire stamps")
+        return {}
+    p50, p99, mx = _quantiles([r["total"] for r in rows])
+    print(f"latency (input on the wire -> setpoint on the wire) {len(rows)}: p50 {p50:.2f} p99 {p99:.2f} "
+          f"max {mx:.2f} ms")
+    for k in ("wake", "work"):
+        a, b, c = _quantiles([r[k] for r in rows])
+        print(f"  {k:<10} p50 {a:6.3f}  p99 {b:6.3f}  max {c:6.3f} ms")
+    worst = sorted(rows, key=lambda r: r["total"], reverse=True)[:max(1, len(rows) // 100)]
+    wake_share = sum(r["wake"] > r["work"] for r in worst) / len(worst) * 100
+    print(f"  slowest 1% ({len(worst)}): the daemon's wake-up the larger part in {wake_share:.0f}%")
+    return {"latency_n": len(rows), "latency_p50_ms": p50, "latency_p99_ms": p99, "latency_max_ms": mx}
+
+
 def analyse(data: dict[str, Any], show: int = 15) -> dict[str, float]:
+    latency = analyse_latency(data)
     sim, dmn = data["sim"], data["daemon"]
     d_sp = {tbm: t for tbm, t in dmn["sp"]}
     rows = []
@@ -196,7 +243,8 @@ def analyse(data: dict[str, Any], show: int = 15) -> dict[str, float]:
     p = {"n": len(rows), "p50_ms": 1e3 * lat[len(lat) // 2], "p99_ms": 1e3 * lat[int(0.99 * (len(lat) - 1))],
          "max_ms": 1e3 * lat[-1]}
     keys = ("sim_send", "to_daemon", "daemon", "to_sim", "sim_recv")
-    print(f"setpoints {p['n']}: total p50 {p['p50_ms']:.2f} p99 {p['p99_ms']:.2f} max {p['max_ms']:.2f} ms")
+    print(f"round trip (ATTITUDE built -> setpoint parsed) {p['n']}: p50 {p['p50_ms']:.2f} p99 {p['p99_ms']:.2f} "
+          f"max {p['max_ms']:.2f} ms")
     for k in keys:
         v = sorted(r[k] for r in rows)
         print(f"  {k:<10} p50 {1e3 * v[len(v) // 2]:6.3f}  p99 {1e3 * v[int(0.99 * (len(v) - 1))]:6.3f}  "
@@ -224,7 +272,7 @@ def analyse(data: dict[str, Any], show: int = 15) -> dict[str, float]:
     s_gc = 100 * share(lambda a, b: any(y >= a and x <= b for x, y, _ in sim["gc"]))
     drain = 100 * share(lambda a, b: any(y >= a and x <= b for x, y, _ in dmn["drain"]))
     print(f"slowest 1% overlapping: daemon gc {d_gc:.0f}%, sim gc {s_gc:.0f}%, recorder drain {drain:.0f}%")
-    return p
+    return {**latency, **{f"roundtrip_{k}" if k != "n" else "roundtrip_n": v for k, v in p.items()}}
 
 
 def main() -> int:

@@ -6,6 +6,17 @@ from that loop's samples has arrived; the setpoints are applied before the next 
 it is driven by message timestamps as in flight. If the daemon does not answer within ``DEADLINE_S`` the loop counts
 a missed deadline and runs on at real-time pace until answers return. ``realtime`` paces to the wall clock and never
 waits. All bytes pass the fault seam (``sitl/faults.py``) both ways.
+
+The setpoint latency is measured as issue 12 defines it: from the last input message that caused the setpoint on the
+wire to the setpoint on the wire. A setpoint echoes its clock sample's time (``time_boot_ms``: the ATTITUDE, or the
+IMU sample the INS filter steps on, stamped with the loop's time), and the loop's messages leave in one datagram, so
+the start is right after the ``sendto`` of that loop's datagram returned (``time.time_ns()``, CLOCK_REALTIME), the end
+the kernel's receive timestamp of the setpoint's datagram (``SO_TIMESTAMPNS``, the same clock): the simulator's own
+packing and logging before the send and its wake-up, logging and parsing after the setpoint arrived are outside it.
+In process (``--in-process``, ``--direct``) sending steps the daemon: the start is taken before the hand-over and
+the end right after the daemon's output is collected (the service's step, in this process). The old end-to-end
+figure (the loop's ATTITUDE built -> the setpoint parsed and handled here) stays as ``setpoint_roundtrip_*``; it also
+decides staleness. Under downlink packet faults that hold bytes back the start is still the loop's send.
 """
 
 from __future__ import annotations
@@ -77,7 +88,10 @@ class Runner:
                                  else UdpDaemonPort(sc, out_dir, companion))
         # a ground station's port: it is sent the streams and answered; the flight is then paced to the wall clock
         self.gcs = GcsPort(gcs_port, system_id=sc.autopilot.system_id) if gcs_port is not None else None
-        self._att_sent_wall: dict[int, float] = {}
+        self._att_sent_wall: dict[int, float] = {}  # monotonic s: the loop's ATTITUDE built (the round trip's start)
+        self._att_on_wire_ns: dict[int, int] = {}  # CLOCK_REALTIME ns: the datagram carrying it sent (the latency's)
+        self._sent_ns: int | None = None  # the last send's "on the wire" time
+        self._rx_ns: int | None = None  # the datagram being handled: when the daemon's bytes were on the wire
         self._timesync_answered = 0
         self.missed_deadlines = 0
         self.stale_setpoints = 0
@@ -98,6 +112,7 @@ class Runner:
             for m in msgs:
                 stamp_header(m, mav.seq, mav.srcSystem, mav.srcComponent)
             self._direct.send_messages(msgs if self.sim.faults.link_passes(down=True) else [])
+            self._sent_ns = self._direct.last_tx_wall_ns
             return
         if msgs:
             server = self.sim.server
@@ -105,11 +120,13 @@ class Runner:
             if self._truth_log is not None:
                 self._truth_log.frames(RAW_OUT, data, self.sim.time_s)
             self.port.send(data)
+            self._sent_ns = self.port.last_tx_wall_ns
 
     def _receive(self, timeout_s: float, until_ts1: int | None = None) -> bool:
         """Handle what arrives within the timeout; True as soon as the TIMESYNC answer ``until_ts1`` is in."""
         if self._direct is not None:  # everything the daemon said is in already
             msgs = self._direct.receive_messages()
+            self._rx_ns = self._direct.last_rx_wall_ns
             done = False
             if self.sim.faults.link_passes(down=False):
                 for msg in msgs:
@@ -121,6 +138,7 @@ class Runner:
             data = self.port.receive(max(remaining, 0.0))
             if data is None:
                 return False
+            self._rx_ns = self.port.last_rx_wall_ns  # before our own logging and parsing
             if self._truth_log is not None:
                 self._truth_log.frames(RAW_IN, data, self.sim.time_s)
             done = False
@@ -147,14 +165,19 @@ class Runner:
             if stats.set_attitude_targets > accepted_before:
                 self._last_taken_s = t
                 self.metrics.engaged(t)
-                sent = self._att_sent_wall.get(int(msg.time_boot_ms))
-                latency_s = time.monotonic() - sent if sent is not None else None
+                key = int(msg.time_boot_ms)
+                sent = self._att_sent_wall.get(key)
+                roundtrip_s = time.monotonic() - sent if sent is not None else None
+                on_wire_ns = self._att_on_wire_ns.get(key)
+                latency_ms = ((self._rx_ns - on_wire_ns) / 1e6 if on_wire_ns is not None and self._rx_ns is not None
+                              else None)
                 # stale: it answers a sample older than the deadline (in wall or simulated time), or one so old
                 # that we no longer hold it; such a setpoint is a miss, not a setpoint with a fine latency
-                stale = latency_s is None or latency_s > DEADLINE_S or t - msg.time_boot_ms / 1000.0 > DEADLINE_S
+                stale = roundtrip_s is None or roundtrip_s > DEADLINE_S or t - msg.time_boot_ms / 1000.0 > DEADLINE_S
                 if stale:
                     self.stale_setpoints += 1
-                self.metrics.setpoint(t, None if latency_s is None else latency_s * 1000.0, stale=stale)
+                self.metrics.setpoint(t, latency_ms, stale=stale,
+                                      roundtrip_ms=None if roundtrip_s is None else roundtrip_s * 1000.0)
         else:
             self.sim.server.handle(msg, t)
         return False
@@ -238,14 +261,18 @@ class Runner:
                     break
                 msgs = sim.step()
                 t = sim.time_s
-                for m in msgs:
-                    if m.get_type() == "ATTITUDE":
-                        self._att_sent_wall[m.time_boot_ms] = time.monotonic()
+                attitude_ms = [m.time_boot_ms for m in msgs if m.get_type() == "ATTITUDE"]
+                for ms in attitude_ms:
+                    self._att_sent_wall[ms] = time.monotonic()
                 if len(self._att_sent_wall) > KEEP_SENT:  # the oldest half: far older than the deadline
                     for key in sorted(self._att_sent_wall)[:KEEP_SENT // 2]:
                         del self._att_sent_wall[key]
+                        self._att_on_wire_ns.pop(key, None)
                 ts1 = sim.loop
                 self._send([*msgs, sim.server.timesync_request(ts1)])
+                for ms in attitude_ms:  # the loop's one datagram is on the wire
+                    if self._sent_ns is not None:
+                        self._att_on_wire_ns[ms] = self._sent_ns
                 if self.gcs is not None:
                     self.gcs.serve(sim.server, t)
                     self.gcs.send([*sim.server.last_streams, *sim.server.answers(GCS_LINK)])

@@ -48,6 +48,7 @@ GUIDANCE_KEYS = ("xtrack_rms_m", "xtrack_max_m", "alt_err_rms_m", "airspeed_err_
                  "waypoints_missed", "legs_captured", "loiter_radius_err_rms_m", "loiter_radius_err_max_m",
                  "progress_min_mps", "bank_max_deg", "airspeed_min_mps", "infeasible_fraction", "fallback_s")
 CONTROL_KEYS = ("setpoint_rate_hz", "setpoint_latency_p50_ms", "setpoint_latency_p99_ms", "setpoint_latency_max_ms",
+                "setpoint_roundtrip_p50_ms", "setpoint_roundtrip_p99_ms", "setpoint_roundtrip_max_ms",
                 "setpoint_gap_max_s", "setpoints_stale", "rudder_max_abs", "setpoint_rate_err_pct")
 TOP_KEYS = ("sim_time_s", "wall_time_s", "speed_factor")
 METRIC_KEYS = frozenset(NAV_KEYS + GUIDANCE_KEYS + CONTROL_KEYS + TOP_KEYS)
@@ -84,8 +85,11 @@ class MetricsRecorder:
     heading_err_deg: Running = field(default_factory=Running)
     gps_err_h: Running = field(default_factory=Running)
     rudder: Running = field(default_factory=Running)
-    # every latency, for exact percentiles: 4 bytes a setpoint (0.7 MB for two hours at 25 Hz)
+    # every latency, for exact percentiles: 4 bytes a setpoint (0.7 MB for two hours at 25 Hz). The latency: the
+    # input on the wire -> the setpoint on the wire (sitl/run/lockstep.py); the round trip: the simulator's
+    # end-to-end figure (the input built -> the setpoint parsed back)
     latencies_ms: array.array[float] = field(default_factory=lambda: array.array("f"))
+    roundtrips_ms: array.array[float] = field(default_factory=lambda: array.array("f"))
     setpoints_in_window: int = 0
     setpoints_stale: int = 0  # in the window: answers to samples older than the deadline (misses, not setpoints)
     last_setpoint_s: float | None = None  # the newest fresh setpoint in the window
@@ -93,6 +97,7 @@ class MetricsRecorder:
     window_start_s: float | None = None
     window_end_s: float | None = None
     latency_max_ms: float | None = None  # exact (the array holds float32)
+    roundtrip_max_ms: float | None = None
     nav_measured: dict[str, float | None] = field(default_factory=dict)  # nav.* from the recorded logs
     mission: MissionTracker | None = None  # a mission scenario: guidance.* from the legs
     guidance_measured: dict[str, float | None] = field(default_factory=dict)  # from the logs, the fallback
@@ -120,15 +125,20 @@ class MetricsRecorder:
         if self.in_window(t):
             self.gps_err_h.add(err_h_m)
 
-    def setpoint(self, t: float, latency_ms: float | None, *, stale: bool = False) -> None:
+    def setpoint(self, t: float, latency_ms: float | None, *, stale: bool = False,
+                 roundtrip_ms: float | None = None) -> None:
         """One accepted setpoint at simulated time ``t``. A stale one (it answers a sample older than the deadline,
         e.g. replayed after the daemon was paused) is a miss: it closes no gap and does not count in the rate; its
-        latency, when known, still counts (it is what the aircraft got)."""
+        latency and round trip, when known, still count (it is what the aircraft got)."""
         if not self.in_window(t):
             return
         if latency_ms is not None:
             self.latencies_ms.append(latency_ms)
             self.latency_max_ms = latency_ms if self.latency_max_ms is None else max(self.latency_max_ms, latency_ms)
+        if roundtrip_ms is not None:
+            self.roundtrips_ms.append(roundtrip_ms)
+            self.roundtrip_max_ms = (roundtrip_ms if self.roundtrip_max_ms is None
+                                     else max(self.roundtrip_max_ms, roundtrip_ms))
         if stale:
             self.setpoints_stale += 1
             return
@@ -162,6 +172,7 @@ class MetricsRecorder:
             guidance.update(self.mission.result())
         guidance.update(self.guidance_measured)
         lat = np.frombuffer(self.latencies_ms, dtype=np.float32).astype(np.float64) if self.latencies_ms else None
+        rtt = np.frombuffer(self.roundtrips_ms, dtype=np.float32).astype(np.float64) if self.roundtrips_ms else None
         if end is not None:
             self._gap_to(end)  # a daemon that fell silent before the end has a gap up to the end
         control = {
@@ -169,6 +180,9 @@ class MetricsRecorder:
             "setpoint_latency_p50_ms": float(np.percentile(lat, 50)) if lat is not None else None,
             "setpoint_latency_p99_ms": float(np.percentile(lat, 99)) if lat is not None else None,
             "setpoint_latency_max_ms": self.latency_max_ms,
+            "setpoint_roundtrip_p50_ms": float(np.percentile(rtt, 50)) if rtt is not None else None,
+            "setpoint_roundtrip_p99_ms": float(np.percentile(rtt, 99)) if rtt is not None else None,
+            "setpoint_roundtrip_max_ms": self.roundtrip_max_ms,
             "setpoint_gap_max_s": self.gap_max_s if span > 0 else None,
             "setpoints_stale": self.setpoints_stale if span > 0 else None,
             "rudder_max_abs": self.rudder.max(),

@@ -51,7 +51,9 @@ def summary_text(m: dict[str, Any]) -> str:
         f"{f(g['alt_err_rms_m'], ' m')} max {f(g['alt_err_max_m'], ' m')}; airspeed error rms "
         f"{f(g['airspeed_err_rms_mps'], ' m/s')}",
         f"  setpoints {f(c['setpoint_rate_hz'], ' Hz', '.1f')}, latency p50 {f(c['setpoint_latency_p50_ms'], ' ms')}"
-        f" p99 {f(c['setpoint_latency_p99_ms'], ' ms')} max {f(c['setpoint_latency_max_ms'], ' ms')}, longest gap "
+        f" p99 {f(c['setpoint_latency_p99_ms'], ' ms')} max {f(c['setpoint_latency_max_ms'], ' ms')} (wire to wire;"
+        f" round trip in the simulator p50 {f(c.get('setpoint_roundtrip_p50_ms'), ' ms')} p99 "
+        f"{f(c.get('setpoint_roundtrip_p99_ms'), ' ms')}), longest gap "
         f"{f(c['setpoint_gap_max_s'], ' s')}; rudder max {f(c['rudder_max_abs'])}; missed deadlines "
         f"{link['missed_deadlines']} ({link['stale_setpoints']} stale setpoints); GPS error rms "
         f"{f(m['nav']['gps_err_h_rms_m'], ' m')}",

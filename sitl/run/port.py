@@ -1,7 +1,11 @@
 """How the simulator reaches the companion: a :class:`DaemonPort` carries MAVLink bytes both ways.
 
 - :class:`UdpDaemonPort`: the real ``companion run`` as a child process over loopback UDP (or a daemon already
-  listening at HOST:PORT), exactly as in flight;
+  listening at HOST:PORT), exactly as in flight. On Linux the kernel stamps both ways (``SO_TIMESTAMPING``, software
+  stamps, CLOCK_REALTIME): each datagram sent gets its transmit timestamp (loopback's transmit, inside our
+  ``sendto``: ``last_tx_wall_ns``), each datagram received its receive timestamp (on loopback taken inside the
+  daemon's ``sendto``: ``last_rx_wall_ns``), so "on the wire" is neither process's wake-up; without them, the time
+  right after ``sendto`` returned and right after the read returned;
 - :class:`InProcessDaemonPort`: a :class:`companion.service.CompanionService` in this process on a
   :class:`MemoryTransport` and the simulation's clock. After each loop's bytes it steps the service once
   (``step(0.0)``) and collects what it wrote: no sockets, no second process, for fast campaigns;
@@ -21,8 +25,10 @@ import json
 import math
 import signal
 import socket
+import struct
 import subprocess
 import sys
+import time
 import traceback
 from collections.abc import Callable
 from pathlib import Path
@@ -35,6 +41,21 @@ from sitl.scenario import Scenario
 
 PX4_GPS_STREAM_HZ = 8.0  # sitl/fc/px4.py: GPS_RAW_INT's default rate
 PX4_IMU_STREAM_HZ = 50.0  # sitl/fc/px4.py: HIGHRES_IMU's default rate
+# Linux's SO_TIMESTAMPING (= its SCM_TIMESTAMPING control message; asm-generic values, Python's socket module lacks
+# them; Documentation/networking/timestamping.rst): software stamps on transmit and receive, CLOCK_REALTIME, as three
+# struct timespec (the first the software one); a transmit stamp comes back on the error queue, without the payload
+# (OPT_TSONLY), keyed by the datagram's number since the option was set (OPT_ID: sock_extended_err's ee_data)
+SO_TIMESTAMPING = 37
+SOF_TIMESTAMPING_TX_SOFTWARE = 1 << 1
+SOF_TIMESTAMPING_RX_SOFTWARE = 1 << 3
+SOF_TIMESTAMPING_SOFTWARE = 1 << 4
+SOF_TIMESTAMPING_OPT_ID = 1 << 7
+SOF_TIMESTAMPING_OPT_TSONLY = 1 << 11
+TIMESTAMPING_FLAGS = (SOF_TIMESTAMPING_TX_SOFTWARE | SOF_TIMESTAMPING_RX_SOFTWARE | SOF_TIMESTAMPING_SOFTWARE
+                      | SOF_TIMESTAMPING_OPT_ID | SOF_TIMESTAMPING_OPT_TSONLY)
+_TIMESPEC = struct.Struct("@ll")
+_EXTENDED_ERR = struct.Struct("=IBBBBII")  # struct sock_extended_err: errno, origin, type, code, pad, info, data
+_CMSG_BYTES = 512
 
 
 class SitlError(CompanionError):
@@ -43,6 +64,12 @@ class SitlError(CompanionError):
 
 class DaemonPort(Protocol):
     description: str
+    # CLOCK_REALTIME ns: when the last ``send``'s bytes were on the wire (the kernel's transmit timestamp where the
+    # port has one, else right after the send returned; in process: right before the hand-over, which runs the
+    # daemon), and when the chunk ``receive`` last returned was (the kernel's receive timestamp, else right after
+    # the read returned)
+    last_tx_wall_ns: int | None
+    last_rx_wall_ns: int | None
 
     def start(self) -> None: ...
 
@@ -132,6 +159,15 @@ class UdpDaemonPort:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        # the kernel's stamps (the option's number is Linux's); elsewhere, or if refused: our own clock
+        self.kernel_timestamps = False
+        if sys.platform.startswith("linux"):
+            with contextlib.suppress(OSError):
+                self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPING, TIMESTAMPING_FLAGS)
+                self.kernel_timestamps = True
+        self._sent = 0  # datagrams handed to sendto since the option was set: the next one's OPT_ID key
+        self.last_tx_wall_ns: int | None = None
+        self.last_rx_wall_ns: int | None = None
         self.daemon: subprocess.Popen[bytes] | None = None
         self._logf: BinaryIO | None = None
         self.addr: tuple[str, int] = ("127.0.0.1", 0)
@@ -159,13 +195,41 @@ class UdpDaemonPort:
     def send(self, data: bytes) -> None:
         with contextlib.suppress(OSError):  # nobody listening yet: UDP drops it
             self.sock.sendto(data, self.addr)
+            self._sent += 1
+        after_ns = time.time_ns()
+        stamps = self._tx_stamps() if self.kernel_timestamps else {}
+        if stamps:  # loopback stamps within sendto: this datagram's is there now (the count follows the kernel's)
+            self._sent = max(self._sent, max(stamps) + 1)
+        self.last_tx_wall_ns = stamps.get(self._sent - 1, after_ns)
+
+    def _tx_stamps(self) -> dict[int, int]:
+        """Drain the error queue: the transmit stamps waiting there, by datagram number (it must not stay readable:
+        a pending entry would wake every wait in :meth:`receive`)."""
+        out: dict[int, int] = {}
+        self.sock.settimeout(0.0)
+        while True:
+            try:
+                _, ancillary, _, _ = self.sock.recvmsg(0, _CMSG_BYTES, socket.MSG_ERRQUEUE)
+            except OSError:  # empty (BlockingIOError) or an ICMP error: done
+                return out
+            stamp = key = None
+            for level, kind, cdata in ancillary:
+                if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPING and len(cdata) >= _TIMESPEC.size:
+                    sec, nsec = _TIMESPEC.unpack_from(cdata)
+                    stamp = int(sec) * 1_000_000_000 + int(nsec)
+                elif len(cdata) >= _EXTENDED_ERR.size:  # IP_RECVERR: the stamp's sock_extended_err
+                    key = int(_EXTENDED_ERR.unpack_from(cdata)[6])
+            if stamp is not None and key is not None:
+                out[key] = stamp
 
     def receive(self, timeout_s: float) -> bytes | None:
         self.sock.settimeout(max(timeout_s, 0.0))
         try:
-            data, _ = self.sock.recvfrom(65535)
+            data, ancillary, _, _ = self.sock.recvmsg(65535, _CMSG_BYTES)
         except OSError:  # timeouts included
             return None
+        stamp = _kernel_stamp_ns(ancillary) if self.kernel_timestamps else None
+        self.last_rx_wall_ns = stamp if stamp is not None else time.time_ns()
         return data
 
     def alive(self) -> bool:
@@ -200,7 +264,19 @@ class UdpDaemonPort:
         return path.read_text(errors="replace")[-2000:] if path.exists() else ""
 
 
+def _kernel_stamp_ns(ancillary: list[tuple[int, int, bytes]]) -> int | None:
+    """The software SCM_TIMESTAMPING stamp among a datagram's control messages (CLOCK_REALTIME ns), if any."""
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPING and len(data) >= _TIMESPEC.size:
+            sec, nsec = _TIMESPEC.unpack_from(data)
+            return int(sec) * 1_000_000_000 + int(nsec)
+    return None
+
+
 class InProcessDaemonPort:
+    """``send`` steps the service: its input is "on the wire" right before the hand-over, what it sent when
+    ``receive`` hands it back (the setpoint latency in process is the service's step, in this process)."""
+
     def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float]) -> None:
         from companion.config import parse_config
         from companion.mavlink.transport import MemoryTransport
@@ -216,6 +292,8 @@ class InProcessDaemonPort:
         self.description = "companion in process"
         self._tail = ""
         self.died_of: BaseException | None = None  # what escaped the service: the in-process daemon is dead
+        self.last_tx_wall_ns: int | None = None
+        self.last_rx_wall_ns: int | None = None
 
     def start(self) -> None:
         self._step()  # opens the transport
@@ -232,12 +310,17 @@ class InProcessDaemonPort:
         self.transport.sent.clear()
 
     def send(self, data: bytes) -> None:
+        self.last_tx_wall_ns = time.time_ns()
         if self.died_of is None:
             self.transport.feed(data)
             self._step()
 
     def receive(self, timeout_s: float) -> bytes | None:
-        return self._inbox.popleft() if self._inbox else None
+        if not self._inbox:
+            return None
+        data = self._inbox.popleft()
+        self.last_rx_wall_ns = time.time_ns()  # no wire: right after the hand-over
+        return data
 
     def alive(self) -> bool:
         return self.died_of is None
@@ -274,6 +357,7 @@ class DirectDaemonPort(InProcessDaemonPort):
         self.send_messages([])  # opens the transport
 
     def send_messages(self, msgs: list[Any]) -> None:
+        self.last_tx_wall_ns = time.time_ns()
         if self.died_of is not None:
             return
         try:
@@ -285,4 +369,5 @@ class DirectDaemonPort(InProcessDaemonPort):
     def receive_messages(self) -> list[Any]:
         out = self._out[:]
         self._out.clear()
+        self.last_rx_wall_ns = time.time_ns()  # no wire: right after the hand-over
         return out

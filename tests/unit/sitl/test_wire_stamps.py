@@ -1,0 +1,115 @@
+"""The setpoint latency as issue 12 defines it: the input on the wire -> the setpoint on the wire. Over UDP both ends
+are the kernel's stamps (sitl/run/port.py), not the simulator's wake-ups; the old end-to-end figure stays beside it
+as the round trip."""
+
+from __future__ import annotations
+
+import dataclasses
+import socket
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from sitl.run import Runner
+from sitl.run.metrics import MetricsRecorder
+from sitl.run.port import UdpDaemonPort
+from sitl.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[3]
+HEADING_HOLD = ROOT / "sitl" / "scenarios" / "heading-hold.toml"
+linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SO_TIMESTAMPING is Linux's")
+
+
+@pytest.fixture
+def peer() -> Iterator[socket.socket]:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(2.0)
+    yield s
+    s.close()
+
+
+def _port(tmp_path: Path, peer: socket.socket) -> UdpDaemonPort:
+    port = UdpDaemonPort(load_scenario(HEADING_HOLD), tmp_path, external=f"127.0.0.1:{peer.getsockname()[1]}")
+    port.start()
+    return port
+
+
+@linux_only
+def test_a_sent_datagram_carries_the_kernels_transmit_stamp(tmp_path: Path, peer: socket.socket,
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    port = _port(tmp_path, peer)
+    assert port.kernel_timestamps
+    try:
+        for k in range(3):  # each datagram its own stamp (the error queue drained every send)
+            before = time.time_ns()
+            monkeypatch.setattr(time, "time_ns", lambda: 0)  # the fallback would read 0
+            port.send(b"loop %d" % k)
+            monkeypatch.undo()
+            after = time.time_ns()
+            assert port.last_tx_wall_ns is not None and before <= port.last_tx_wall_ns <= after
+            assert peer.recvfrom(100)[0] == b"loop %d" % k
+    finally:
+        port.stop()
+
+
+@linux_only
+def test_a_received_datagram_is_stamped_when_it_arrived_not_when_it_was_read(tmp_path: Path,
+                                                                            peer: socket.socket) -> None:
+    port = _port(tmp_path, peer)
+    try:
+        port.send(b"hello")
+        _, addr = peer.recvfrom(100)
+        before = time.time_ns()
+        peer.sendto(b"setpoint", addr)
+        after = time.time_ns()
+        time.sleep(0.05)  # the simulator is late to read it
+        assert port.receive(1.0) == b"setpoint"
+        assert port.last_rx_wall_ns is not None and before <= port.last_rx_wall_ns <= after
+    finally:
+        port.stop()
+
+
+def test_without_kernel_stamps_the_times_are_taken_right_after_the_calls(tmp_path: Path,
+                                                                        peer: socket.socket) -> None:
+    port = _port(tmp_path, peer)
+    port.kernel_timestamps = False
+    try:
+        port.send(b"hello")
+        after_send = time.time_ns()
+        assert port.last_tx_wall_ns is not None and port.last_tx_wall_ns <= after_send
+        _, addr = peer.recvfrom(100)
+        peer.sendto(b"setpoint", addr)
+        time.sleep(0.05)
+        before_read = time.time_ns()
+        assert port.receive(1.0) == b"setpoint"
+        assert port.last_rx_wall_ns is not None and port.last_rx_wall_ns >= before_read  # after the read
+    finally:
+        port.stop()
+
+
+def test_the_round_trip_is_reported_beside_the_latency() -> None:
+    rec = MetricsRecorder(settle_s=0.0)
+    rec.engaged(0.0)
+    for k in range(100):
+        rec.setpoint(k * 0.04, 1.0 + 0.01 * k, roundtrip_ms=3.0 + 0.01 * k)
+    rec.setpoint(4.0, None, roundtrip_ms=50.0)  # an input whose wire time is unknown: in the round trip only
+    rec.sample(4.0, 0.0, 0.0, 0.0, 0.0)
+    c = rec.result(scenario="s", seed=0, sim_time_s=4.0, wall_time_s=1.0, thresholds={}, extra_failures=[],
+                   extra={})["control"]
+    assert c["setpoint_latency_p50_ms"] == pytest.approx(1.495, abs=1e-4)
+    assert c["setpoint_latency_max_ms"] == pytest.approx(1.99)
+    assert c["setpoint_roundtrip_p50_ms"] == pytest.approx(3.5, abs=1e-4)
+    assert c["setpoint_roundtrip_max_ms"] == 50.0
+
+
+def test_in_process_the_latency_is_the_services_step_within_the_round_trip(tmp_path: Path) -> None:
+    sc = load_scenario(HEADING_HOLD)
+    sc = dataclasses.replace(sc, scenario=dataclasses.replace(sc.scenario, duration_s=12.0, settle_s=2.0))
+    c = Runner(sc, tmp_path, in_process=True).run()["control"]
+    assert c["setpoint_latency_p50_ms"] is not None and c["setpoint_roundtrip_p50_ms"] is not None
+    assert 0.0 < c["setpoint_latency_p50_ms"] <= c["setpoint_roundtrip_p50_ms"]
+    assert c["setpoint_latency_max_ms"] <= c["setpoint_roundtrip_max_ms"]
