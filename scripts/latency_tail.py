@@ -23,8 +23,11 @@ the daemon's recorder thread draining its queue. Diagnostic only (numbers on thi
 
 A/B knobs for the daemon (``--env``): ``PROBE_NO_IDLE_POINTS=1`` runs the recorder without the loop's idle points
 (companion/recorder.py); ``PROBE_GC_FREEZE=1`` collects and freezes the heap before the loop starts
-(``gc.freeze()``); ``PROBE_RECORDER_NICE=N`` runs the recorder's writer thread at nice N (Linux threads have their
-own). Alternate runs and compare medians: on a shared machine one run says little.
+(``gc.freeze()``); ``PROBE_SWITCH_INTERVAL_S=S`` sets the GIL's switch interval the daemon's loop runs with
+(companion/service.py); ``PROBE_SLICE_US=US`` has the loop thread ask the scheduler for a shorter time slice
+(``sched_setattr``'s ``sched_runtime``, EEVDF, Linux 6.12; x86_64 syscall numbers; nice kept);
+``PROBE_RECORDER_NICE=N`` runs the recorder's writer thread at nice N (Linux threads have their own).
+Alternate runs and compare medians: on a shared machine one run says little.
 
 ``--daemon-prefix 'chrt -f 10'`` runs the daemon at a real-time priority (run the script itself under ``chrt`` for
 the simulator too): what is left is then the processes' own work.
@@ -90,6 +93,22 @@ if os.environ.get("PROBE_RECORDER_NICE"):
         os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), int(os.environ["PROBE_RECORDER_NICE"]))
         _rr(self)
     recorder.Recorder._run = rrun
+if os.environ.get("PROBE_SWITCH_INTERVAL_S"):  # A/B: the GIL's switch interval the daemon's loop sets
+    import companion.service as _svc_si
+    _svc_si.GIL_SWITCH_INTERVAL_S = float(os.environ["PROBE_SWITCH_INTERVAL_S"])
+if os.environ.get("PROBE_SLICE_US"):  # A/B: the loop thread asks the scheduler for a shorter slice (EEVDF)
+    import ctypes, struct  # sched_getattr 315 / sched_setattr 314 (x86_64); struct sched_attr, runtime = slice
+    import companion.service as _svc_sl
+    _run_sl = _svc_sl.CompanionService.run
+    def run_sl(self, *a, **k):
+        libc = ctypes.CDLL(None, use_errno=True)
+        buf = ctypes.create_string_buffer(56)
+        libc.syscall(315, 0, buf, 56, 0)
+        f = list(struct.unpack("=IIQiIQQQII", buf.raw))
+        f[5] = int(float(os.environ["PROBE_SLICE_US"]) * 1000)
+        libc.syscall(314, 0, ctypes.create_string_buffer(struct.pack("=IIQiIQQQII", *f), 56), 0)
+        return _run_sl(self, *a, **k)
+    _svc_sl.CompanionService.run = run_sl
 if os.environ.get("PROBE_GC_FREEZE"):
     import companion.service as _svc
     _run = _svc.CompanionService.run
