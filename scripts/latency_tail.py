@@ -23,7 +23,8 @@ the daemon's recorder thread draining its queue. Diagnostic only (numbers on thi
 
 A/B knobs for the daemon (``--env``): ``PROBE_NO_IDLE_POINTS=1`` runs the recorder without the loop's idle points
 (companion/recorder.py); ``PROBE_GC_FREEZE=1`` collects and freezes the heap before the loop starts
-(``gc.freeze()``); ``PROBE_SWITCH_INTERVAL_S=S`` sets the GIL's switch interval the daemon's loop runs with
+(``gc.freeze()``); ``PROBE_NO_RECORDING=1`` has the recorder queue nothing (diagnostic: no drains);
+``PROBE_SWITCH_INTERVAL_S=S`` sets the GIL's switch interval the daemon's loop runs with
 (companion/service.py); ``PROBE_SLICE_US=US`` has the loop thread ask the scheduler for a shorter time slice
 (``sched_setattr``'s ``sched_runtime``, EEVDF, Linux 6.12; x86_64 syscall numbers; nice kept);
 ``PROBE_RECORDER_NICE=N`` runs the recorder's writer thread at nice N (Linux threads have their own).
@@ -86,6 +87,8 @@ recorder.Recorder._drain = drain
 import os
 if os.environ.get("PROBE_NO_IDLE_POINTS"):  # A/B: the recorder without the loop's idle points
     recorder.Recorder.loop_idle = recorder.Recorder.loop_busy = lambda self: None
+if os.environ.get("PROBE_NO_RECORDING"):  # diagnostic: the recorder queues nothing (an empty log, no drains)
+    recorder.Recorder.record = recorder.Recorder.on_frame = lambda self, *a: None
 if os.environ.get("PROBE_RECORDER_NICE"):
     import threading
     _rr = recorder.Recorder._run
