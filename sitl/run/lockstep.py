@@ -10,13 +10,16 @@ waits. All bytes pass the fault seam (``sitl/faults.py``) both ways.
 The setpoint latency is measured as issue 12 defines it: from the last input message that caused the setpoint on the
 wire to the setpoint on the wire. A setpoint echoes its clock sample's time (``time_boot_ms``: the ATTITUDE, or the
 IMU sample the INS filter steps on, stamped with the loop's time), and the loop's messages leave in one datagram, so
-the start is right after the ``sendto`` of that loop's datagram returned (``time.time_ns()``, CLOCK_REALTIME), the end
-the kernel's receive timestamp of the setpoint's datagram (``SO_TIMESTAMPNS``, the same clock): the simulator's own
-packing and logging before the send and its wake-up, logging and parsing after the setpoint arrived are outside it.
-In process (``--in-process``, ``--direct``) sending steps the daemon: the start is taken before the hand-over and
-the end right after the daemon's output is collected (the service's step, in this process). The old end-to-end
-figure (the loop's ATTITUDE built -> the setpoint parsed and handled here) stays as ``setpoint_roundtrip_*``; it also
-decides staleness. Under downlink packet faults that hold bytes back the start is still the loop's send.
+over UDP the start is the kernel's transmit stamp of that loop's datagram and the end the kernel's receive stamp of
+the setpoint's datagram (``SO_TIMESTAMPING``, CLOCK_REALTIME, sitl/run/port.py; without kernel stamps, right after
+``sendto`` returned and right after the read returned): the simulator's own packing and logging before the send and
+its wake-up, logging and parsing after the setpoint arrived are outside it. (``time.time_ns()`` right after
+``sendto`` is not a start: the woken daemon may preempt the simulator inside ``sendto``, and the figure came out
+negative.) In process (``--in-process``, ``--direct``) sending steps the daemon: the start is taken before the
+hand-over and the end right after the daemon's output is collected (the service's step, in this process). The old
+end-to-end figure (the loop's ATTITUDE built -> the setpoint parsed and handled here) stays as
+``setpoint_roundtrip_*``; it also decides staleness. Under downlink packet faults that hold bytes back the start is
+still the loop's send.
 """
 
 from __future__ import annotations
