@@ -58,6 +58,11 @@ from companion.types import (
     TrackEstimate,
 )
 
+# read for every message: an enum member read from its class costs ~0.2 us in Python 3.11 (EnumType has a
+# __getattr__), a module global a tenth of that
+_FC = Speaker.FC
+_STREAMING = LinkState.STREAMING
+
 GIL_SWITCH_INTERVAL_S = 0.0005
 log = logging.getLogger(__name__)
 
@@ -240,21 +245,28 @@ class CompanionService:
         if not self._busy:  # the first message since the loop was idle: the recorder pauses
             self._busy = True
             self._sink_busy()
+        link = self.link
         try:
-            if self.link.observe(msg) is not Speaker.FC:
+            if link.observe(msg) is not _FC:
                 return  # counted by the link; only the flight controller drives the decoder and the core
-            target = self.link.target
-            if target is not None and self.link.counters["fc_locks"] != self._fc_locks_seen:
-                self._fc_locks_seen = self.link.counters["fc_locks"]
+            target = link.target
+            if target is not None and link.counters["fc_locks"] != self._fc_locks_seen:
+                self._fc_locks_seen = link.counters["fc_locks"]
                 self.decoder.lock_fc(*target)  # locked (again): the decoder follows
             samples = self.decoder.decode(msg)
         except Exception as exc:  # the loop never dies of input
             self._fault(exc)
             return
-        for sample in samples:
-            if self._nmea is not None and isinstance(sample, GpsFix):
-                continue  # the attached NMEA receiver is the GPS in use
-            self._run_core(sample)
+        run_core = self._run_core
+        if self._nmea is None:
+            for sample in samples:
+                run_core(sample)
+        else:
+            for sample in samples:
+                if not isinstance(sample, GpsFix):  # the attached NMEA receiver is the GPS in use
+                    run_core(sample)
+        if not self.missions.pending:
+            return
         for sample in self.missions.take(self.decoder.fc_time_us):  # what the mission client made of it
             if isinstance(sample, MissionUpdate) and sample.mission is None and self.missions.errors:
                 self._announce(Severity.WARNING, f"mission refused: {self.missions.errors[0]}")
@@ -331,7 +343,7 @@ class CompanionService:
         changed = self.link.state is not self._last_link_state
         if changed:
             self._last_link_state = self.link.state
-            if self.link.state is LinkState.STREAMING:
+            if self.link.state is _STREAMING:
                 self.notifier.ready(self.notify_status())
         if self.notifier.enabled and (changed or self._last_notify_status_s is None
                                       or now - self._last_notify_status_s >= NOTIFY_STATUS_PERIOD_S):

@@ -127,6 +127,22 @@ def time_field(autopilot: Autopilot, msg_type: str) -> tuple[str | None, TimeKin
     return TIME_FIELDS[autopilot].get(msg_type, (None, TimeKind.NONE))
 
 
+StampRule = tuple[str | None, str | None, bool, bool]
+
+
+def _stamp_rule(autopilot: Autopilot, msg_type: str) -> StampRule:
+    """What :meth:`Decoder.stamp` does with a message of this type, from :data:`TIME_FIELDS` and
+    :data:`UTC_FIELDS`: (the field kept as UTC data or None, the boot-clock field or None, whether that field is in
+    milliseconds, whether 0 there means unset)."""
+    name, kind = time_field(autopilot, msg_type)
+    utc_name = UTC_FIELDS.get(msg_type)
+    if kind is TimeKind.UTC and name is not None:
+        utc_name = name
+    if name is None or kind in (TimeKind.NONE, TimeKind.UTC):
+        return utc_name, None, False, False
+    return utc_name, name, name.endswith("_ms"), kind is TimeKind.BOOT_OR_UNSET
+
+
 def pressure_altitude_m(pressure_pa: float) -> float:
     """ISA pressure altitude for a static pressure (troposphere)."""
     return float(ISA_T0_K / ISA_LAPSE_KPM * (1.0 - (pressure_pa / ISA_P0_PA) ** ISA_EXPONENT))
@@ -140,6 +156,12 @@ def _finite(*values: float) -> None:
     for v in values:
         if not math.isfinite(v):
             raise BadMessageError("non-finite value")
+
+
+_isfinite = math.isfinite
+_ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+_AUTOPILOT_INVALID = mavlink.MAV_AUTOPILOT_INVALID
+_ARDUPILOT, _PX4 = Autopilot.ARDUPILOT, Autopilot.PX4  # an enum member read from its class costs ~0.2 us in 3.11
 
 
 def _optional(raw: int, unknown: int, scale: float) -> float | None:
@@ -182,6 +204,7 @@ class Decoder:
         self._airspeed_present = False
         self._airspeed_healthy = False
         self._airspeed_flags: int | None = None
+        self._stamp_rules: dict[str, StampRule] = {}  # per message type, for self.autopilot (cleared on a change)
         self._handlers: dict[int, Callable[[Any], list[Sample]]] = {
             mavlink.MAVLINK_MSG_ID_HEARTBEAT: self._heartbeat,
             mavlink.MAVLINK_MSG_ID_SYS_STATUS: self._sys_status,
@@ -205,11 +228,10 @@ class Decoder:
     # -- dispatch -----------------------------------------------------------------------------------------------
     def decode(self, msg: Any) -> list[Sample]:
         """Samples from one message; ``[]`` for messages we do not read, from others, or that are bad."""
-        msg_id = msg.get_msgId()
         if not self._from_autopilot(msg):
             return []
         self._follow_sequence(msg)
-        handler = self._handlers.get(msg_id)
+        handler = self._handlers.get(msg.get_msgId())
         if handler is None:
             self.unread += 1
             return []
@@ -219,13 +241,17 @@ class Decoder:
             self._reject(f"{msg.get_type()}: {exc}")
             samples = []
         else:
-            samples = self._withhold_status_in_doubt(samples)
+            if self._unsettled or self._claim is not None:
+                samples = self._withhold_status_in_doubt(samples)
             if not samples:
                 self.unread += 1
         if samples:
             self.decoded[msg.get_type()] += 1
-        reboot, self._reboot = self._reboot, None
-        return samples if reboot is None else [reboot, *samples]
+        reboot = self._reboot
+        if reboot is None:
+            return samples
+        self._reboot = None
+        return [reboot, *samples]
 
     def _reject(self, reason: str) -> None:
         if reason not in self.rejected and len(self.rejected) >= MAX_REJECT_REASONS:
@@ -233,8 +259,8 @@ class Decoder:
         self.rejected[reason] += 1
 
     def _from_autopilot(self, msg: Any) -> bool:
-        if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
-            if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+        if msg.get_msgId() == _ID_HEARTBEAT:
+            if msg.autopilot == _AUTOPILOT_INVALID:
                 return False  # a GCS or another companion
             if self.fc_system_id is None:
                 self.fc_system_id = msg.get_srcSystem()
@@ -269,11 +295,12 @@ class Decoder:
         if last is None:
             return
         if claim is None:
-            self._seq_moves = self._seq_moves or seq != last
+            if seq != last:
+                self._seq_moves = True
             return
         if self._seq_moves and not 1 <= (seq - last) % 256 <= SEQ_MAX_STEP:
             self._drop_claim()
-        elif msg.get_msgId() == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+        elif msg.get_msgId() == _ID_HEARTBEAT:
             claim.heartbeat_seen = True
 
     def _drop_claim(self) -> None:
@@ -331,44 +358,49 @@ class Decoder:
         may be unset, and a UNIX-sized value in a boot field, stamp the newest boot-clock time instead.
         """
         msg_type = msg.get_type()
-        name, kind = time_field(self.autopilot, msg_type)
-        utc_name = UTC_FIELDS.get(msg_type)
-        if kind is TimeKind.UTC and name is not None:
-            utc_name = name
+        rule = self._stamp_rules.get(msg_type)
+        if rule is None:
+            rule = self._stamp_rules[msg_type] = _stamp_rule(self.autopilot, msg_type)
+        utc_name, clock_name, in_ms, may_be_unset = rule
         if utc_name is not None:
             self._keep_utc(int(getattr(msg, utc_name, 0)))
-        if name is None or kind in (TimeKind.NONE, TimeKind.UTC):
+        if clock_name is None:
             return self.fc_time_us
-        raw = int(getattr(msg, name))
-        time_us = raw * 1000 if name.endswith("_ms") else raw
-        if raw == 0 and kind is TimeKind.BOOT_OR_UNSET:
+        raw = int(getattr(msg, clock_name))
+        time_us = raw * 1000 if in_ms else raw
+        if raw == 0 and may_be_unset:
             return self.fc_time_us  # unset: no clock reading at all
         if time_us >= UNIX_TIME_THRESHOLD_US:
             self._keep_utc(time_us)  # a UNIX time where the boot clock was expected: data, not a clock
             return self.fc_time_us
-        return self._advance(time_us)
+        # the clock moving on (inline: this runs for nearly every message)
+        fc_time_us = self.fc_time_us
+        if time_us + REBOOT_JUMP_US < fc_time_us:
+            return self._clock_went_back(time_us)
+        if fc_time_us and time_us > fc_time_us + AHEAD_JUMP_US:
+            return self._clock_jumped_ahead(time_us)
+        if self._claim is not None:
+            self._drop_claim()
+        self._unsettled = False
+        if time_us > fc_time_us:
+            self.fc_time_us = time_us
+        return time_us
 
     def _keep_utc(self, utc_us: int) -> None:
         if utc_us >= UNIX_TIME_THRESHOLD_US:
             self.utc_us = utc_us
             self.utc_offset_us = utc_us - self.fc_time_us
 
-    def _advance(self, time_us: int) -> int:
-        if time_us + REBOOT_JUMP_US < self.fc_time_us:
-            return self._clock_went_back(time_us)
-        if self.fc_time_us and time_us > self.fc_time_us + AHEAD_JUMP_US:
-            return self._clock_jumped_ahead(time_us)
-        self._drop_claim()
-        self._unsettled = False
-        self.fc_time_us = max(self.fc_time_us, time_us)
-        return time_us
-
     # -- status -------------------------------------------------------------------------------------------------
     def _heartbeat(self, msg: Any) -> list[Sample]:
+        autopilot = self.autopilot
         if msg.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
-            self.autopilot = Autopilot.ARDUPILOT
+            autopilot = _ARDUPILOT
         elif msg.autopilot == mavlink.MAV_AUTOPILOT_PX4:
-            self.autopilot = Autopilot.PX4
+            autopilot = _PX4
+        if autopilot is not self.autopilot:
+            self.autopilot = autopilot
+            self._stamp_rules.clear()
         custom = int(msg.custom_mode)
         return [
             FcStatus(
@@ -405,8 +437,9 @@ class Decoder:
             return []  # this message carries no new accel+gyro (mag or baro only)
         accel = (float(msg.xacc), float(msg.yacc), float(msg.zacc))
         gyro = (float(msg.xgyro), float(msg.ygyro), float(msg.zgyro))
-        _finite(*accel, *gyro)
-        return [ImuSample(self.stamp(msg), accel, gyro, instance=int(getattr(msg, "id", 0)))]
+        if not _isfinite(accel[0] + accel[1] + accel[2] + gyro[0] + gyro[1] + gyro[2]):
+            _finite(*accel, *gyro)  # the sum of finite values may overflow: each one, then
+        return [ImuSample(self.stamp(msg), accel, gyro, int(getattr(msg, "id", 0)))]
 
     def _milli_imu(self, time_us: int, msg: Any, instance: int) -> list[Sample]:
         accel = (msg.xacc * MG_TO_MPS2, msg.yacc * MG_TO_MPS2, msg.zacc * MG_TO_MPS2)
@@ -501,19 +534,13 @@ class Decoder:
 
     # -- the flight controller's own estimate -------------------------------------------------------------------
     def _attitude(self, msg: Any) -> list[Sample]:
-        values = (msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
-        _finite(*values)
-        if abs(msg.roll) > 4.0 or abs(msg.pitch) > 2.0 or abs(msg.yaw) > 7.0:
+        roll, pitch, yaw = msg.roll, msg.pitch, msg.yaw
+        p, q, r = msg.rollspeed, msg.pitchspeed, msg.yawspeed
+        if not _isfinite(roll + pitch + yaw + p + q + r):
+            _finite(roll, pitch, yaw, p, q, r)  # the sum of finite values may overflow: each one, then
+        if abs(roll) > 4.0 or abs(pitch) > 2.0 or abs(yaw) > 7.0:
             raise BadMessageError("attitude angle out of range")
-        return [
-            FcAttitude(
-                time_us=self.stamp(msg),
-                roll_rad=float(msg.roll),
-                pitch_rad=float(msg.pitch),
-                yaw_rad=float(msg.yaw),
-                rates_frd_radps=(float(msg.rollspeed), float(msg.pitchspeed), float(msg.yawspeed)),
-            )
-        ]
+        return [FcAttitude(self.stamp(msg), float(roll), float(pitch), float(yaw), (float(p), float(q), float(r)))]
 
     def _system_time(self, msg: Any) -> list[Sample]:
         self.stamp(msg)  # the boot clock moves; the UTC time is kept as data

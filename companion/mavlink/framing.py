@@ -108,16 +108,20 @@ def _tables() -> tuple[dict[int, tuple[int, int]], dict[int, tuple[int, frozense
 _V2_TABLE, _V1_TABLE = _tables()
 
 
-def _fast_specs() -> dict[int, tuple[Any, Any, int, tuple[int, ...]]]:
-    """Per message id without arrays or strings: (class, payload unpacker, its size, wire-to-field order)."""
-    specs: dict[int, tuple[Any, Any, int, tuple[int, ...]]] = {}
+def _fast_specs() -> dict[int, tuple[Any, Any, int, tuple[int, ...] | None]]:
+    """Per message id without arrays or strings: (class, payload unpacker, its size, wire-to-field order or None
+    when the wire order is the fields' order)."""
+    specs: dict[int, tuple[Any, Any, int, tuple[int, ...] | None]] = {}
     for msg_id, msgtype in mavlink.mavlink_map.items():
         if sum(msgtype.lengths) == len(msgtype.lengths) and "char" not in msgtype.fieldtypes:
-            specs[msg_id] = (msgtype, msgtype.unpacker, int(msgtype.unpacker.size), tuple(msgtype.orders))
+            order = tuple(msgtype.orders)
+            specs[msg_id] = (msgtype, msgtype.unpacker, int(msgtype.unpacker.size),
+                             None if order == tuple(range(len(order))) else order)
     return specs
 
 
 _FAST = _fast_specs()
+_Header = mavlink.MAVLink_header
 
 
 def fast_decode(frame: bytearray) -> Any:
@@ -130,15 +134,15 @@ def fast_decode(frame: bytearray) -> Any:
         return None
     cls, unpacker, size, order = spec
     plen = frame[1]
-    payload = bytes(frame[HEADER_V2 : HEADER_V2 + plen])
     if plen < size:  # MAVLink 2 truncates trailing zeros
-        payload += bytes(size - plen)
-    t = unpacker.unpack(payload[:size])
-    m = cls(*[t[i] for i in order])
+        t = unpacker.unpack(bytes(frame[HEADER_V2 : HEADER_V2 + plen]) + bytes(size - plen))
+    else:
+        t = unpacker.unpack_from(frame, HEADER_V2)  # the first size bytes of the payload
+    m = cls(*t) if order is None else cls(*[t[i] for i in order])
     m._msgbuf = frame
     m._payload = frame[6:-2]  # sic: pymavlink's offset, for MAVLink 2 too
     m._crc = frame[-2] | (frame[-1] << 8)
-    m._header = mavlink.MAVLink_header(cls.id, 0, frame[3], plen, frame[4], frame[5], frame[6])
+    m._header = _Header(cls.id, 0, frame[3], plen, frame[4], frame[5], frame[6])
     return m
 
 
@@ -294,6 +298,7 @@ class Framer:
         self.bytes_fed += len(data)
         out: list[Any] = []
         codec = self._codec
+        signing = codec.signing
         i = 0
         n = len(buf)
         while i < n:
@@ -321,7 +326,6 @@ class Framer:
                 i += 1
                 continue
             frame = buf[i : i + length]
-            signing = codec.signing
             rejected = signing.reject_count
             try:
                 msg = fast_decode(frame) if signing.secret_key is None else None

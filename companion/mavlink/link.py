@@ -72,10 +72,19 @@ class Speaker(enum.Enum):
     OTHER = "other"  # counted by sender and ignored
 
 
+_FROM_KEYS = {s._name_: "from_" + s.value for s in Speaker}  # the link's counter per speaker (by name: cheap)
+
+
 class LinkState(enum.Enum):
     DISCONNECTED = "disconnected"
     CONNECTED = "connected"
     STREAMING = "streaming"
+
+
+# read for every message and loop iteration: an enum member read from its class costs ~0.2 us in Python 3.11
+# (EnumType has a __getattr__), a module global a tenth of that
+_FC, _GCS, _OTHER = Speaker.FC, Speaker.GCS, Speaker.OTHER
+_DISCONNECTED, _CONNECTED, _STREAMING = LinkState.DISCONNECTED, LinkState.CONNECTED, LinkState.STREAMING
 
 
 class Link:
@@ -126,6 +135,7 @@ class Link:
         self._queued_bytes: collections.deque[tuple[bytes, Address | None]] = collections.deque()
         self._queued_msgs: collections.deque[tuple[Any, Address | None]] = collections.deque()
         self._msg_addr: Address | None = None
+        self._framer_counted = False  # the framer's counters are in self.counters (once, then after every feed)
         read_datagrams = getattr(transport, "read_datagrams", None)
         self._read_datagrams: Callable[[float], list[tuple[bytes, Address]]] | None = read_datagrams
         self._heartbeat_period_s = 1.0 / heartbeat_hz
@@ -266,13 +276,17 @@ class Link:
     def _frame(self) -> None:
         """Feed the framer up to a poll's worth of the waiting bytes; queue the messages with their sender."""
         budget = self._bytes_budget
-        while budget > 0 and self._queued_bytes:
-            data, addr = self._queued_bytes.popleft()
+        queued = self._queued_bytes
+        if not queued and self._framer_counted:
+            return  # nothing fed: the framer's counters are as they were
+        while budget > 0 and queued:
+            data, addr = queued.popleft()
             if len(data) > budget:
                 data, rest = data[:budget], data[budget:]
-                self._queued_bytes.appendleft((rest, addr))
+                queued.appendleft((rest, addr))
             budget -= len(data)
-            self._queued_msgs.extend((msg, addr) for msg in self._framer.feed(data))
+            self._queued_msgs.extend([(msg, addr) for msg in self._framer.feed(data)])
+        self._framer_counted = True
         framer = self._framer
         self.counters["bad_frames"] = framer.bad_frames
         self.counters["skipped_bytes"] = framer.skipped_bytes
@@ -293,19 +307,20 @@ class Link:
         if its sender may speak, and say who sent it."""
         now = self._poll_wall_s
         src = (int(msg.get_srcSystem()), int(msg.get_srcComponent()))
-        if self.target is None:
+        target = self.target
+        if target is None:
             speaker = self._before_lock(msg, src, now)
-        elif src == self.target:
-            speaker = Speaker.FC
+        elif src == target:
+            speaker = _FC
             self.last_fc_heard_s = now
             if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
                 self._backoff_s = self._backoff_min_s
         elif src[0] in self.gcs_system_ids:
-            speaker = Speaker.GCS
+            speaker = _GCS
         else:
-            speaker = Speaker.OTHER
-        self.counters["from_" + speaker.value] += 1
-        if speaker is Speaker.OTHER:
+            speaker = _OTHER
+        self.counters[_FROM_KEYS[speaker._name_]] += 1
+        if speaker is _OTHER:
             self._foreign(src)
             return speaker
         for service in self.services:
@@ -399,7 +414,7 @@ class Link:
             self.send(encode.heartbeat())
             self._last_hb_wall_s = now
             self._last_hb_fc_us = fc_time_us
-        if self.state is LinkState.DISCONNECTED:
+        if self.state is _DISCONNECTED:
             return
         if self.last_fc_heard_s is not None and now - self.last_fc_heard_s > self._loss_timeout_s:
             log.warning("no message from the flight controller for %.1f s: link lost", now - self.last_fc_heard_s)
@@ -407,10 +422,11 @@ class Link:
             return
         for service in self.services:
             service.tick(fc_time_us, now)
-        if self.state is LinkState.CONNECTED and self.streams.all_streaming:
-            self._set_state(LinkState.STREAMING, now)
-        elif self.state is LinkState.STREAMING and not self.streams.all_streaming:
-            self._set_state(LinkState.CONNECTED, now)
+        state = self.state  # (a service may have changed it)
+        if state is _CONNECTED and self.streams.all_streaming:
+            self._set_state(_STREAMING, now)
+        elif state is _STREAMING and not self.streams.all_streaming:
+            self._set_state(_CONNECTED, now)
 
     def _set_state(self, state: LinkState, now: float) -> None:
         if state is not self.state:

@@ -52,6 +52,15 @@ class Phase(enum.Enum):
     ITEMS = "items"  # waiting for the next MISSION_ITEM_INT
 
 
+# read on every loop iteration: an enum member read from its class costs ~0.2 us in Python 3.11 (EnumType has a
+# __getattr__), a module global a tenth of that
+_WANT_LIST = Phase.WANT_LIST
+_TRANSFERRING = (Phase.LISTING, Phase.ITEMS)  # a tuple: Enum.__hash__ is Python code
+# the messages on_message reads (every other one is passed over at once)
+_READ = frozenset(("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_CURRENT", "MISSION_ACK",
+                   "HOME_POSITION"))
+
+
 class MissionClient:
     def __init__(self, send: Callable[[Any], None], *, system_id: int, component_id: int, home_in_list: bool,
                  timeout_s: float = 1.5, retries: int = 5, retry_after_s: float = 10.0) -> None:
@@ -101,9 +110,11 @@ class MissionClient:
                 float(mavlink.MAVLINK_MSG_ID_HOME_POSITION), 0, 0, 0, 0, 0, 0))
 
     def on_message(self, msg: Any, wall_s: float) -> None:
+        kind = msg.get_type()
+        if kind not in _READ:
+            return
         if self.target is None or (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
             return
-        kind = msg.get_type()
         if kind == "MISSION_COUNT":
             if getattr(msg, "mission_type", MISSION) == MISSION and self._to_us(msg):
                 self._begin(int(msg.count), wall_s)
@@ -134,9 +145,10 @@ class MissionClient:
         target = self.target
         if target is None:
             return
-        if self.phase is Phase.WANT_LIST and wall_s >= self._next_list_s:
+        phase = self.phase
+        if phase is _WANT_LIST and wall_s >= self._next_list_s:
             self._request_list(wall_s)
-        elif self.phase in (Phase.LISTING, Phase.ITEMS) and wall_s - self._last_send_s >= self.timeout_s:
+        elif phase in _TRANSFERRING and wall_s - self._last_send_s >= self.timeout_s:
             self.timeouts += 1
             if self._tries >= self.retries:
                 log.warning("mission download: no answer after %d tries; trying again in %.0f s",
@@ -172,6 +184,11 @@ class MissionClient:
         }
 
     # -- for the service ----------------------------------------------------------------------------------------
+    @property
+    def pending(self) -> bool:
+        """Samples wait for :meth:`take`."""
+        return bool(self._pending)
+
     def take(self, fc_time_us: int) -> list[Sample]:
         """The samples due since the last call, stamped with the flight controller's newest time."""
         if not self._pending:

@@ -92,6 +92,12 @@ class StreamState(enum.Enum):
     SHORT = "short"  # accepted, but still below par after MAX_REASKS re-requests: left alone until a restart
 
 
+# read on every loop iteration: an enum member read from its class costs ~0.2 us in Python 3.11 (EnumType has a
+# __getattr__), a module global a tenth of that
+_PENDING = StreamState.PENDING
+_NOT_JUDGED = (StreamState.DENIED, StreamState.UNSUPPORTED)  # a tuple: Enum.__hash__ is Python code
+
+
 @dataclasses.dataclass(slots=True)
 class StreamStatus:
     name: str
@@ -222,7 +228,7 @@ class StreamManager:
     def tick(self, fc_time_us: int, wall_s: float) -> None:
         """Retry unacknowledged requests; at the end of each window, measure rates and re-ask those below par."""
         for s in self.streams.values():
-            if s.state is StreamState.PENDING and wall_s - s.sent_wall_s > ACK_TIMEOUT_S:
+            if s.state is _PENDING and wall_s - s.sent_wall_s > ACK_TIMEOUT_S:
                 if s.tries < MAX_TRIES:
                     self._request(s, wall_s)
                 else:
@@ -269,7 +275,7 @@ class StreamManager:
         return bool(self.streams) and all(
             s.measured_hz is not None and s.measured_hz >= self._min_fraction * s.asked_hz
             for s in self.streams.values()
-            if s.state not in (StreamState.DENIED, StreamState.UNSUPPORTED)
+            if s.state not in _NOT_JUDGED
         )
 
     def summary(self) -> dict[str, dict[str, Any]]:
