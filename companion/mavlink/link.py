@@ -84,6 +84,7 @@ class LinkState(enum.Enum):
 # read for every message and loop iteration: an enum member read from its class costs ~0.2 us in Python 3.11
 # (EnumType has a __getattr__), a module global a tenth of that
 _FC, _GCS, _OTHER = Speaker.FC, Speaker.GCS, Speaker.OTHER
+_ID_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 _DISCONNECTED, _CONNECTED, _STREAMING = LinkState.DISCONNECTED, LinkState.CONNECTED, LinkState.STREAMING
 
 
@@ -308,13 +309,16 @@ class Link:
         now = self._poll_wall_s
         src = (int(msg.get_srcSystem()), int(msg.get_srcComponent()))
         target = self.target
+        if target is not None and src == target:  # nearly every message: the flight controller's
+            self.last_fc_heard_s = now
+            if msg.get_msgId() == _ID_HEARTBEAT:
+                self._backoff_s = self._backoff_min_s
+            self.counters["from_fc"] += 1
+            for service in self.services:
+                service.on_message(msg, now)
+            return _FC
         if target is None:
             speaker = self._before_lock(msg, src, now)
-        elif src == target:
-            speaker = _FC
-            self.last_fc_heard_s = now
-            if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
-                self._backoff_s = self._backoff_min_s
         elif src[0] in self.gcs_system_ids:
             speaker = _GCS
         else:

@@ -95,6 +95,7 @@ class StreamState(enum.Enum):
 # read on every loop iteration: an enum member read from its class costs ~0.2 us in Python 3.11 (EnumType has a
 # __getattr__), a module global a tenth of that
 _PENDING = StreamState.PENDING
+_ID_COMMAND_ACK = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
 _NOT_JUDGED = (StreamState.DENIED, StreamState.UNSUPPORTED)  # a tuple: Enum.__hash__ is Python code
 
 
@@ -176,12 +177,15 @@ class StreamManager:
 
     def on_message(self, msg: Any, wall_s: float) -> None:
         """Count the streams' messages from the flight controller and take its ACKs to our requests."""
+        msg_id = msg.get_msgId()
+        s = self.streams.get(msg_id)
+        if s is None and msg_id != _ID_COMMAND_ACK:
+            return  # neither a stream's message nor an answer
         if self.target is None or (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
             return
-        msg_id = msg.get_msgId()
-        if msg_id == mavlink.MAVLINK_MSG_ID_COMMAND_ACK:
+        if msg_id == _ID_COMMAND_ACK:
             self._on_ack(msg, wall_s)
-        s = self.streams.get(msg_id)
+            s = self.streams.get(msg_id)  # (the answer may have added a fallback stream)
         if s is not None:
             s.count += 1
 
