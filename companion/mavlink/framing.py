@@ -121,7 +121,6 @@ def _fast_specs() -> dict[int, tuple[Any, Any, int, tuple[int, ...] | None]]:
 
 
 _FAST = _fast_specs()
-_Header = mavlink.MAVLink_header
 
 
 def fast_decode(frame: bytearray) -> Any:
@@ -142,7 +141,10 @@ def fast_decode(frame: bytearray) -> Any:
     m._msgbuf = frame
     m._payload = frame[6:-2]  # sic: pymavlink's offset, for MAVLink 2 too
     m._crc = frame[-2] | (frame[-1] << 8)
-    m._header = _Header(cls.id, 0, frame[3], plen, frame[4], frame[5], frame[6])
+    # the header the constructor made (msgId set, incompat_flags 0, the rest 0), filled in: as
+    # MAVLink_header(cls.id, 0, frame[3], plen, frame[4], frame[5], frame[6]), without making a second one
+    h = m._header
+    h.mlen, h.seq, h.srcSystem, h.srcComponent, h.compat_flags = plen, frame[4], frame[5], frame[6], frame[3]
     return m
 
 
