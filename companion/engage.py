@@ -64,6 +64,10 @@ TRACK_MAX_LAG_US = 500_000
 TRACKED_US = 1_000_000
 PROOF_OF_LIFE_S = 1.0  # hold setpoints streamed this long before the daemon asks for OFFBOARD (PX4 needs 1 s)
 HOLD_THROTTLE_MAX_AGE_US = 2_000_000  # the reported throttle must be this fresh to hold it
+# read for every sample: an enum member read from its class costs ~0.2 us in Python 3.11 (EnumType has a
+# __getattr__), a module global a tenth of that
+_CONTROLLING = EngageState.CONTROLLING
+_SENDING = (EngageState.CONTROLLING, EngageState.HOLDING)
 
 
 class ProofOfLife:
@@ -162,7 +166,7 @@ class Engagement:
     def on_attitude(self, att: FcAttitude) -> None:
         """The FC's attitude: while we steer, does it follow our setpoints? (See :data:`TAKEOVER_ROLL_RAD`.)"""
         sp = self._last_setpoint
-        if self.state is not EngageState.CONTROLLING or sp is None or att.time_us - sp.time_us > TRACK_MAX_LAG_US:
+        if self.state is not _CONTROLLING or sp is None or att.time_us - sp.time_us > TRACK_MAX_LAG_US:
             self._off_track_since_us = None
             return
         off = (abs(wrap_pi(att.roll_rad - sp.roll_rad)) > TAKEOVER_ROLL_RAD
@@ -190,7 +194,7 @@ class Engagement:
 
     def check(self, time_us: int) -> list[EngageEvent | ModeRequest]:
         """Between clock samples (any other sample's time): stop at once if the clock samples have stopped."""
-        if self.state in (EngageState.CONTROLLING, EngageState.HOLDING) and self.stale(time_us) is not None:
+        if self.state in _SENDING and self.stale(time_us) is not None:
             return self.evaluate(time_us, None, None, clock_sample=False)
         return []
 
