@@ -276,11 +276,13 @@ class StreamManager:
 
     @property
     def all_streaming(self) -> bool:
-        return bool(self.streams) and all(
-            s.measured_hz is not None and s.measured_hz >= self._min_fraction * s.asked_hz
-            for s in self.streams.values()
-            if s.state not in _NOT_JUDGED
-        )
+        if not self.streams:
+            return False
+        fraction = self._min_fraction
+        for s in self.streams.values():  # (a loop: read every iteration, and cheaper than all() of a generator)
+            if s.state not in _NOT_JUDGED and (s.measured_hz is None or not s.measured_hz >= fraction * s.asked_hz):
+                return False
+        return True
 
     def summary(self) -> dict[str, dict[str, Any]]:
         return {
