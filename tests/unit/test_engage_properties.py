@@ -277,6 +277,9 @@ def test_the_core_never_sends_a_setpoint_in_a_forbidden_state(seq: list[Event], 
         else:
             r = core.step(FcReboot(t, t + 10_000_000))
             last_status, last_gps, last_att = None, -(10**9), -(10**9)
+            # a rebooted flight controller comes back in its boot mode: that is not the pilot leaving ours, and
+            # the core starts afresh (companion/mavlink/decode.py, Decoder.lock_fc)
+            pilot_left = was_external = fallback_asked = False
             continue
         if r.mode_request is not None:
             assert not pilot_left, "a mode request after the pilot left"
