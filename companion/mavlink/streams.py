@@ -92,6 +92,13 @@ class StreamState(enum.Enum):
     SHORT = "short"  # accepted, but still below par after MAX_REASKS re-requests: left alone until a restart
 
 
+# read on every loop iteration: an enum member read from its class costs ~0.2 us in Python 3.11 (EnumType has a
+# __getattr__), a module global a tenth of that
+_PENDING = StreamState.PENDING
+_ID_COMMAND_ACK = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
+_NOT_JUDGED = (StreamState.DENIED, StreamState.UNSUPPORTED)  # a tuple: Enum.__hash__ is Python code
+
+
 @dataclasses.dataclass(slots=True)
 class StreamStatus:
     name: str
@@ -170,12 +177,15 @@ class StreamManager:
 
     def on_message(self, msg: Any, wall_s: float) -> None:
         """Count the streams' messages from the flight controller and take its ACKs to our requests."""
+        msg_id = msg.get_msgId()
+        s = self.streams.get(msg_id)
+        if s is None and msg_id != _ID_COMMAND_ACK:
+            return  # neither a stream's message nor an answer
         if self.target is None or (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
             return
-        msg_id = msg.get_msgId()
-        if msg_id == mavlink.MAVLINK_MSG_ID_COMMAND_ACK:
+        if msg_id == _ID_COMMAND_ACK:
             self._on_ack(msg, wall_s)
-        s = self.streams.get(msg_id)
+            s = self.streams.get(msg_id)  # (the answer may have added a fallback stream)
         if s is not None:
             s.count += 1
 
@@ -222,7 +232,7 @@ class StreamManager:
     def tick(self, fc_time_us: int, wall_s: float) -> None:
         """Retry unacknowledged requests; at the end of each window, measure rates and re-ask those below par."""
         for s in self.streams.values():
-            if s.state is StreamState.PENDING and wall_s - s.sent_wall_s > ACK_TIMEOUT_S:
+            if s.state is _PENDING and wall_s - s.sent_wall_s > ACK_TIMEOUT_S:
                 if s.tries < MAX_TRIES:
                     self._request(s, wall_s)
                 else:
@@ -266,11 +276,13 @@ class StreamManager:
 
     @property
     def all_streaming(self) -> bool:
-        return bool(self.streams) and all(
-            s.measured_hz is not None and s.measured_hz >= self._min_fraction * s.asked_hz
-            for s in self.streams.values()
-            if s.state not in (StreamState.DENIED, StreamState.UNSUPPORTED)
-        )
+        if not self.streams:
+            return False
+        fraction = self._min_fraction
+        for s in self.streams.values():  # (a loop: read every iteration, and cheaper than all() of a generator)
+            if s.state not in _NOT_JUDGED and (s.measured_hz is None or not s.measured_hz >= fraction * s.asked_hz):
+                return False
+        return True
 
     def summary(self) -> dict[str, dict[str, Any]]:
         return {
