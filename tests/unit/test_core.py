@@ -233,3 +233,20 @@ def test_the_core_takes_its_parts_and_the_estimators_clock() -> None:
         results.append(c.step(ImuSample(t, (0.0, 0.0, -9.8), (0.0, 0.0, 0.0))))
     assert sum(r.setpoint is not None for r in results) == 100
     assert dict(results[-1].diagnostics) == {"nav.innovation": 0.5}
+
+
+def test_a_sample_of_a_subclass_is_stepped_as_its_base_type() -> None:
+    """The core dispatches on a sample's type once per type (a dict, not isinstance per sample): a subclass of a
+    sample type still meets the same handling (engagement hooks, the clock sample, GPS and its track)."""
+    subclasses: dict[type, type] = {}
+
+    def subclassed(s: Sample) -> Sample:
+        base = type(s)
+        sub = subclasses.setdefault(base, type(f"Sub{base.__name__}", (base,), {}))
+        return sub(*(getattr(s, f.name) for f in dataclasses.fields(s)))  # type: ignore[no-any-return]
+
+    samples = flight(10.0)
+    base_out = run(core(), samples)
+    sub_out = run(core(), [subclassed(s) for s in samples])
+    assert any(isinstance(o, AttitudeSetpoint) for o in base_out)
+    assert sub_out == base_out and len(subclasses) >= 3
