@@ -35,10 +35,6 @@ from companion.types import (
     TrackEstimate,
 )
 
-# what CompanionCore.step does with a sample, by its type (bits of CompanionCore._kinds' values)
-_REBOOT, _AIR, _ATTITUDE, _STATUS, _GPS, _CLOCK = 1, 2, 4, 8, 16, 32
-_ENGAGE_HOOKS = _AIR | _ATTITUDE | _STATUS
-
 
 class CompanionCore:
     def __init__(
@@ -57,7 +53,6 @@ class CompanionCore:
         self.nav_state: NavState | None = None
         self.last_setpoint: AttitudeSetpoint | None = None
         self._origin: NavOrigin | None = None
-        self._kinds: dict[type, int] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -73,48 +68,30 @@ class CompanionCore:
         self._steering = False
         self._origin = None
         self._mission_seq: int | None = None  # the last mission item announced in a StepResult
-        self._kinds = {}  # worked out again (for the estimator's clock sample as it is now)
 
     @property
     def state(self) -> EngageState:
         return self.engage.state
 
-    def _kind(self, cls: type) -> int:
-        """What :meth:`step` does with a sample of this type (isinstance, so a subclass is handled as its base),
-        worked out once per type: the per-sample dispatch is one dict read, not a chain of isinstance calls."""
-        kind = ((_REBOOT if issubclass(cls, FcReboot) else 0) | (_AIR if issubclass(cls, AirData) else 0)
-                | (_ATTITUDE if issubclass(cls, FcAttitude) else 0) | (_STATUS if issubclass(cls, FcStatus) else 0)
-                | (_GPS if issubclass(cls, GpsFix) else 0))
-        if not kind & _GPS and issubclass(cls, self.nav.clock_sample):
-            kind |= _CLOCK
-        self._kinds[cls] = kind
-        return kind
-
     def step(self, sample: Sample) -> StepResult:
-        kind = self._kinds.get(type(sample))
-        if kind is None:
-            kind = self._kind(type(sample))
-        if kind & _REBOOT:
+        if isinstance(sample, FcReboot):
             self.reset()
             return StepResult(sample.time_us)
         self.nav.update(sample)
         self.guidance.observe(sample)
-        if kind & _ENGAGE_HOOKS:
-            if kind & _AIR:
-                self.engage.on_air_data(sample)  # type: ignore[arg-type]
-            if kind & _ATTITUDE:
-                self.engage.on_attitude(sample)  # type: ignore[arg-type]
-            if kind & _STATUS:
-                self.engage.on_status(sample)  # type: ignore[arg-type]
-        if not kind & _CLOCK:
+        if isinstance(sample, AirData):
+            self.engage.on_air_data(sample)
+        if isinstance(sample, FcAttitude):
+            self.engage.on_attitude(sample)
+        if isinstance(sample, FcStatus):
+            self.engage.on_status(sample)
+        if isinstance(sample, GpsFix) or not isinstance(sample, self.nav.clock_sample):
             # between clock samples: stop at once if they have stopped coming (nothing is sent until they resume)
-            t = sample.time_us
-            stopped = self.engage.check(t) if t > 0 else []
+            stopped = self.engage.check(sample.time_us) if sample.time_us > 0 else []
             if stopped:
                 self._stop_steering()
-            if kind & _GPS:
-                return self._result(t, stopped, track=self._track(sample))  # type: ignore[arg-type]
-            return self._result(t, stopped) if stopped else StepResult(t)
+            track = self._track(sample) if isinstance(sample, GpsFix) else None
+            return self._result(sample.time_us, stopped, track=track)
         t = sample.time_us
         if not self.schedule.due(t):
             return StepResult(t)

@@ -228,12 +228,10 @@ class Decoder:
     # -- dispatch -----------------------------------------------------------------------------------------------
     def decode(self, msg: Any) -> list[Sample]:
         """Samples from one message; ``[]`` for messages we do not read, from others, or that are bad."""
-        msg_id = msg.get_msgId()
-        # before the first heartbeat, take what comes (as _from_autopilot would say): its check only where it can refuse
-        if (msg_id == _ID_HEARTBEAT or self.fc_system_id is not None) and not self._from_autopilot(msg):
+        if not self._from_autopilot(msg):
             return []
         self._follow_sequence(msg)
-        handler = self._handlers.get(msg_id)
+        handler = self._handlers.get(msg.get_msgId())
         if handler is None:
             self.unread += 1
             return []
