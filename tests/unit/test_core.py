@@ -236,8 +236,8 @@ def test_the_core_takes_its_parts_and_the_estimators_clock() -> None:
 
 
 def test_a_sample_of_a_subclass_is_stepped_as_its_base_type() -> None:
-    """The core dispatches on a sample's type once per type (a dict, not isinstance per sample): a subclass of a
-    sample type still meets the same handling (engagement hooks, the clock sample, GPS and its track)."""
+    """The core's dispatch on a sample's type treats a subclass of a sample type as its base (engagement hooks, the
+    clock sample, GPS and its track): a dispatch keyed on the exact type would fail this."""
     subclasses: dict[type, type] = {}
 
     def subclassed(s: Sample) -> Sample:
