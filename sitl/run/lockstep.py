@@ -9,7 +9,8 @@ waits. All bytes pass the fault seam (``sitl/faults.py``) both ways.
 
 The setpoint latency is measured as issue 12 defines it: from the last input message that caused the setpoint on the
 wire to the setpoint on the wire. A setpoint echoes its clock sample's time (``time_boot_ms``: the ATTITUDE, or the
-IMU sample the INS filter steps on, stamped with the loop's time), and the loop's messages leave in one datagram, so
+IMU sample the INS filter steps on: with a 250 Hz IMU one of the loop's five, each with its own time, so every clock
+sample's time is mapped to its loop), and the loop's messages leave in one datagram, so
 over UDP the start is the kernel's transmit stamp of that loop's datagram and the end the kernel's receive stamp of
 the setpoint's datagram (``SO_TIMESTAMPING``, CLOCK_REALTIME, sitl/run/port.py; without kernel stamps, right after
 ``sendto`` returned and right after the read returned): the simulator's own packing and logging before the send and
@@ -57,9 +58,21 @@ DEADLINE_S = 1.0
 STARTUP_TIMEOUT_S = 60.0
 TRUTH_EVERY = 5  # loops: 10 Hz
 PROGRESS_EVERY_S = 10.0
-KEEP_SENT = 2000  # ATTITUDE send times kept (40 s at 50 Hz); a setpoint answering an older one is stale
+KEEP_SENT = 12000  # clock samples' send times kept (40 s at 50 Hz with 5 IMU samples a loop); older: stale
 
 __all__ = ["DEADLINE_S", "Runner", "SitlError"]
+
+
+def _clock_ms(msg: Any) -> int | None:
+    """The time a setpoint computed on this message echoes (``time_boot_ms``: the daemon's sample time in ms), for
+    the messages the daemon's clock can be: ATTITUDE, or an IMU sample (with a 250 Hz IMU several a loop, each with
+    its own time, and the setpoint echoes the one it was due on, not the loop's last)."""
+    kind = msg.get_type()
+    if kind in ("ATTITUDE", "SCALED_IMU2"):
+        return int(msg.time_boot_ms)
+    if kind in ("HIGHRES_IMU", "RAW_IMU"):
+        return int(msg.time_usec) // 1000
+    return None
 
 
 class Runner:
@@ -91,7 +104,8 @@ class Runner:
                                  else UdpDaemonPort(sc, out_dir, companion))
         # a ground station's port: it is sent the streams and answered; the flight is then paced to the wall clock
         self.gcs = GcsPort(gcs_port, system_id=sc.autopilot.system_id) if gcs_port is not None else None
-        self._att_sent_wall: dict[int, float] = {}  # monotonic s: the loop's ATTITUDE built (the round trip's start)
+        # monotonic s, by clock sample time (ms): the loop's messages built (the round trip's start)
+        self._att_sent_wall: dict[int, float] = {}
         self._att_on_wire_ns: dict[int, int] = {}  # CLOCK_REALTIME ns: the datagram carrying it sent (the latency's)
         self._sent_ns: int | None = None  # the last send's "on the wire" time
         self._rx_ns: int | None = None  # the datagram being handled: when the daemon's bytes were on the wire
@@ -264,8 +278,8 @@ class Runner:
                     break
                 msgs = sim.step()
                 t = sim.time_s
-                attitude_ms = [m.time_boot_ms for m in msgs if m.get_type() == "ATTITUDE"]
-                for ms in attitude_ms:
+                clock_ms_sent = [ms for ms in map(_clock_ms, msgs) if ms is not None]
+                for ms in clock_ms_sent:
                     self._att_sent_wall[ms] = time.monotonic()
                 if len(self._att_sent_wall) > KEEP_SENT:  # the oldest half: far older than the deadline
                     for key in sorted(self._att_sent_wall)[:KEEP_SENT // 2]:
@@ -273,7 +287,7 @@ class Runner:
                         self._att_on_wire_ns.pop(key, None)
                 ts1 = sim.loop
                 self._send([*msgs, sim.server.timesync_request(ts1)])
-                for ms in attitude_ms:  # the loop's one datagram is on the wire
+                for ms in clock_ms_sent:  # the loop's one datagram carried them all: it is on the wire
                     if self._sent_ns is not None:
                         self._att_on_wire_ns[ms] = self._sent_ns
                 if self.gcs is not None:

@@ -113,3 +113,25 @@ def test_in_process_the_latency_is_the_services_step_within_the_round_trip(tmp_p
     assert c["setpoint_latency_p50_ms"] is not None and c["setpoint_roundtrip_p50_ms"] is not None
     assert 0.0 < c["setpoint_latency_p50_ms"] <= c["setpoint_roundtrip_p50_ms"]
     assert c["setpoint_latency_max_ms"] <= c["setpoint_roundtrip_max_ms"]
+
+
+def _px4_ins_250hz(tmp_path: Path) -> Path:
+    """heading-hold-px4 flown on the INS filter: its clock is HIGHRES_IMU at 250 Hz, five samples a loop, each with
+    its own time; a setpoint echoes the sample it was computed on, mostly not the loop's last."""
+    text = (ROOT / "sitl" / "scenarios" / "heading-hold-px4.toml").read_text(encoding="utf-8")
+    text = text.replace("[sensors.gps]", "[sensors.imu]\nrate_hz = 250\n\n[sensors.gps]", 1)
+    text = text.replace("[pass]", '[companion]\nestimator = "ins_ekf"\n\n[pass]', 1)
+    path = tmp_path / "heading-hold-px4-ins.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_a_setpoint_on_an_imu_sample_within_the_loop_is_matched_to_the_loop_that_carried_it(tmp_path: Path) -> None:
+    sc = load_scenario(_px4_ins_250hz(tmp_path))
+    sc = dataclasses.replace(sc, scenario=dataclasses.replace(sc.scenario, duration_s=6.0, settle_s=2.0))
+    r = Runner(sc, tmp_path / "out", in_process=True)
+    c = r.run()["control"]
+    assert r.sim.fc.stats.set_attitude_targets > 50
+    assert c["setpoints_stale"] == 0  # not misses: each answers the loop just sent
+    assert c["setpoint_latency_p50_ms"] is not None and c["setpoint_roundtrip_p50_ms"] is not None
+    assert c["setpoint_rate_hz"] > 20.0
