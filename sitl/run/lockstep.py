@@ -108,6 +108,7 @@ class Runner:
         self._att_sent_wall: dict[int, float] = {}
         self._att_on_wire_ns: dict[int, int] = {}  # CLOCK_REALTIME ns: the datagram carrying it sent (the latency's)
         self._sent_ns: int | None = None  # the last send's "on the wire" time
+        self._boot_s = self.sim.server.boot_s  # the FC boot the keys above are on
         self._rx_ns: int | None = None  # the datagram being handled: when the daemon's bytes were on the wire
         self._timesync_answered = 0
         self.missed_deadlines = 0
@@ -190,7 +191,9 @@ class Runner:
                               else None)
                 # stale: it answers a sample older than the deadline (in wall or simulated time), or one so old
                 # that we no longer hold it; such a setpoint is a miss, not a setpoint with a fine latency
-                stale = roundtrip_s is None or roundtrip_s > DEADLINE_S or t - msg.time_boot_ms / 1000.0 > DEADLINE_S
+                # (time_boot_ms is on the FC's clock, which a reboot restarts from 0)
+                stale = (roundtrip_s is None or roundtrip_s > DEADLINE_S
+                         or t - (self.sim.server.boot_s + msg.time_boot_ms / 1000.0) > DEADLINE_S)
                 if stale:
                     self.stale_setpoints += 1
                 self.metrics.setpoint(t, latency_ms, stale=stale,
@@ -278,13 +281,7 @@ class Runner:
                     break
                 msgs = sim.step()
                 t = sim.time_s
-                clock_ms_sent = [ms for ms in map(_clock_ms, msgs) if ms is not None]
-                for ms in clock_ms_sent:
-                    self._att_sent_wall[ms] = time.monotonic()
-                if len(self._att_sent_wall) > KEEP_SENT:  # the oldest half: far older than the deadline
-                    for key in sorted(self._att_sent_wall)[:KEEP_SENT // 2]:
-                        del self._att_sent_wall[key]
-                        self._att_on_wire_ns.pop(key, None)
+                clock_ms_sent = self._remember_sent(msgs)
                 ts1 = sim.loop
                 self._send([*msgs, sim.server.timesync_request(ts1)])
                 for ms in clock_ms_sent:  # the loop's one datagram carried them all: it is on the wire
@@ -313,6 +310,25 @@ class Runner:
                 if self.progress is not None and t >= next_progress:
                     next_progress += PROGRESS_EVERY_S
                     self._print_progress(t, time.monotonic() - wall0)
+
+    def _remember_sent(self, msgs: list[Any]) -> list[int]:
+        """The loop's clock sample times (ms on the flight controller's clock), their round trip's start noted. The
+        times are the FC's since its boot: after a reboot they count from 0 again, so what the previous boot's
+        clock left is dropped (it would collide with the new times, and the pruning by age, oldest = smallest,
+        would drop the new ones)."""
+        boot_s = self.sim.server.boot_s
+        if boot_s != self._boot_s:
+            self._boot_s = boot_s
+            self._att_sent_wall.clear()
+            self._att_on_wire_ns.clear()
+        clock_ms_sent = [ms for ms in map(_clock_ms, msgs) if ms is not None]
+        for ms in clock_ms_sent:
+            self._att_sent_wall[ms] = time.monotonic()
+        if len(self._att_sent_wall) > KEEP_SENT:  # the oldest half: far older than the deadline
+            for key in sorted(self._att_sent_wall)[:KEEP_SENT // 2]:
+                del self._att_sent_wall[key]
+                self._att_on_wire_ns.pop(key, None)
+        return clock_ms_sent
 
     def _after_kill(self, t: float) -> None:
         """The first loop the flight controller no longer flies the companion's setpoints: its fallback."""

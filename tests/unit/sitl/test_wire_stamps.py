@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from sitl.run import Runner
+from sitl.run.lockstep import KEEP_SENT
 from sitl.run.metrics import MetricsRecorder
 from sitl.run.port import UdpDaemonPort
 from sitl.scenario import load_scenario
@@ -135,3 +136,36 @@ def test_a_setpoint_on_an_imu_sample_within_the_loop_is_matched_to_the_loop_that
     assert c["setpoints_stale"] == 0  # not misses: each answers the loop just sent
     assert c["setpoint_latency_p50_ms"] is not None and c["setpoint_roundtrip_p50_ms"] is not None
     assert c["setpoint_rate_hz"] > 20.0
+
+
+def test_after_a_flight_controller_reboot_a_setpoint_answering_the_new_clock_is_not_stale(tmp_path: Path) -> None:
+    from pymavlink.dialects.v20 import common as mavlink
+
+    r = Runner(load_scenario(HEADING_HOLD), tmp_path, in_process=True)
+    sim = r.sim
+    r.metrics.engaged(0.0)
+    for _ in range(1550):  # 31 s
+        sim.step()
+    sim.server.reboot(30.0, "GUIDED")  # its clock counts from 0 again: time_boot_ms 1000 is now
+    ms = round((sim.time_s - sim.server.boot_s) * 1000)
+    r._att_sent_wall[ms] = time.monotonic()
+    r._att_on_wire_ns[ms] = time.time_ns()
+    r._rx_ns = r._att_on_wire_ns[ms] + 500_000
+    msg = mavlink.MAVLink_set_attitude_target_message(ms, 1, 1, 0b00000111, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.5)
+    before = sim.fc.stats.set_attitude_targets
+    r._on_message(msg, None)
+    assert sim.fc.stats.set_attitude_targets == before + 1
+    assert r.stale_setpoints == 0
+    assert list(r.metrics.latencies_ms) == [pytest.approx(0.5)]
+
+
+def test_after_a_flight_controller_reboot_the_new_clocks_send_times_are_kept(tmp_path: Path) -> None:
+    from pymavlink.dialects.v20 import common as mavlink
+
+    r = Runner(load_scenario(HEADING_HOLD), tmp_path, in_process=True)
+    for k in range(KEEP_SENT):  # a long flight's worth of the first boot's times
+        r._remember_sent([mavlink.MAVLink_attitude_message(2000 + k * 20, 0, 0, 0, 0, 0, 0)])
+    r.sim.server.reboot(30.0, "CRUISE")
+    assert r._remember_sent([mavlink.MAVLink_attitude_message(1000, 0, 0, 0, 0, 0, 0)]) == [1000]
+    assert 1000 in r._att_sent_wall  # not pruned as the "oldest"
+    assert len(r._att_sent_wall) == 1  # the old boot's times are not the new one's
