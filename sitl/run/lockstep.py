@@ -19,8 +19,8 @@ its wake-up, logging and parsing after the setpoint arrived are outside it. (``t
 negative.) In process (``--in-process``, ``--direct``) sending steps the daemon: the start is taken before the
 hand-over and the end right after the daemon's output is collected (the service's step, in this process). The old
 end-to-end figure (the loop's ATTITUDE built -> the setpoint parsed and handled here) stays as
-``setpoint_roundtrip_*``; it also decides staleness. Under downlink packet faults that hold bytes back the start is
-still the loop's send.
+``setpoint_roundtrip_*``; it also decides staleness. The packet faults act within the loop's datagram (none holds
+bytes back to a later loop): a clock sample they drop has no setpoint to measure.
 """
 
 from __future__ import annotations

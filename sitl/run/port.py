@@ -4,8 +4,11 @@
   listening at HOST:PORT), exactly as in flight. On Linux the kernel stamps both ways (``SO_TIMESTAMPING``, software
   stamps, CLOCK_REALTIME): each datagram sent gets its transmit timestamp (loopback's transmit, inside our
   ``sendto``: ``last_tx_wall_ns``), each datagram received its receive timestamp (on loopback taken inside the
-  daemon's ``sendto``: ``last_rx_wall_ns``), so "on the wire" is neither process's wake-up; without them, the time
-  right after ``sendto`` returned and right after the read returned;
+  daemon's ``sendto``: ``last_rx_wall_ns``), so "on the wire" is neither process's wake-up; without them (the kernel
+  gives none on this path), the time right after ``sendto`` returned and right after the read returned. Once the
+  kernel stamps the path, a datagram whose stamp is missing has no transmit time (None; no user-space time mixed in),
+  nor has one ``sendto`` refused; a stamp that comes back late is drained while waiting (a pending one would make
+  every wait spin) and kept for its key;
 - :class:`InProcessDaemonPort`: a :class:`companion.service.CompanionService` in this process on a
   :class:`MemoryTransport` and the simulation's clock. After each loop's bytes it steps the service once
   (``step(0.0)``) and collects what it wrote: no sockets, no second process, for fast campaigns;
@@ -23,6 +26,7 @@ import contextlib
 import ctypes
 import json
 import math
+import select
 import signal
 import socket
 import struct
@@ -166,6 +170,8 @@ class UdpDaemonPort:
                 self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPING, TIMESTAMPING_FLAGS)
                 self.kernel_timestamps = True
         self._sent = 0  # datagrams handed to sendto since the option was set: the next one's OPT_ID key
+        self._tx_stamped = False  # a transmit stamp has come back: the kernel stamps this path
+        self._late: dict[int, int] = {}  # transmit stamps drained while receiving, by OPT_ID key
         self.last_tx_wall_ns: int | None = None
         self.last_rx_wall_ns: int | None = None
         self.daemon: subprocess.Popen[bytes] | None = None
@@ -193,14 +199,24 @@ class UdpDaemonPort:
                                        preexec_fn=_die_with_parent)  # noqa: PLW1509 - no threads yet
 
     def send(self, data: bytes) -> None:
+        sent = False
         with contextlib.suppress(OSError):  # nobody listening yet: UDP drops it
             self.sock.sendto(data, self.addr)
             self._sent += 1
+            sent = True
         after_ns = time.time_ns()
         stamps = self._tx_stamps() if self.kernel_timestamps else {}
+        stamps.update(self._late)
+        self._late.clear()
         if stamps:  # loopback stamps within sendto: this datagram's is there now (the count follows the kernel's)
+            self._tx_stamped = True
             self._sent = max(self._sent, max(stamps) + 1)
-        self.last_tx_wall_ns = stamps.get(self._sent - 1, after_ns)
+        if not sent:  # nothing went on the wire
+            self.last_tx_wall_ns = None
+        elif self._tx_stamped:  # the kernel stamps this path: its stamp or nothing (no user-space time mixed in)
+            self.last_tx_wall_ns = stamps.get(self._sent - 1)
+        else:
+            self.last_tx_wall_ns = after_ns
 
     def _tx_stamps(self) -> dict[int, int]:
         """Drain the error queue: the transmit stamps waiting there, by datagram number (it must not stay readable:
@@ -223,11 +239,30 @@ class UdpDaemonPort:
                 out[key] = stamp
 
     def receive(self, timeout_s: float) -> bytes | None:
-        self.sock.settimeout(max(timeout_s, 0.0))
-        try:
-            data, ancillary, _, _ = self.sock.recvmsg(65535, _CMSG_BYTES)
-        except OSError:  # timeouts included
-            return None
+        if not self.kernel_timestamps:
+            self.sock.settimeout(max(timeout_s, 0.0))
+            try:
+                data, ancillary, _, _ = self.sock.recvmsg(65535, _CMSG_BYTES)
+            except OSError:  # timeouts included
+                return None
+        else:
+            # a transmit stamp that comes after send's drain makes the socket readable without data: a blocking read
+            # would spin on it until the timeout (poll reports the error queue, the read finds nothing); drain it
+            deadline = time.monotonic() + max(timeout_s, 0.0)
+            while True:
+                self.sock.settimeout(0.0)
+                try:
+                    data, ancillary, _, _ = self.sock.recvmsg(65535, _CMSG_BYTES)
+                    break
+                except BlockingIOError:
+                    pass
+                except OSError:
+                    return None
+                self._late.update(self._tx_stamps())
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return None
+                select.select([self.sock], [], [], remaining)
         stamp = _kernel_stamp_ns(ancillary) if self.kernel_timestamps else None
         self.last_rx_wall_ns = stamp if stamp is not None else time.time_ns()
         return data

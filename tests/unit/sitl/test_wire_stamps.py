@@ -169,3 +169,52 @@ def test_after_a_flight_controller_reboot_the_new_clocks_send_times_are_kept(tmp
     assert r._remember_sent([mavlink.MAVLink_attitude_message(1000, 0, 0, 0, 0, 0, 0)]) == [1000]
     assert 1000 in r._att_sent_wall  # not pruned as the "oldest"
     assert len(r._att_sent_wall) == 1  # the old boot's times are not the new one's
+
+
+@linux_only
+def test_a_datagram_that_never_left_has_no_wire_time_and_the_next_one_its_own_stamp(tmp_path: Path,
+                                                                                    peer: socket.socket) -> None:
+    port = _port(tmp_path, peer)
+    try:
+        port.send(b"first")
+        assert peer.recvfrom(100)[0] == b"first"
+        port.send(b"x" * 70_000)  # EMSGSIZE: sendto fails, nothing is on the wire
+        assert port.last_tx_wall_ns is None
+        before = time.time_ns()
+        port.send(b"second")
+        assert port.last_tx_wall_ns is not None and before <= port.last_tx_wall_ns <= time.time_ns()
+        assert peer.recvfrom(100)[0] == b"second"
+    finally:
+        port.stop()
+
+
+@linux_only
+def test_a_missing_kernel_stamp_is_not_replaced_by_the_time_after_sendto(tmp_path: Path, peer: socket.socket,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    port = _port(tmp_path, peer)
+    try:
+        port.send(b"stamped")  # the kernel stamps this path
+        assert port.last_tx_wall_ns is not None
+        monkeypatch.setattr(port, "_tx_stamps", lambda: {})  # this datagram's stamp has not come back
+        port.send(b"not stamped")
+        assert port.last_tx_wall_ns is None  # unknown; not a user-space time that may follow the answer
+    finally:
+        port.stop()
+
+
+@linux_only
+def test_a_transmit_stamp_left_on_the_error_queue_is_drained_by_a_wait_and_kept(tmp_path: Path,
+                                                                               peer: socket.socket) -> None:
+    import select
+
+    port = _port(tmp_path, peer)
+    try:
+        port.send(b"one")
+        port.sock.sendto(b"two", port.addr)  # its stamp comes back after send's drain (a slow device: later)
+        port._sent += 1
+        assert select.select([port.sock], [], [], 0.0)[0]  # readable without data: a blocking read would spin
+        assert port.receive(0.05) is None
+        assert not select.select([port.sock], [], [], 0.0)[0]  # drained
+        assert 1 in port._late  # datagram 1's stamp kept for the next send
+    finally:
+        port.stop()
