@@ -17,8 +17,8 @@ the setpoint's datagram (``SO_TIMESTAMPING``, CLOCK_REALTIME, sitl/run/port.py; 
 its wake-up, logging and parsing after the setpoint arrived are outside it. (``time.time_ns()`` right after
 ``sendto`` is not a start: the woken daemon may preempt the simulator inside ``sendto``, and the figure came out
 negative.) In process (``--in-process``, ``--direct``) sending steps the daemon: the start is taken before the
-hand-over and the end right after the daemon's output is collected (the service's step, in this process). The old
-end-to-end figure (the loop's ATTITUDE built -> the setpoint parsed and handled here) stays as
+hand-over and the end when the step that wrote the daemon's output returned (the service's step, in this
+process). The old end-to-end figure (the loop's ATTITUDE built -> the setpoint parsed and handled here) stays as
 ``setpoint_roundtrip_*``; it also decides staleness. The packet faults act within the loop's datagram (none holds
 bytes back to a later loop): a clock sample they drop has no setpoint to measure.
 """

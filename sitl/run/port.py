@@ -309,8 +309,9 @@ def _kernel_stamp_ns(ancillary: list[tuple[int, int, bytes]]) -> int | None:
 
 
 class InProcessDaemonPort:
-    """``send`` steps the service: its input is "on the wire" right before the hand-over, what it sent when
-    ``receive`` hands it back (the setpoint latency in process is the service's step, in this process)."""
+    """``send`` steps the service: its input is "on the wire" right before the hand-over, what it sent when that
+    step returned (the setpoint latency in process is the service's step, in this process; not when the simulator
+    gets round to collecting it, e.g. after pacing a ground station to the wall clock)."""
 
     def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float]) -> None:
         from companion.config import parse_config
@@ -323,7 +324,8 @@ class InProcessDaemonPort:
         self.config = parse_config(data, "<sitl --in-process>")
         self.transport = MemoryTransport()
         self.service = CompanionService(self.config, transport=self.transport, clock=clock)
-        self._inbox: collections.deque[bytes] = collections.deque()
+        # what the service wrote, each chunk with the time its step returned (CLOCK_REALTIME ns)
+        self._inbox: collections.deque[tuple[bytes, int]] = collections.deque()
         self.description = "companion in process"
         self._tail = ""
         self.died_of: BaseException | None = None  # what escaped the service: the in-process daemon is dead
@@ -341,7 +343,8 @@ class InProcessDaemonPort:
         except Exception as exc:  # the daemon would have died of it: so does the flight (Runner checks alive())
             self.died_of = exc
             self._tail = "".join(traceback.format_exception(exc))
-        self._inbox.extend(self.transport.sent)
+        done_ns = time.time_ns()  # its output "on the wire": not when the simulator gets round to collecting it
+        self._inbox.extend((chunk, done_ns) for chunk in self.transport.sent)
         self.transport.sent.clear()
 
     def send(self, data: bytes) -> None:
@@ -353,8 +356,7 @@ class InProcessDaemonPort:
     def receive(self, timeout_s: float) -> bytes | None:
         if not self._inbox:
             return None
-        data = self._inbox.popleft()
-        self.last_rx_wall_ns = time.time_ns()  # no wire: right after the hand-over
+        data, self.last_rx_wall_ns = self._inbox.popleft()  # no wire: when the step that wrote it returned
         return data
 
     def alive(self) -> bool:
@@ -386,6 +388,7 @@ class DirectDaemonPort(InProcessDaemonPort):
         super().__init__(sc, out_dir, clock)
         self.description = "companion in process, direct (no MAVLink bytes)"
         self._out: list[Any] = []
+        self._out_ns: int | None = None  # when the step that wrote them returned
         self.service.link.message_out = self._out.append
 
     def start(self) -> None:
@@ -400,9 +403,10 @@ class DirectDaemonPort(InProcessDaemonPort):
         except Exception as exc:  # as InProcessDaemonPort: the daemon would have died of it
             self.died_of = exc
             self._tail = "".join(traceback.format_exception(exc))
+        self._out_ns = time.time_ns()
 
     def receive_messages(self) -> list[Any]:
         out = self._out[:]
         self._out.clear()
-        self.last_rx_wall_ns = time.time_ns()  # no wire: right after the hand-over
+        self.last_rx_wall_ns = self._out_ns  # no wire: when the step that wrote them returned
         return out

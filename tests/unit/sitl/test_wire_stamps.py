@@ -218,3 +218,22 @@ def test_a_transmit_stamp_left_on_the_error_queue_is_drained_by_a_wait_and_kept(
         assert 1 in port._late  # datagram 1's stamp kept for the next send
     finally:
         port.stop()
+
+
+@pytest.mark.parametrize("direct", [False, True])
+def test_in_process_the_end_is_the_services_step_not_when_the_simulator_collects_it(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, direct: bool) -> None:
+    r = Runner(load_scenario(HEADING_HOLD), tmp_path, in_process=not direct, direct=direct)
+    now = [1_000]
+    monkeypatch.setattr(time, "time_ns", lambda: now[0])
+    r.port.start()
+    try:
+        r._send([r.sim.server.message("HEARTBEAT", 0.0)])  # the daemon answers within the hand-over
+        assert r._sent_ns == 1_000
+        now[0] = 21_000_000  # the simulator busy elsewhere before it collects (a ground station's real-time pacing)
+        r._receive(0.0)
+        assert r.daemon_heard
+        assert r._rx_ns == 1_000
+    finally:
+        monkeypatch.undo()
+        r.port.stop()
