@@ -74,14 +74,15 @@ def test_a_received_datagram_is_stamped_when_it_arrived_not_when_it_was_read(tmp
         port.stop()
 
 
-def test_without_kernel_stamps_the_times_are_taken_right_after_the_calls(tmp_path: Path,
-                                                                        peer: socket.socket) -> None:
+def test_without_kernel_stamps_the_times_are_taken_right_after_the_calls(tmp_path: Path, peer: socket.socket,
+                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
     port = _port(tmp_path, peer)
     port.kernel_timestamps = False
     try:
+        monkeypatch.setattr(time, "time_ns", lambda: 42)  # (a kernel stamp, also before the return, would not be 42)
         port.send(b"hello")
-        after_send = time.time_ns()
-        assert port.last_tx_wall_ns is not None and port.last_tx_wall_ns <= after_send
+        monkeypatch.undo()
+        assert port.last_tx_wall_ns == 42
         _, addr = peer.recvfrom(100)
         peer.sendto(b"setpoint", addr)
         time.sleep(0.05)
