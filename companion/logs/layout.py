@@ -7,7 +7,8 @@ the dataclass and named after it. The raw channels ``/mavlink/in`` and ``/mavlin
 received and sent, exactly the bytes of each frame, no schema. Since layout 2 (``message_encoding =
 "companion.mavlink-block"``, :mod:`companion.logs.rawblock`) a message is a block of the reads (in) or sends (out)
 of up to ``RAW_BLOCK_NS`` of local time or ``RAW_BLOCK_BYTES``, each entry with its own local time and its bytes
-(the complete frames of that read, or the one frame sent). Layout 1 (``message_encoding = "mavlink"``) had one
+(the complete frames of that read, or the one frame sent); layout 3 leaves out the CRCs the reader can compute
+again (the block's mode 2, the same bytes back). Layout 1 (``message_encoding = "mavlink"``) had one
 message per read or send holding its frames; both are read (:func:`raw_entries`), and a reader splits an entry's
 frames by their own lengths. A replay feeds ``/mavlink/in``
 through the daemon's own framer and decoder, read by read, each at its own time.
@@ -46,11 +47,11 @@ from companion.types import (
     TrackEstimate,
 )
 
-LAYOUT_VERSION = "2"
+LAYOUT_VERSION = "3"
 PROFILE = "companion-nav"
 RAW_IN, RAW_OUT = "/mavlink/in", "/mavlink/out"
 RAW_ENCODING_V1 = "mavlink"  # layout 1: a message per read or send
-RAW_ENCODING = "companion.mavlink-block"  # layout 2: a block of reads or sends, each with its local time
+RAW_ENCODING = "companion.mavlink-block"  # layouts 2, 3: a block of reads or sends, each with its local time
 RAW_BLOCK_NS = 1_000_000_000  # a raw block spans at most this much local time (and closes with each chunk)
 RAW_BLOCK_BYTES = 64 * 1024  # ... and holds at most about this many bytes
 
