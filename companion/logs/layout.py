@@ -24,7 +24,7 @@ from typing import IO, Any
 from companion.logs import foxglove as fg
 from companion.logs.mcapwrite import LeanWriter
 from companion.logs.rawblock import RawBlockError, decode_block, encode_block
-from companion.logs.schema import fast_dumps, schema_bytes, schema_name, to_jsonable
+from companion.logs.schema import fast_dumps, float32_digits, schema_bytes, schema_name, to_jsonable
 from companion.types import (
     AirData,
     AttitudeSetpoint,
@@ -68,6 +68,12 @@ SAMPLE_TOPICS: dict[type, str] = {
     MissionUpdate: "/mission/update",
     MissionCurrent: "/mission/current",
 }
+# The views are written with float32's 9 significant digits (latitudes and longitudes in full): the decoded samples
+# (their MAVLink sources are float32 or narrower integers, and every frame is in /mavlink/in anyway) and the Foxglove
+# messages. The core's outputs (/nav/estimate, setpoints, diagnostics, the tracker) and the truth keep every digit.
+float32_digits((ImuSample, GpsFix, AirData, BaroSample, FcStatus, FcHealth, FcAttitude, FcPosition, fg.LocationFix,
+                fg.FrameTransform, fg.PoseInFrame, fg.Pose, fg.Vector3, fg.Quaternion),
+               full=("lat_deg", "lon_deg", "latitude", "longitude"))
 NAV, SETPOINT, MODE_REQUEST, ENGAGEMENT, TRACK, DIAGNOSTICS = (
     "/nav/estimate", "/guidance/setpoint", "/guidance/mode_request", "/engagement", "/nav/track", "/diagnostics")
 LINK, RECORDER = "/link", "/recorder"

@@ -5,7 +5,11 @@ attribute when it has one, else ``companion.`` + the class name. Types map as: `
 number, ``bool`` -> boolean, ``str`` -> string, an Enum -> string (its values), ``X | None`` -> X or null (and the
 key may be absent), ``tuple[float, ...]`` of fixed length -> array of that length, ``Mapping[str, float]`` -> object
 of numbers, a nested dataclass -> object. Floats are written with ``repr`` precision, so JSON round-trips them bit
-for bit; a non-finite float (JSON has none) is written as null.
+for bit; a non-finite float (JSON has none) is written as null. The classes given to :func:`float32_digits` (the
+recorder's views: decoded samples, Foxglove messages) have their floats written with 9 significant digits instead,
+float32's precision: a float32 value (what MAVLink carries) is given back exactly when read as float32, and about
+half of a double's 17 digits are noise bits no view needs. Fields named in ``full`` keep ``repr`` (latitudes and
+longitudes: 1e-7 degree at 180 needs 10 digits).
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import json
 import math
 import types
 import typing
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 Jsonable = Any
@@ -190,25 +194,44 @@ def from_jsonable(tp: Any, value: Any) -> Any:
 _FAST: dict[type, Callable[[Any], str]] = {}
 _float_repr = float.__repr__  # what the json module writes for a float (and its subclasses, numpy's included)
 _string = json.encoder.encode_basestring_ascii
+_DIGITS9: dict[type, frozenset[str]] = {}  # class -> the float fields that keep repr precision
+
+
+def _float9(v: float) -> str:
+    """A float with 9 significant digits (enough to give a float32 back exactly), always a JSON number with a point
+    or an exponent; non-finite values come out as ``nan``/``inf`` for :func:`fast_dumps` to catch."""
+    text = f"{v:.9g}"
+    return text if "." in text or "e" in text or "n" in text else text + ".0"
+
+
+def float32_digits(classes: Iterable[type], full: Iterable[str] = ()) -> None:
+    """Write the float fields of ``classes`` with 9 significant digits (see the module's docstring), except the
+    fields named in ``full``. Call before the classes' first serialisation."""
+    keep = frozenset(full)
+    for cls in classes:
+        if cls in _FAST:
+            raise RuntimeError(f"{cls.__name__} was serialised before float32_digits")
+        _DIGITS9[cls] = keep
 
 
 def _opt(fn: Callable[[Any], str]) -> Callable[[Any], str]:
     return lambda v: "null" if v is None else fn(v)
 
 
-def _field_code(tp: Any, expr: str, env: dict[str, Any]) -> str:
-    """A Python expression giving the JSON text of ``expr`` (of annotated type ``tp``)."""
+def _field_code(tp: Any, expr: str, env: dict[str, Any], short: bool = False) -> str:
+    """A Python expression giving the JSON text of ``expr`` (of annotated type ``tp``); ``short``: floats with 9
+    significant digits."""
     inner = _optional_inner(tp)
     if inner is not None:
         key = f"_o{len(env)}"
-        env[key] = _opt(eval(f"lambda v: {_field_code(inner, 'v', env)}", env))
+        env[key] = _opt(eval(f"lambda v: {_field_code(inner, 'v', env, short)}", env))
         return f"{key}({expr})"
     if tp is bool:
         return f'("true" if {expr} else "false")'
     if tp is int:
         return f"str(int({expr}))"
     if tp is float:
-        return f"_fr({expr})"
+        return f"_f9({expr})" if short else f"_fr({expr})"
     if tp is str:
         return f"_s({expr})"
     if isinstance(tp, type) and issubclass(tp, enum.Enum):
@@ -219,7 +242,7 @@ def _field_code(tp: Any, expr: str, env: dict[str, Any]) -> str:
         return f"{key}({expr})"
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
-        items = ",".join("{" + _field_code(a, f"{expr}[{i}]", env) + "}" for i, a in enumerate(args))
+        items = ",".join("{" + _field_code(a, f"{expr}[{i}]", env, short) + "}" for i, a in enumerate(args))
         return f'f"[{items}]"'
     return f"_j({expr})"
 
@@ -231,12 +254,14 @@ def fast_dumper(cls: type) -> Callable[[Any], str]:
     if fn is not None:
         return fn
     hints = _hints(cls)
-    env: dict[str, Any] = {"_fr": _float_repr, "_s": _string, "_j": lambda v: _ENCODE(dict(v) if isinstance(
-        v, Mapping) else v)}
+    env: dict[str, Any] = {"_fr": _float_repr, "_f9": _float9, "_s": _string, "_j": lambda v: _ENCODE(dict(v) if
+                           isinstance(v, Mapping) else v)}
+    full = _DIGITS9.get(cls)
     parts = []
     for i, f in enumerate(dataclasses.fields(cls)):
         sep = "," if i else ""
-        parts.append(f'{sep}"{f.name}":' + "{" + _field_code(hints[f.name], f"o.{f.name}", env) + "}")
+        short = full is not None and f.name not in full
+        parts.append(f'{sep}"{f.name}":' + "{" + _field_code(hints[f.name], f"o.{f.name}", env, short) + "}")
     body = "".join(parts).replace("'", "\\'")
     made: Callable[[Any], str] = eval(f"lambda o: f'{{{{{body}}}}}'", env)
     _FAST[cls] = made
