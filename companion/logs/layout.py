@@ -267,7 +267,7 @@ class LogWriter:
             return cid
         if cls is None:
             cid = self._writer.register_channel(topic, RAW_ENCODING, 0, {"direction": topic.rsplit("/", 1)[-1],
-                                                                          "layout": LAYOUT_VERSION})
+                                                                          "layout": LAYOUT_VERSION}, apart=True)
         else:
             sid = self._schemas.get(cls)
             if sid is None:

@@ -7,6 +7,12 @@ that schemas and channels sit in the data section before the chunks that use the
 and each chunk is closed when its owner says (:meth:`flush`) or when it holds ``chunk_size`` bytes. Chunks are zstd-
 compressed at ``level`` and carry their CRC. The tests read these files with the ``mcap`` reader and the official
 TypeScript one (scripts/check_mcap_ts).
+
+Channels registered ``apart`` (the raw MAVLink channels: binary, mostly random bytes) have chunks of their own: at
+each close the chunk of the other channels is written first, then theirs. zstd codes a chunk's literals with one
+Huffman table, and random bytes in it spread that table thin for the JSON text (about 700 bytes a chunk at PX4
+rates, against some 170 bytes for the second chunk's framing and index). Messages stay in log-time order through
+the file: a message on another channel after one apart closes both chunks first.
 """
 
 from __future__ import annotations
@@ -43,6 +49,23 @@ _CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompress
 ZSTD_SOURCE_CAP = 128 * 1024
 
 
+class _Lane:
+    """An open chunk: its records, their message-index entries per channel, its time span and count."""
+
+    __slots__ = ("chunk", "end", "index", "n", "start")
+
+    def __init__(self) -> None:
+        self.chunk = bytearray()
+        self.index: dict[int, list[int]] = {}
+        self.start = self.end = 0
+        self.n = 0
+
+    def clear(self) -> None:
+        self.chunk = bytearray()
+        self.index = {}
+        self.n = 0
+
+
 def _bytes(b: RecordBuilder) -> bytes:
     end: Callable[[], bytes] = b.end  # untyped in mcap
     return end()
@@ -54,10 +77,8 @@ class LeanWriter:
         self._chunk_size = chunk_size
         params = zstandard.ZstdCompressionParameters.from_level(level, source_size=min(chunk_size, ZSTD_SOURCE_CAP))
         self._zstd = zstandard.ZstdCompressor(compression_params=params)
-        self._chunk = bytearray()
-        self._index: dict[int, list[int]] = {}
-        self._start = self._end = 0
-        self._n = 0
+        self._lanes = (_Lane(), _Lane())  # the other channels' open chunk, and the channels apart's
+        self._apart: set[int] = set()
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
         self._chunk_indexes = bytearray()  # the summary's chunk index records, serialised (flat in memory)
@@ -90,11 +111,14 @@ class LeanWriter:
         return schema.id
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int,
-                         metadata: dict[str, str] | None = None) -> int:
+                         metadata: dict[str, str] | None = None, apart: bool = False) -> int:
+        """A channel; ``apart``: its messages go into chunks of their own (see the module's docstring)."""
         self.flush_chunk()
         channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding,
                           schema_id=schema_id, metadata=metadata or {})
         self._channels.append(channel)
+        if apart:
+            self._apart.add(channel.id)
         self._record(channel)
         return channel.id
 
@@ -106,39 +130,49 @@ class LeanWriter:
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int) -> None:
         """One message; ``log_time`` must not go back (the layout's writer sees to it)."""
-        chunk = self._chunk
-        idx = self._index.get(channel_id)
+        if channel_id in self._apart:
+            lane = self._lanes[1]
+        else:
+            lane = self._lanes[0]
+            if self._lanes[1].n:  # keep log-time order through the file
+                self.flush_chunk()
+        chunk = lane.chunk
+        idx = lane.index.get(channel_id)
         if idx is None:
-            idx = self._index[channel_id] = []
+            idx = lane.index[channel_id] = []
         idx.append(log_time)
         idx.append(len(chunk))
         chunk += _MSG.pack(5, _MSG_FIXED + len(data), channel_id, 0, log_time, publish_time)
         chunk += data
-        if not self._n:
-            self._start = log_time
-        self._end = log_time
-        self._n += 1
+        if not lane.n:
+            lane.start = log_time
+        lane.end = log_time
+        lane.n += 1
         self._counts[channel_id] += 1
         if len(chunk) >= self._chunk_size:
             self.flush_chunk()
 
     def flush_chunk(self) -> None:
-        """Write the open chunk (if any) and its message indexes."""
-        if not self._n:
-            return
-        raw = bytes(self._chunk)
+        """Write the open chunks (if any: the other channels', then the channels apart's) and their message
+        indexes."""
+        for lane in self._lanes:
+            if lane.n:
+                self._write_chunk(lane)
+
+    def _write_chunk(self, lane: _Lane) -> None:
+        raw = bytes(lane.chunk)
         data = self._zstd.compress(raw)
         comp = b"zstd"
         body = 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + len(data)
         offset = self._stream.tell()
-        head = _CHUNK_HEAD.pack(Opcode.CHUNK, body, self._start, self._end, len(raw), zlib.crc32(raw))
+        head = _CHUNK_HEAD.pack(Opcode.CHUNK, body, lane.start, lane.end, len(raw), zlib.crc32(raw))
         self._stream.write(head + struct.pack("<I", len(comp)) + comp + struct.pack("<Q", len(data)) + data)
         chunk_length = 9 + body
         index_start = offset + chunk_length
         offsets: dict[int, int] = {}
         parts = []
         pos = index_start
-        for cid, flat in self._index.items():
+        for cid, flat in lane.index.items():
             entries = struct.pack(f"<{len(flat)}Q", *flat)
             rec = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + len(entries), cid, len(entries)) + entries
             offsets[cid] = pos
@@ -149,18 +183,15 @@ class LeanWriter:
         self.complete_pos = self._stream.tell()
         self.boundaries.append(self.complete_pos)
         b = RecordBuilder()
-        ChunkIndex(message_start_time=self._start, message_end_time=self._end, chunk_start_offset=offset,
+        ChunkIndex(message_start_time=lane.start, message_end_time=lane.end, chunk_start_offset=offset,
                    chunk_length=chunk_length, message_index_offsets=offsets, message_index_length=len(index),
                    compression="zstd", compressed_size=len(data), uncompressed_size=len(raw)).write(b)
         self._chunk_indexes += _bytes(b)
         self._chunk_count += 1
-        if not self._messages:
-            self._first = self._start
-        self._last = self._end
-        self._messages += self._n
-        self._chunk = bytearray()
-        self._index = {}
-        self._n = 0
+        self._first = min(self._first, lane.start) if self._messages else lane.start
+        self._last = max(self._last, lane.end) if self._messages else lane.end
+        self._messages += lane.n
+        lane.clear()
 
     def flush(self) -> None:
         """Close the open chunk and flush the stream (not fsync)."""
