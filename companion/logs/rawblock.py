@@ -8,8 +8,8 @@ own local time, byte for byte. All little-endian::
     mode 0: the entries' bytes, concatenated
     mode 1: u32 p, u8 g, g x (u32 len, u32 count), p x u8 group, then the groups' columns
     mode 2: u32 q, u32 z, z bytes (zstd) of the packed part (q bytes), then the noisy columns; the packed part:
-            the n entries, u32 p, u8 g, g x (u32 len, u32 count, u8 flags), per group a bitmap of its noisy
-            columns (one bit a stored column), p x u8 group, then the quiet columns
+            the n entries, u32 p, u8 g, g x (u32 len, u32 count, u8 flags, u8 crc_extra), per group a bitmap of
+            its noisy columns (one bit a stored column), p x u8 group, then the quiet columns
 
 In modes 1 and 2 the entries' bytes are cut into pieces (the MAVLink frames; what is not a frame is a piece of its
 own) and the pieces grouped by length and message id (a group: the same message's frames). Each group is stored as
@@ -22,7 +22,8 @@ Mode 2 (layout 3's) does two things more:
 
 - It leaves out the two CRC bytes of a group whose frames are all MAVLink frames of one message id the dialect
   knows, of one payload length and signing flag, each with a good CRC (the group's flags 1): the decoder computes
-  them again (CRC-16/MCRF4XX with the id's CRC_EXTRA), so the bytes given back are the same. A group with one bad
+  them again (CRC-16/MCRF4XX with the id's CRC_EXTRA, which the group stores: reading needs no dialect), so the
+  bytes given back are the same. A group with one bad
   or unknown frame keeps its CRCs. The CRCs of a group are computed at once: the CRC is affine in the bytes over
   GF(2), the CRC of zeros XOR one table entry per byte position (:func:`_group_crcs`).
 - It keeps the noisy columns apart (as many distinct byte differences as random bytes would have: a float's low
@@ -45,7 +46,7 @@ from companion.mavlink.framing import frame_length
 _HEAD = struct.Struct("<QBI")
 _ENTRY = struct.Struct("<II")
 _GROUP = struct.Struct("<II")
-_GROUP_FLAGS = struct.Struct("<IIB")
+_GROUP_FLAGS = struct.Struct("<IIBB")  # length, count, flags, the CRC_EXTRA its CRCs were computed with
 _PIECES = struct.Struct("<IB")
 _SPLIT = struct.Struct("<II")
 PLAIN, GROUPED, SPLIT = 0, 1, 2
@@ -97,9 +98,9 @@ def _group_crcs(rows: np.ndarray, crc_pos: int, extra: int) -> np.ndarray:
     return out
 
 
-def _crc_layout(m: np.ndarray) -> tuple[int, int] | None:
-    """(CRC position, CRC_EXTRA) shared by every row of a group of frames (count x length), or None when the rows are
-    not frames of one known message id with one payload length and signing flag."""
+def _crc_pos(m: np.ndarray) -> int | None:
+    """Where the CRC is in every row of a group of frames (count x length), or None when the rows are not MAVLink
+    frames of one payload length and signing flag (the message id is the group's)."""
     length = m.shape[1]
     if length < 8:
         return None
@@ -109,16 +110,19 @@ def _crc_layout(m: np.ndarray) -> tuple[int, int] | None:
     if magic == 0xFD and length >= 12:
         if not (m[:, 2] == m[0, 2]).all():
             return None
-        msg_id = int(m[0, 7]) | int(m[0, 8]) << 8 | int(m[0, 9]) << 16
         pos = 10 + plen
     elif magic == 0xFE:
-        msg_id, pos = int(m[0, 5]), 6 + plen
+        pos = 6 + plen
     else:
         return None
+    return pos if pos + 2 <= length else None
+
+
+def _crc_extra(m: np.ndarray) -> int | None:
+    """The CRC_EXTRA of a group's message id, from the dialect (None: an id it does not know)."""
+    msg_id = int(m[0, 7]) | int(m[0, 8]) << 8 | int(m[0, 9]) << 16 if m[0, 0] == 0xFD else int(m[0, 5])
     cls = mavlink.mavlink_map.get(msg_id)
-    if cls is None or pos + 2 > length:
-        return None
-    return pos, int(cls.crc_extra)
+    return None if cls is None else int(cls.crc_extra)
 
 
 class RawBlockError(CompanionError, ValueError):
@@ -183,16 +187,16 @@ def encode_block(base_ns: int, entries: list[tuple[int, bytes]], legacy: bool = 
     shapes, masks, quiet, noisy = bytearray(), bytearray(), bytearray(), bytearray()
     for (length, _), g in groups.items():
         rows = members[g]
-        flag = 0
+        flag = crc_extra = 0
         if length:
             m = np.frombuffer(b"".join(rows), np.uint8).reshape(len(rows), length)
             if not legacy and len(rows) >= CRC_MIN_ROWS and rows[0][0] in (0xFD, 0xFE):
-                crc_layout = _crc_layout(m)
-                if crc_layout is not None:
-                    pos, extra = crc_layout
+                pos = _crc_pos(m)
+                extra = None if pos is None else _crc_extra(m)
+                if pos is not None and extra is not None:
                     stored = np.ascontiguousarray(m[:, pos : pos + 2]).view("<u2").ravel()
                     if np.array_equal(_group_crcs(m, pos, extra), stored):
-                        flag = NO_CRC
+                        flag, crc_extra = NO_CRC, extra
                         m = np.concatenate((m[:, :pos], m[:, pos + 2 :]), axis=1)
             d = m.copy()
             d[1:] -= m[:-1]
@@ -203,7 +207,7 @@ def encode_block(base_ns: int, entries: list[tuple[int, bytes]], legacy: bool = 
                 masks += np.packbits(mask, bitorder="little").tobytes()
                 quiet += d.T[~mask].tobytes()
                 noisy += d.T[mask].tobytes()
-        shapes += _GROUP.pack(length, len(rows)) if legacy else _GROUP_FLAGS.pack(length, len(rows), flag)
+        shapes += _GROUP.pack(length, len(rows)) if legacy else _GROUP_FLAGS.pack(length, len(rows), flag, crc_extra)
     head = bytes(table) + _PIECES.pack(len(order), len(members)) + bytes(shapes)
     if legacy:
         return _HEAD.pack(base_ns, GROUPED, len(entries)) + head + bytes(order) + bytes(quiet)
@@ -213,16 +217,16 @@ def encode_block(base_ns: int, entries: list[tuple[int, bytes]], legacy: bool = 
     return _HEAD.pack(base_ns, SPLIT, len(entries)) + _SPLIT.pack(len(packed), len(z)) + z + bytes(noisy)
 
 
-def _with_crcs(m: np.ndarray, length: int) -> np.ndarray:
-    """A mode-2 group's frames (count x (length - 2)) with their CRCs computed and put back in place."""
+def _with_crcs(m: np.ndarray, length: int, extra: int) -> np.ndarray:
+    """A mode-2 group's frames (count x (length - 2)) with their CRCs computed (with the CRC_EXTRA the block stored,
+    so no dialect is needed to read it) and put back in place."""
     if m.shape[1] < 6:
         raise RawBlockError("a group without CRCs is too short to be frames")
     probe = np.zeros((m.shape[0], length), np.uint8)
     probe[:, : m.shape[1]] = m
-    crc_layout = _crc_layout(probe)
-    if crc_layout is None:
-        raise RawBlockError("a group without CRCs is not frames of one known message")
-    pos, extra = crc_layout
+    pos = _crc_pos(probe)
+    if pos is None:
+        raise RawBlockError("a group without CRCs is not frames of one length")
     full = np.insert(m, [pos, pos], 0, axis=1)
     crcs = _group_crcs(full, pos, extra)
     full[:, pos] = crcs & 0xFF
@@ -235,12 +239,16 @@ def _groups(buf: bytes, i: int, mode: int, noisy: bytes) -> tuple[bytes, int]:
     p, g = _PIECES.unpack_from(buf, i)
     i += _PIECES.size
     shapes = []
+    extras = []
     for _ in range(g):
         if mode == GROUPED:
             shapes.append((*_GROUP.unpack_from(buf, i), 0))
+            extras.append(0)
             i += _GROUP.size
         else:
-            shapes.append(_GROUP_FLAGS.unpack_from(buf, i))
+            length, count, flag, extra = _GROUP_FLAGS.unpack_from(buf, i)
+            shapes.append((length, count, flag))
+            extras.append(extra)
             i += _GROUP_FLAGS.size
     widths = []
     for length, count, flag in shapes:
@@ -266,7 +274,7 @@ def _groups(buf: bytes, i: int, mode: int, noisy: bytes) -> tuple[bytes, int]:
     rows: list[bytes] = []
     starts: list[int] = []
     k = 0  # into noisy
-    for (length, count, flag), width, mask in zip(shapes, widths, masks, strict=True):
+    for (length, count, flag), width, mask, extra in zip(shapes, widths, masks, extras, strict=True):
         starts.append(len(rows))
         if not length:
             rows += [b""] * count
@@ -282,7 +290,7 @@ def _groups(buf: bytes, i: int, mode: int, noisy: bytes) -> tuple[bytes, int]:
         k += n_noisy * count
         m = np.cumsum(d, axis=1, dtype=np.uint8).T
         if flag & NO_CRC:
-            m = _with_crcs(m, length)
+            m = _with_crcs(m, length, extra)
         flat = m.tobytes()
         rows += [flat[r * length : (r + 1) * length] for r in range(count)]
     if k != len(noisy):

@@ -40,7 +40,7 @@ def group_flags(block: bytes) -> list[int]:
     n = struct.unpack_from("<I", block, 9)[0]
     packed = packed_part(block)
     g = packed[8 * n + 4]
-    return [packed[8 * n + 5 + 9 * k + 8] for k in range(g)]
+    return [packed[8 * n + 5 + 10 * k + 8] for k in range(g)]
 
 
 def with_good_crc(frame: bytes) -> bytes:
@@ -180,3 +180,14 @@ def test_noisy_columns_are_kept_apart_from_the_compressed_part() -> None:
     assert len(block) - 21 - z == 2 * 200
     assert group_flags(block) == [1]
     assert decode_block(block) == entries
+
+
+def test_reading_a_block_needs_no_dialect(monkeypatch: pytest.MonkeyPatch) -> None:
+    # GIVEN a block whose group was stored without CRCs
+    frames = [(k, with_good_crc(bytes([0xFD, 4, 0, 0, k, 1, 1, 30, 0, 0, k, 7, 7, 7, 0, 0]))) for k in range(20)]
+    block = encode_block(0, frames)
+    assert group_flags(block) == [1]
+    # WHEN the dialect knows no message at all (another pymavlink, a message dropped from it)
+    monkeypatch.setattr(mavlink, "mavlink_map", {})
+    # THEN the CRCs come back from the CRC_EXTRA the block stored
+    assert decode_block(block) == frames
