@@ -35,6 +35,7 @@ Mode 2 (layout 3's) does two things more:
 from __future__ import annotations
 
 import struct
+import threading
 
 import numpy as np
 import zstandard
@@ -54,6 +55,7 @@ NO_CRC = 1  # a mode-2 group's flag: its CRCs are left out
 MAX_GROUPS = 255
 ZSTD_LEVEL = 3  # the quiet part of a mode-2 block
 CRC_MIN_ROWS = 8  # smaller groups keep their CRCs (a few bytes a second; the CPU is per group)
+RAW_PACKED_SOURCE = 64 * 1024  # the compressor's parameters are fixed for this size (a block holds about 64 KiB)
 MAX_PACKED = 1 << 26  # a mode-2 block's packed part is never near this (blocks hold about 64 KiB)
 
 
@@ -149,13 +151,25 @@ def _key(piece: bytes) -> tuple[int, bytes]:
     return len(piece), b""
 
 
-_SAMPLE_ROWS = 64
+_SAMPLE_ROWS = 32  # 64 finds the same columns over the PX4-rate stream (the same file size) at twice the sort
 _NOISY_DISTINCT = 0.7 * 256.0 * (1.0 - np.exp(-_SAMPLE_ROWS / 256.0))
 
 
+_LOCAL = threading.local()
+
+
+def _compressor() -> zstandard.ZstdCompressor:
+    """This thread's compressor for the packed parts (compressors are not to be shared between threads)."""
+    z: zstandard.ZstdCompressor | None = getattr(_LOCAL, "zstd", None)
+    if z is None:
+        params = zstandard.ZstdCompressionParameters.from_level(ZSTD_LEVEL, source_size=RAW_PACKED_SOURCE)
+        z = _LOCAL.zstd = zstandard.ZstdCompressor(compression_params=params)
+    return z
+
+
 def _noisy_columns(d: np.ndarray) -> np.ndarray:
-    """Which columns of a group's byte differences (count x length) look like random bytes: among the first 64 rows,
-    more distinct values than 0.7 of what 64 random bytes would have (about 57). Groups of fewer rows: none."""
+    """Which columns of a group's byte differences (count x length) look like random bytes: among the first 32 rows,
+    more distinct values than 0.7 of what 32 random bytes would have (about 21). Groups of fewer rows: none."""
     if d.shape[0] < _SAMPLE_ROWS:
         return np.zeros(d.shape[1], bool)
     s = np.sort(d[:_SAMPLE_ROWS], axis=0)
@@ -212,8 +226,7 @@ def encode_block(base_ns: int, entries: list[tuple[int, bytes]], legacy: bool = 
     if legacy:
         return _HEAD.pack(base_ns, GROUPED, len(entries)) + head + bytes(order) + bytes(quiet)
     packed = head + bytes(masks) + bytes(order) + bytes(quiet)
-    z = zstandard.ZstdCompressor(compression_params=zstandard.ZstdCompressionParameters.from_level(
-        ZSTD_LEVEL, source_size=len(packed))).compress(packed)
+    z = _compressor().compress(packed)
     return _HEAD.pack(base_ns, SPLIT, len(entries)) + _SPLIT.pack(len(packed), len(z)) + z + bytes(noisy)
 
 

@@ -151,7 +151,7 @@ def _finite_only(value: Any) -> Any:
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
         return {k: _finite_only(v) for k, v in value.items()}
-    if isinstance(value, list):
+    if isinstance(value, (list, tuple)):  # tuples too: to_jsonable leaves tuples of floats as they are
         return [_finite_only(v) for v in value]
     return value
 
@@ -197,13 +197,6 @@ _string = json.encoder.encode_basestring_ascii
 _DIGITS9: dict[type, frozenset[str]] = {}  # class -> the float fields that keep repr precision
 
 
-def _float9(v: float) -> str:
-    """A float with 9 significant digits (enough to give a float32 back exactly), always a JSON number with a point
-    or an exponent; non-finite values come out as ``nan``/``inf`` for :func:`fast_dumps` to catch."""
-    text = f"{v:.9g}"
-    return text if "." in text or "e" in text or "n" in text else text + ".0"
-
-
 def float32_digits(classes: Iterable[type], full: Iterable[str] = ()) -> None:
     """Write the float fields of ``classes`` with 9 significant digits (see the module's docstring), except the
     fields named in ``full``. Call before the classes' first serialisation."""
@@ -218,20 +211,24 @@ def _opt(fn: Callable[[Any], str]) -> Callable[[Any], str]:
     return lambda v: "null" if v is None else fn(v)
 
 
-def _field_code(tp: Any, expr: str, env: dict[str, Any], short: bool = False) -> str:
-    """A Python expression giving the JSON text of ``expr`` (of annotated type ``tp``); ``short``: floats with 9
-    significant digits."""
+def _field_code(tp: Any, expr: str, env: dict[str, Any], short: bool = False, field: bool = True) -> str:
+    """A Python expression giving the JSON text of ``expr`` (of annotated type ``tp``), or with ``field`` what goes
+    between the braces of an f-string's replacement field; ``short``: floats with 9 significant digits (the format
+    spec ``.9``: like ``g``, but always with a point or an exponent, so a JSON number that reads back as a float;
+    ``nan``/``inf`` for :func:`fast_dumps` to catch; an int raises ValueError, and fast_dumps falls back)."""
     inner = _optional_inner(tp)
     if inner is not None:
         key = f"_o{len(env)}"
-        env[key] = _opt(eval(f"lambda v: {_field_code(inner, 'v', env, short)}", env))
+        env[key] = _opt(eval(f"lambda v: {_field_code(inner, 'v', env, short, field=False)}", env))
         return f"{key}({expr})"
     if tp is bool:
         return f'("true" if {expr} else "false")'
     if tp is int:
         return f"str(int({expr}))"
     if tp is float:
-        return f"_f9({expr})" if short else f"_fr({expr})"
+        if short:
+            return f"{expr}:.9" if field else f'format({expr}, ".9")'
+        return f"_fr({expr})"
     if tp is str:
         return f"_s({expr})"
     if isinstance(tp, type) and issubclass(tp, enum.Enum):
@@ -254,8 +251,8 @@ def fast_dumper(cls: type) -> Callable[[Any], str]:
     if fn is not None:
         return fn
     hints = _hints(cls)
-    env: dict[str, Any] = {"_fr": _float_repr, "_f9": _float9, "_s": _string, "_j": lambda v: _ENCODE(dict(v) if
-                           isinstance(v, Mapping) else v)}
+    env: dict[str, Any] = {"_fr": _float_repr, "_s": _string, "_j": lambda v: _ENCODE(dict(v) if isinstance(
+        v, Mapping) else v)}
     full = _DIGITS9.get(cls)
     parts = []
     for i, f in enumerate(dataclasses.fields(cls)):

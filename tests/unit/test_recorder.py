@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import io
 import json
@@ -24,7 +25,7 @@ from companion.logs import foxglove as fg
 from companion.logs import layout
 from companion.logs.export import split_frames
 from companion.logs.mcapio import ScanReport, scan
-from companion.logs.schema import dataclass_schema
+from companion.logs.schema import dataclass_schema, fast_dumps
 from companion.recorder import Recorder
 from companion.types import (
     Autopilot,
@@ -32,7 +33,9 @@ from companion.types import (
     EngageState,
     FcStatus,
     GpsFix,
+    HeightDatum,
     ImuSample,
+    NavOrigin,
     NavState,
     StepResult,
 )
@@ -87,6 +90,41 @@ def test_schemas_are_generated_from_the_dataclasses() -> None:
     assert nav["properties"]["pos_ned_m"]["minItems"] == 3 == nav["properties"]["pos_ned_m"]["maxItems"]
     assert nav["properties"]["origin"]["properties"]["datum"] == {"type": "string", "enum": ["amsl", "ellipsoid"]}
     assert dataclass_schema(fg.LocationFix)["title"] == "foxglove.LocationFix"
+
+
+def test_views_have_float32_digits_and_the_core_outputs_every_digit() -> None:
+    # GIVEN float32 sensor values (what MAVLink carries) in a sample, a Foxglove pose, and the core's estimate
+    f32 = [float(np.float32(v)) for v in (0.30315762758255005, -9.99113655090332, 0.0017531050834804773)]
+    imu = ImuSample(1000, (f32[0], f32[1], 15.0), (f32[2], 0.0, -0.0))
+    gps = GpsFix(1000, 3, 147.3977423, -8.5479832, 500.123, 15.0, 1.5707963267948966, 14, 0.8, 1.2)
+    text = json.loads(fast_dumps(imu))
+    # THEN a sample's floats are at most 9 significant digits, and give the float32 values back exactly
+    assert [float(np.float32(v)) for v in text["accel_frd_mps2"][:2]] == f32[:2]
+    assert float(np.float32(text["gyro_frd_radps"][0])) == f32[2]
+    assert all(isinstance(v, float) for v in text["accel_frd_mps2"] + text["gyro_frd_radps"])  # 15.0, not 15
+    assert b"0.303157628," in fast_dumps(imu)
+    # latitudes and longitudes keep every digit (1e-7 degree at 147 needs 10)
+    fix = json.loads(fast_dumps(gps))
+    assert fix["lat_deg"] == 147.3977423 and fix["lon_deg"] == -8.5479832 and fix["course_rad"] == 1.57079633
+    loc = json.loads(fast_dumps(fg.location_fix(1000, "gps", 147.3977423, -8.5479832, 500.123)))
+    assert loc["latitude"] == 147.3977423 and loc["longitude"] == -8.5479832
+    # the core's estimate keeps repr precision: JSON gives the double back bit for bit
+    nav = dataclasses.replace(_nav(), roll_rad=0.1 + 0.2, pos_ned_m=(1 / 3, 2 / 3, -1e-17))
+    back = json.loads(fast_dumps(nav))
+    assert back["roll_rad"] == 0.1 + 0.2 and back["pos_ned_m"] == [1 / 3, 2 / 3, -1e-17]
+
+
+def test_a_non_finite_float_in_a_tuple_is_written_as_null() -> None:
+    # a NaN from a broken sensor must not stop the recorder (the fallback writer did not look into tuples)
+    text = json.loads(fast_dumps(ImuSample(1000, (math.nan, 0.0, math.inf), (0.0, 0.0, 0.0))))
+    assert text["accel_frd_mps2"] == [None, 0.0, None]
+
+
+def _nav() -> NavState:
+    return NavState(time_us=1000, lat_deg=47.3977423, lon_deg=8.5463823, alt_msl_m=500.0, pos_ned_m=(0.0, 0.0, 0.0),
+                    vel_ned_mps=(0.0, 15.0, 0.0), roll_rad=0.0, pitch_rad=0.0, yaw_rad=1.5, airspeed_cas_mps=15.0,
+                    airspeed_tas_mps=None, source="passthrough", healthy=True,
+                    origin=NavOrigin(47.3977427, 8.5455942, 500.0, HeightDatum.AMSL))
 
 
 def read_all(path: Path) -> tuple[dict[str, list[Any]], dict[str, str], Any]:
