@@ -19,6 +19,10 @@ Two input streams, both fed to a CompanionService on a MemoryTransport and a sim
   and SYS_STATUS 1 Hz, with sensor noise so that it compresses like real data.
 
     python scripts/bench_recorder.py [--seconds 120] [--runs 3] [--daemon-seconds 30] [--json OUT]
+    python scripts/bench_recorder.py --close-cost [--runs 5]
+
+``--close-cost`` measures only the recording's own CPU cost, more closely: the in-process pipeline over 60 s of each
+stream, without and with recording alternately, ``--runs`` times each, the least CPU of each.
 """
 
 from __future__ import annotations
@@ -257,6 +261,21 @@ def size_per_hour(cfg: CompanionConfig, batches: list[bytes], seconds: float, tm
     return path.stat().st_size / 1e6 * 3600.0 / seconds
 
 
+def close_cost(runs: int) -> dict[str, Any]:
+    """The least CPU over ``runs`` of the pipeline without and with recording, alternately, over 60 s a stream."""
+    out: dict[str, Any] = {}
+    for name, make in (("arduplane", arduplane_stream), ("px4", px4_stream)):
+        cfg, batches = make(60.0)
+        off, on = [], []
+        with tempfile.TemporaryDirectory() as tmp:
+            for i in range(runs):
+                off.append(run_pipeline(cfg, batches, None)["cpu_s"])
+                on.append(run_pipeline(cfg, batches, Path(tmp) / f"r{i}")["cpu_s"])
+        out[name] = {"without_min_cpu_s": min(off), "with_min_cpu_s": min(on), "adds_cpu_s": min(on) - min(off),
+                     "adds_pct": 100.0 * (min(on) - min(off)) / min(off)}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=120.0, help="flight seconds per stream")
@@ -264,7 +283,11 @@ def main() -> None:
     ap.add_argument("--json", help="also write the figures here")
     ap.add_argument("--daemon-seconds", type=float, default=30.0,
                     help="real-time seconds of the real daemon process per profile and case (0 = skip)")
+    ap.add_argument("--close-cost", action="store_true", help="only the recording's own CPU cost (see above)")
     args = ap.parse_args()
+    if args.close_cost:
+        print(json.dumps(close_cost(args.runs), indent=2))
+        return
     results: dict[str, Any] = {"caller_us_per_record": caller_cost_us()}
     for name, make in (("arduplane", arduplane_stream), ("px4", px4_stream)):
         cfg, batches = make(args.seconds)
