@@ -5,7 +5,11 @@ attribute when it has one, else ``companion.`` + the class name. Types map as: `
 number, ``bool`` -> boolean, ``str`` -> string, an Enum -> string (its values), ``X | None`` -> X or null (and the
 key may be absent), ``tuple[float, ...]`` of fixed length -> array of that length, ``Mapping[str, float]`` -> object
 of numbers, a nested dataclass -> object. Floats are written with ``repr`` precision, so JSON round-trips them bit
-for bit; a non-finite float (JSON has none) is written as null.
+for bit; a non-finite float (JSON has none) is written as null. The classes given to :func:`float32_digits` (the
+recorder's views: decoded samples, Foxglove messages) have their floats written with 9 significant digits instead,
+float32's precision: a float32 value (what MAVLink carries) is given back exactly when read as float32, and about
+half of a double's 17 digits are noise bits no view needs. Fields named in ``full`` keep ``repr`` (latitudes and
+longitudes: 1e-7 degree at 180 needs 10 digits).
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import json
 import math
 import types
 import typing
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 Jsonable = Any
@@ -147,7 +151,7 @@ def _finite_only(value: Any) -> Any:
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
         return {k: _finite_only(v) for k, v in value.items()}
-    if isinstance(value, list):
+    if isinstance(value, (list, tuple)):  # tuples too: to_jsonable leaves tuples of floats as they are
         return [_finite_only(v) for v in value]
     return value
 
@@ -190,24 +194,40 @@ def from_jsonable(tp: Any, value: Any) -> Any:
 _FAST: dict[type, Callable[[Any], str]] = {}
 _float_repr = float.__repr__  # what the json module writes for a float (and its subclasses, numpy's included)
 _string = json.encoder.encode_basestring_ascii
+_DIGITS9: dict[type, frozenset[str]] = {}  # class -> the float fields that keep repr precision
+
+
+def float32_digits(classes: Iterable[type], full: Iterable[str] = ()) -> None:
+    """Write the float fields of ``classes`` with 9 significant digits (see the module's docstring), except the
+    fields named in ``full``. Call before the classes' first serialisation."""
+    keep = frozenset(full)
+    for cls in classes:
+        if cls in _FAST:
+            raise RuntimeError(f"{cls.__name__} was serialised before float32_digits")
+        _DIGITS9[cls] = keep
 
 
 def _opt(fn: Callable[[Any], str]) -> Callable[[Any], str]:
     return lambda v: "null" if v is None else fn(v)
 
 
-def _field_code(tp: Any, expr: str, env: dict[str, Any]) -> str:
-    """A Python expression giving the JSON text of ``expr`` (of annotated type ``tp``)."""
+def _field_code(tp: Any, expr: str, env: dict[str, Any], short: bool = False, field: bool = True) -> str:
+    """A Python expression giving the JSON text of ``expr`` (of annotated type ``tp``), or with ``field`` what goes
+    between the braces of an f-string's replacement field; ``short``: floats with 9 significant digits (the format
+    spec ``.9``: like ``g``, but always with a point or an exponent, so a JSON number that reads back as a float;
+    ``nan``/``inf`` for :func:`fast_dumps` to catch; an int raises ValueError, and fast_dumps falls back)."""
     inner = _optional_inner(tp)
     if inner is not None:
         key = f"_o{len(env)}"
-        env[key] = _opt(eval(f"lambda v: {_field_code(inner, 'v', env)}", env))
+        env[key] = _opt(eval(f"lambda v: {_field_code(inner, 'v', env, short, field=False)}", env))
         return f"{key}({expr})"
     if tp is bool:
         return f'("true" if {expr} else "false")'
     if tp is int:
         return f"str(int({expr}))"
     if tp is float:
+        if short:
+            return f"{expr}:.9" if field else f'format({expr}, ".9")'
         return f"_fr({expr})"
     if tp is str:
         return f"_s({expr})"
@@ -219,7 +239,7 @@ def _field_code(tp: Any, expr: str, env: dict[str, Any]) -> str:
         return f"{key}({expr})"
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
-        items = ",".join("{" + _field_code(a, f"{expr}[{i}]", env) + "}" for i, a in enumerate(args))
+        items = ",".join("{" + _field_code(a, f"{expr}[{i}]", env, short) + "}" for i, a in enumerate(args))
         return f'f"[{items}]"'
     return f"_j({expr})"
 
@@ -233,10 +253,12 @@ def fast_dumper(cls: type) -> Callable[[Any], str]:
     hints = _hints(cls)
     env: dict[str, Any] = {"_fr": _float_repr, "_s": _string, "_j": lambda v: _ENCODE(dict(v) if isinstance(
         v, Mapping) else v)}
+    full = _DIGITS9.get(cls)
     parts = []
     for i, f in enumerate(dataclasses.fields(cls)):
         sep = "," if i else ""
-        parts.append(f'{sep}"{f.name}":' + "{" + _field_code(hints[f.name], f"o.{f.name}", env) + "}")
+        short = full is not None and f.name not in full
+        parts.append(f'{sep}"{f.name}":' + "{" + _field_code(hints[f.name], f"o.{f.name}", env, short) + "}")
     body = "".join(parts).replace("'", "\\'")
     made: Callable[[Any], str] = eval(f"lambda o: f'{{{{{body}}}}}'", env)
     _FAST[cls] = made
