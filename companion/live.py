@@ -115,6 +115,7 @@ class LiveView:
     def attach(self, link: Any) -> None:
         """Follow a :class:`companion.mavlink.link.Link`'s state changes (the raw frames are not served)."""
         link.state_taps.append(self.on_link_state)
+        self._gate.input_waiting = getattr(link, "transport_has_input", None)  # step aside for input not yet read
 
     def loop_idle(self) -> None:
         """The loop is about to wait for input: the live thread may work (companion/recorder.py's idle points)."""

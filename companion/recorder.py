@@ -176,6 +176,7 @@ class Recorder:
         """Tap a :class:`companion.mavlink.link.Link`'s frames (both ways) and state changes."""
         link.frame_taps.append(self.on_frame)
         link.state_taps.append(self.on_link_state)
+        self._gate.input_waiting = getattr(link, "transport_has_input", None)  # step aside for input not yet read
 
     def close(self) -> None:
         """Write what is queued, finish the file (summary and footer) and stop the writer thread."""

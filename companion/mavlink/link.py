@@ -37,6 +37,7 @@ import collections
 import contextlib
 import enum
 import logging
+import select
 import time
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
@@ -167,6 +168,19 @@ class Link:
         self.message_out: Callable[[Any], None] | None = None
 
     # -- transport ----------------------------------------------------------------------------------------------
+    def transport_has_input(self) -> bool:
+        """True when the transport holds input the loop has not read yet (a select that does not wait); False when
+        it cannot tell (a transport without ``waitable``, closed, or closing under us: callable from any thread).
+        A sink's thread steps aside on it (companion/idle_gate.py)."""
+        waitable = getattr(self.transport, "waitable", None)
+        target = waitable() if waitable is not None else None
+        if target is None:
+            return False
+        try:
+            return bool(select.select([target], [], [], 0.0)[0])
+        except (OSError, ValueError):
+            return False
+
     def _ensure_open(self, now: float) -> bool:
         if self.is_open:
             return True

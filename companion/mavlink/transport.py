@@ -193,6 +193,10 @@ class UdpInTransport:
         else:
             self.foreign_other += 1
 
+    def waitable(self) -> Any:
+        """What ``select`` can wait on for input now (None while closed)."""
+        return self._sock
+
     def read_datagrams(self, timeout_s: float) -> list[tuple[bytes, Address]]:
         """Datagrams that arrived within the timeout, each with its sender; others' are dropped once locked."""
         sock = self._require()
@@ -283,6 +287,10 @@ class _StreamTransport:
 
     description = ""
     _sock: socket.socket | None = None
+
+    def waitable(self) -> Any:
+        """What ``select`` can wait on for input now (None while not connected)."""
+        return self._sock
 
     def read(self, timeout_s: float) -> bytes:
         sock = self._connected()
@@ -444,6 +452,10 @@ class SerialTransport:
         if self._port is not None:
             self._port.close()
             self._port = None
+
+    def waitable(self) -> Any:
+        """What ``select`` can wait on for input now (None while closed)."""
+        return self._port
 
     def read(self, timeout_s: float) -> bytes:
         import serial
