@@ -103,7 +103,8 @@ def _every(n: int) -> slice:
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+    wrapped: np.ndarray = (a + math.pi) % (2 * math.pi) - math.pi
+    return wrapped
 
 
 def _interp_angle(t: np.ndarray, tt: np.ndarray, a: np.ndarray) -> np.ndarray:
