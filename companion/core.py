@@ -126,6 +126,11 @@ class CompanionCore:
                           diagnostics=MappingProxyType(diagnostics) if diagnostics else EMPTY_DIAGNOSTICS,
                           mission_seq=mission_seq)
 
+    def settle(self) -> None:
+        """The estimator's deferred work (:meth:`companion.nav.Estimator.settle`): call it once the step's setpoint is
+        on the wire. Optional: the next step does it otherwise, with the same result."""
+        self.nav.settle()
+
     def _stop_steering(self) -> None:
         self._steering = False
         self.last_setpoint = None

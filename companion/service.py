@@ -280,6 +280,7 @@ class CompanionService:
             result = self.core.step(sample)
             if result.setpoint is not None:
                 self._send_setpoint(result.setpoint)
+            self.core.settle()  # the filter's delayed fusions, after the setpoint is out
             if result.mode_request is not None:
                 self._request_mode(result.mode_request)
             if result.mission_seq is not None:

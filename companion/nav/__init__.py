@@ -29,6 +29,11 @@ class Estimator(Protocol):
         """Take one sample (any kind; the estimator ignores those it does not use)."""
         ...
 
+    def settle(self) -> None:
+        """Do the work the estimate just given did not need (an INS filter's delayed fusions): called once its
+        setpoint is on the wire; a no-op where there is none. Calling it or not changes no result."""
+        ...
+
     def estimate(self, time_us: int) -> NavState | None:
         """The estimate at ``time_us`` (the newest clock sample's time), or None before it has one."""
         ...

@@ -15,6 +15,11 @@ Samples in, NavState out, time only from the samples' ``time_us``.
   through the buffered intervals: re-propagated exactly after each fusion (nominal only, a few microseconds
   compiled) and stepped once per IMU sample in between. This is EKF3's output predictor without its
   complementary-filter lag; the covariance reported is the delayed one.
+- **The setpoint first**: an IMU sample only steps the output state (a few microseconds); moving the horizon up to
+  it, and fusing what falls due, is left to :meth:`InsEkf.settle`, which the daemon calls once the setpoint built on
+  that output is on the wire (plain numpy: 0.3-1.5 ms when a GPS fix falls due). Whoever does not call it gets the
+  same arithmetic in the same order at the next sample or accessor, so replays stay bit for bit; the estimate
+  sees a fusion one IMU sample later than the horizon reached it.
 - **Robustness**: test-ratio gates per group, GPS rejected longer than ``gps_retry_s`` resets position and
   velocity to it with variance (GLITCH_RAD / 2)^2 (EKF3), P symmetrised and held within floors and ceilings after
   every step, dead reckoning on airspeed + synthetic sideslip + wind when GPS goes away.
@@ -117,6 +122,7 @@ class InsEkf:
         self._aligned = False
         self._t_d = 0  # time of the delayed state
         self._t_imu = 0
+        self._unsettled = False  # an IMU sample's horizon move waits for settle()
         self._gyro_d = np.zeros(3)
         self._buf = np.zeros((2 * self._cap, 7))  # dt, gyro, accel of each interval
         self._buf_t = np.zeros(2 * self._cap, dtype=np.int64)  # its end time
@@ -157,19 +163,23 @@ class InsEkf:
 
     def state(self) -> F64:
         """A copy of the output nominal state (19, layout in :mod:`companion.nav.ins_kernels`)."""
+        self.settle()
         return self._xo.copy()
 
     def covariance(self) -> F64:
         """A copy of the (delayed) error-state covariance (18 x 18)."""
+        self.settle()
         return self._P.copy()
 
     def delayed(self) -> tuple[int, F64, F64]:
         """The filter proper at its delayed horizon: (time_us, nominal state, covariance), copies."""
+        self.settle()
         x = self._xo if self._x is None else self._x
         return self._t_d, x.copy(), self._P.copy()
 
     # ------------------------------------------------------------------ input
     def update(self, sample: Sample) -> None:
+        self.settle()
         if isinstance(sample, ImuSample):
             if sample.instance == 0:
                 self._on_imu(sample)
@@ -204,7 +214,13 @@ class InsEkf:
         self._buf_t[self._tail] = s.time_us
         self._tail += 1
         self.kernels.nominal_step(self._xo, gm, am, dt, G_MPS2)
-        self._advance()
+        self._unsettled = True
+
+    def settle(self) -> None:
+        """Do the work the newest IMU sample left: move the delayed horizon up to it, fusing what falls due."""
+        if self._unsettled:
+            self._unsettled = False
+            self._advance()
 
     def _level(self, acc: F64, dt: float) -> None:
         """Exponential average of the specific force over ``level_time_s`` (levelling)."""
@@ -423,6 +439,7 @@ class InsEkf:
 
     # ------------------------------------------------------------------ output
     def health(self) -> InsHealth:
+        self.settle()
         aiding, since = self._aiding()
         reason = UNHEALTHY[self._unhealthy_code(aiding, since)]
         return InsHealth(reason == "", AIDING_NAMES[aiding], since, reason, MappingProxyType(self._test_ratios()))

@@ -109,5 +109,8 @@ class PassThroughEstimator:
             origin=origin,
         )
 
+    def settle(self) -> None:
+        pass  # nothing is left for later
+
     def diagnostics(self) -> Mapping[str, float]:
         return EMPTY_DIAGNOSTICS

@@ -243,6 +243,25 @@ def test_build_core_picks_the_filter_only_when_configured() -> None:
     assert with_diag.diagnostics["nav.aiding"] == 2.0 and "nav.tr_gps_pos" in with_diag.diagnostics
 
 
+def test_the_setpoint_comes_before_the_fusions_and_settling_changes_no_result() -> None:
+    # the daemon steps, sends, then settles; a replay only steps: the same results, and a step that produced a
+    # setpoint has only moved the output state (the delayed horizon, with its fusions, waits for settle)
+    cfg = parse_config({"nav": {"estimator": "ins_ekf", "compiled": False, "gps_delay_s": 0.2}})
+    settled, lazy = build_core(cfg), build_core(cfg)
+    smp, _ = ins_sim.samples(Scenario(duration_s=20.0))
+    moved_after_send = 0
+    for s in smp:
+        a = settled.step(s)
+        assert isinstance(settled.nav, InsEkf)
+        t_before = settled.nav._t_d
+        settled.settle()
+        moved_after_send += a.nav is not None and settled.nav._t_d > t_before
+        b = lazy.step(s)
+        assert (a.nav, a.setpoint, dict(a.diagnostics)) == (b.nav, b.setpoint, dict(b.diagnostics))
+    assert moved_after_send > 400  # 25 Hz setpoints for ~18 s after levelling, each one's horizon moved after it
+    assert np.array_equal(settled.nav.state(), lazy.nav.state())  # type: ignore[attr-defined]
+
+
 def test_a_fix_without_velocity_fuses_its_position_only() -> None:
     smp, _ = ins_sim.samples(Scenario(duration_s=30.0, turns=()))
     ekf = InsEkf(BASE)
