@@ -47,6 +47,10 @@ _CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, length, start, end, uncompress
 # or returns from one chunk to the next (the SITL's truth.mcap, 256 KiB chunks: RSS swung by 5-6 MB over a soak).
 # The parameters are fixed for inputs of at most this size, so the context stays about 1 MB whatever the chunk.
 ZSTD_SOURCE_CAP = 128 * 1024
+# The summary's chunk index records are held until the file ends (about 100 bytes a chunk, and the SITL's truth.mcap
+# closes two chunks a second: 1.4 MB over a two-hour soak); they are kept zlib-compressed in blocks of this many
+# bytes (about 4x smaller: the records differ in a few offsets and sizes).
+INDEX_BLOCK = 64 * 1024
 
 
 class _Lane:
@@ -81,7 +85,8 @@ class LeanWriter:
         self._apart: set[int] = set()
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
-        self._chunk_indexes = bytearray()  # the summary's chunk index records, serialised (flat in memory)
+        self._chunk_indexes = bytearray()  # the summary's chunk index records, serialised: the open block
+        self._chunk_index_blocks: list[bytes] = []  # the full blocks, zlib-compressed
         self._chunk_count = 0
         self._metadata_indexes: list[MetadataIndex] = []
         self._counts: defaultdict[int, int] = defaultdict(int)
@@ -187,6 +192,9 @@ class LeanWriter:
                    chunk_length=chunk_length, message_index_offsets=offsets, message_index_length=len(index),
                    compression="zstd", compressed_size=len(data), uncompressed_size=len(raw)).write(b)
         self._chunk_indexes += _bytes(b)
+        if len(self._chunk_indexes) >= INDEX_BLOCK:
+            self._chunk_index_blocks.append(zlib.compress(self._chunk_indexes, 6))
+            self._chunk_indexes = bytearray()
         self._chunk_count += 1
         self._first = min(self._first, lane.start) if self._messages else lane.start
         self._last = max(self._last, lane.end) if self._messages else lane.end
@@ -222,8 +230,10 @@ class LeanWriter:
             chunk_count=self._chunk_count, message_count=self._messages,
             message_end_time=self._last, message_start_time=self._first,
             metadata_count=len(self._metadata_indexes), schema_count=len(self._schemas))])
-        if self._chunk_indexes:
+        if self._chunk_count:
             start = b.count
+            for block in self._chunk_index_blocks:
+                b.write(zlib.decompress(block))
             b.write(bytes(self._chunk_indexes))
             offsets.append(SummaryOffset(group_opcode=Opcode.CHUNK_INDEX, group_start=summary_start + start,
                                          group_length=b.count - start))

@@ -10,6 +10,7 @@ from mcap.reader import make_reader
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
 
+from companion.logs import mcapwrite
 from companion.logs.layout import RAW_IN, RAW_OUT, LogWriter
 from companion.logs.rawblock import decode_block
 from companion.types import ImuSample
@@ -60,3 +61,24 @@ def test_raw_channels_get_chunks_of_their_own_and_log_time_stays_in_order() -> N
         assert topics.count("/samples/imu") == 600
         reads = [e for _, c, m in indexed if c.topic == RAW_IN for e in decode_block(m.data)]
         assert len(reads) == 600 and reads[1] == (1_010_000_000, frame(1))
+
+
+def test_a_long_log_keeps_every_chunk_index_while_holding_them_compressed() -> None:
+    # 2000 chunks: their index records (~100 bytes each) pass the 64 KiB block several times over, so most of them
+    # are held zlib-compressed until the summary is written; the summary still lists every chunk, in file order
+    out = io.BytesIO()
+    lw = LogWriter(out, chunk_bytes=16 * 1024, metadata={"layout": "3"})
+    for k in range(2000):
+        lw.write("/samples/imu", ImuSample(k * 10_000, (0.1 * k, 0.0, -9.8), (0.0, 0.01, 0.0)),
+                 1_000_000_000 + k * 10_000_000)
+        lw.close_chunk()
+    held = lw._writer._chunk_index_blocks
+    assert len(held) >= 2 and sum(map(len, held)) < 0.4 * len(held) * mcapwrite.INDEX_BLOCK
+    lw.finish()
+    reader = make_reader(io.BytesIO(out.getvalue()))
+    summary = reader.get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert len(summary.chunk_indexes) == summary.statistics.chunk_count == 2000
+    starts = [ci.chunk_start_offset for ci in summary.chunk_indexes]
+    assert starts == sorted(starts) and len(set(starts)) == 2000
+    assert [m.log_time for _, _, m in reader.iter_messages()] == [1_000_000_000 + k * 10_000_000 for k in range(2000)]
