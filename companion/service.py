@@ -280,7 +280,6 @@ class CompanionService:
             result = self.core.step(sample)
             if result.setpoint is not None:
                 self._send_setpoint(result.setpoint)
-            self.core.settle()  # the filter's delayed fusions, after the setpoint is out
             if result.mode_request is not None:
                 self._request_mode(result.mode_request)
             if result.mission_seq is not None:
@@ -290,6 +289,7 @@ class CompanionService:
                 self.stats.last_track = result.track
             for event in result.events:
                 self._on_engage_event(event)
+            self.core.settle()  # the filter's delayed fusions, once everything the step sends is out
             self.sink.record(sample, result)
         except Exception as exc:  # the loop never dies of input
             self._fault(exc)

@@ -492,6 +492,7 @@ class InsEkf:
         )
 
     def diagnostics(self) -> Mapping[str, float]:
+        # as of the last settle(): the core reads them between its step and the settle, so they do not settle
         d: dict[str, float] = {f"tr_{k}": v for k, v in self._test_ratios().items()}
         d.update({f"innov_{k}": v for k, v in self._innovations().items()})
         d.update(self._counts)
