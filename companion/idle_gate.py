@@ -30,11 +30,15 @@ class IdleGate:
         self.input_waiting: Callable[[], bool] | None = None  # set when the sink attaches to a link
         self.yields = 0  # times the thread stepped aside for input
 
+    # Only the loop sets and clears the event, so it may look first: an Event's set and clear each take its lock
+    # (and set notifies), and the loop says idle twice a step.
     def idle(self) -> None:
-        self._idle.set()
+        if not self._idle.is_set():
+            self._idle.set()
 
     def busy(self) -> None:
-        self._idle.clear()
+        if self._idle.is_set():
+            self._idle.clear()
 
     def wait(self, backlog: int, max_defer_s: float, batch: int) -> None:
         if self._unchecked > 0:

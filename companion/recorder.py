@@ -1,7 +1,10 @@
 """The flight recorder: a :class:`~companion.sink.StepSink` that writes MCAP files without ever blocking the loop.
 
 The control loop only appends to a bounded queue (``record``, ``on_frame``, ``on_link_state``: a clock read, a
-length check and an append; when the queue is full the record is dropped and counted). A writer thread drains it
+length check and an append; when the queue is full the record is dropped and counted). ``record`` also leaves out at
+once what the writer would write nothing for: a sample that the typed channels' thinning (``[record] sample_max_hz``)
+skips, with a step result that holds nothing (about four in five at PX4 rates, where each queued item costs both
+threads a few microseconds; counted in the summary's ``thinned``). A writer thread drains it
 every ``POLL_S``, turns samples and step results into records of our layout (:mod:`companion.logs.layout`) and
 writes them through the ``mcap`` package's writer.
 
@@ -112,6 +115,7 @@ class Recorder:
         self._gate = IdleGate()  # the loop waits for input: the writer may hold the GIL
         # counters (the caller's thread writes `dropped`, the writer thread the rest)
         self.dropped = 0
+        self.thinned = 0  # samples with an empty result that the thinning skips: never queued (the caller's count)
         self.records = 0
         self.skipped_disarmed = 0
         self.lost_after_failure = 0
@@ -128,7 +132,9 @@ class Recorder:
         self._chunk_started = 0.0
         self._fc_time_us = 0
         self._armed = False
-        self._thin = Thinning(cfg.sample_max_hz, cfg.foxglove_hz)
+        self._thin_samples = Thinning(cfg.sample_max_hz, cfg.foxglove_hz)  # the caller's: which samples are due
+        self._thin_views = Thinning(cfg.sample_max_hz, cfg.foxglove_hz)  # the writer's: the estimate's Foxglove views
+        self._caller_fc_us = 0  # the newest sample's FC time, as the loop handed it over (the caller's)
         self._dropped_reported = 0
         self._drop_report_at = 0.0
         self.dir.mkdir(parents=True, exist_ok=True)
@@ -138,26 +144,33 @@ class Recorder:
 
     # -- the caller's side: never blocks, never raises ----------------------------------------------------------
     def record(self, sample: Sample, result: StepResult) -> None:
+        self._caller_fc_us = sample.time_us
         if len(self._queue) >= self._max_queue:
             self.dropped += 1
             return
-        self._queue.append((_SAMPLE, int(self._clock() * 1e9), sample, result))
+        due = self._thin_samples.sample_due(sample)
+        if (not due and result.nav is None and result.setpoint is None and result.mode_request is None
+                and not result.events and result.track is None and not result.diagnostics
+                and not isinstance(sample, FcStatus)):  # FcStatus: the writer follows arming (armed_only)
+            self.thinned += 1
+            return
+        self._queue.append((_SAMPLE, int(self._clock() * 1e9), sample, result, due))
 
     def on_frame(self, direction: str, frame: bytes) -> None:
-        """A link tap: one MAVLink frame received (``"in"``) or sent (``"out"``), exactly as on the wire."""
+        """A link tap: the MAVLink frames of one read (``"in"``) or one send (``"out"``), exactly as on the wire."""
         if not self.cfg.raw:
             return
         if len(self._queue) >= self._max_queue:
             self.dropped += 1
             return
         self._queue.append((_FRAME, int(self._clock() * 1e9), RAW_IN if direction == "in" else RAW_OUT,
-                            bytes(frame)))
+                            bytes(frame), self._caller_fc_us))
 
     def on_link_state(self, state: str) -> None:
         if len(self._queue) >= self._max_queue:
             self.dropped += 1
             return
-        self._queue.append((_LINK, int(self._clock() * 1e9), state))
+        self._queue.append((_LINK, int(self._clock() * 1e9), state, self._caller_fc_us))
 
     def loop_idle(self) -> None:
         """The loop is about to wait for input: the writer may work."""
@@ -189,7 +202,8 @@ class Recorder:
             "dir": str(self.dir),
             "current": None if self._path is None else self._path.name,
             "files": list(self.files_finished[-20:]),
-            "records": self.records,
+            "records": self.records + self.thinned,
+            "thinned": self.thinned,
             "dropped": self.dropped,
             "skipped_disarmed": self.skipped_disarmed,
             "failed": self.failed,
@@ -227,8 +241,9 @@ class Recorder:
             item = q.popleft()
             kind = item[0]
             if kind == _SAMPLE:
-                self._on_sample(item[1], item[2], item[3])
+                self._on_sample(item[1], item[2], item[3], item[4])
                 continue
+            self._fc_time_us = item[-1]
             lw = self._lw
             if lw is None:
                 if self.failed is not None:
@@ -241,7 +256,7 @@ class Recorder:
                 lw.write(FG_LOG, log_line(self._fc_time_us, fg.LOG_INFO, f"link {item[2]}", "link"), item[1])
             self.records += 1
 
-    def _on_sample(self, log_ns: int, sample: Sample, result: StepResult) -> None:
+    def _on_sample(self, log_ns: int, sample: Sample, result: StepResult, due: bool) -> None:
         self._fc_time_us = sample.time_us
         if isinstance(sample, FcStatus) and sample.armed != self._armed:
             self._armed = sample.armed
@@ -249,7 +264,7 @@ class Recorder:
                 if sample.armed:
                     self._open_file()
                 else:
-                    self._write_sample(log_ns, sample, result)
+                    self._write_sample(log_ns, sample, result, due)
                     self._finish_file("disarmed")
                     return
         if self._lw is None:
@@ -258,15 +273,15 @@ class Recorder:
             else:
                 self.skipped_disarmed += 1
             return
-        self._write_sample(log_ns, sample, result)
+        self._write_sample(log_ns, sample, result, due)
 
-    def _write_sample(self, log_ns: int, sample: Sample, result: StepResult) -> None:
+    def _write_sample(self, log_ns: int, sample: Sample, result: StepResult, due: bool) -> None:
         lw = self._lw
         if lw is None:
             return
-        if self._thin.sample_due(sample):
+        if due:
             lw.write_many(sample_records(sample), log_ns)
-        lw.write_many(result_records(result, self._thin.nav_due(result)), log_ns)
+        lw.write_many(result_records(result, self._thin_views.nav_due(result)), log_ns)
         self.records += 1
 
     def _tick(self) -> None:
@@ -295,8 +310,8 @@ class Recorder:
         new = self.dropped - self._dropped_reported
         self._dropped_reported = self.dropped
         log_ns = int(self._clock() * 1e9)
-        lw.write(RECORDER, RecorderStatus(self._fc_time_us, self.records, self.dropped, self._file_index,
-                                          "queue full"), log_ns)
+        lw.write(RECORDER, RecorderStatus(self._fc_time_us, self.records + self.thinned, self.dropped,
+                                          self._file_index, "queue full"), log_ns)
         lw.write(FG_LOG, log_line(self._fc_time_us, fg.LOG_WARNING, f"recorder dropped {new} records "
                                   f"(queue full; {self.dropped} in all)", "recorder"), log_ns)
         log.warning("recorder: queue full, dropped %d records (%d in all)", new, self.dropped)
@@ -330,8 +345,8 @@ class Recorder:
         if lw is None or f is None or path is None:
             return
         self._report_drops(lw, time.monotonic())
-        lw.write(RECORDER, RecorderStatus(self._fc_time_us, self.records, self.dropped, self._file_index, reason),
-                 int(self._clock() * 1e9))
+        lw.write(RECORDER, RecorderStatus(self._fc_time_us, self.records + self.thinned, self.dropped,
+                                          self._file_index, reason), int(self._clock() * 1e9))
         lw.finish()
         if self.cfg.fsync:
             os.fsync(f.fileno())

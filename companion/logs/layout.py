@@ -200,13 +200,18 @@ class Thinning:
     def __init__(self, sample_max_hz: float, foxglove_hz: float) -> None:
         self._sample_us = 0 if sample_max_hz <= 0 else round(1e6 / sample_max_hz) - 1000
         self._nav_us = round(1e6 / foxglove_hz) - 1000
-        self._last: dict[tuple[type, int], int] = {}
+        self._last: dict[type | tuple[type, int], int] = {}
+        self._instanced: dict[type, bool] = {}  # sample type -> it has an ``instance`` field (read once per type)
         self._nav_last = -(10**15)
 
     def sample_due(self, sample: Sample) -> bool:
         if not self._sample_us:
             return True
-        key = (type(sample), getattr(sample, "instance", 0))
+        cls = type(sample)
+        instanced = self._instanced.get(cls)
+        if instanced is None:  # (getattr with a default on a type without the field raises inside: slow)
+            instanced = self._instanced[cls] = hasattr(sample, "instance")
+        key = (cls, sample.instance) if instanced else cls  # type: ignore[union-attr]
         t, last = sample.time_us, self._last.get(key)
         if last is None or t < last or t - last >= self._sample_us:
             self._last[key] = t

@@ -251,7 +251,7 @@ class Link:
         batch = [queue.popleft() for _ in range(min(self._frames_budget, len(queue)))]
         messages: list[Any] = [msg for msg, _ in batch]
         if self.frame_taps and messages:
-            frames = b"".join(msg.get_msgbuf() for msg in messages)
+            frames = b"".join([msg.get_msgbuf() for msg in messages])  # (a list: join makes one of a generator)
             for tap in self.frame_taps:
                 tap("in", frames)
         for msg, self._msg_addr in batch:
