@@ -20,7 +20,8 @@ fsynced), so a killed process loses at most the open chunk. The file being writt
 its summary and footer and loses the ``.part`` on rotation (``rotate_bytes``, ``rotate_s``), on disarm (with
 ``armed_only``) and on :meth:`close` (the daemon's stop path, SIGTERM/SIGINT included). At start every
 ``*.mcap.part`` left in the folder by a crash is recovered: what is readable is rewritten as a valid ``NAME.mcap``
-and what was lost is logged.
+and what was lost is logged. Two recorders in one folder that pick the same name in the same second both get a
+file: the one that creates it second takes the next name.
 
 Disk care: before each file and at each chunk the oldest finished logs are deleted beyond ``max_files`` and
 ``max_total_bytes`` and to keep ``min_free_bytes`` free; when the floor cannot be kept, or a write fails (a full
@@ -32,6 +33,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import dataclasses
+import errno
 import logging
 import os
 import shutil
@@ -69,6 +71,7 @@ MAX_DEFER_S = 0.1  # the longest the writer waits for the loop to be idle at a t
 DEFER_BATCH = 50  # then it writes this many records before it waits again
 DROP_REPORT_S = 1.0  # at most one drop report (a /recorder record and a /log line) per this long
 PART = ".part"
+OPEN_ATTEMPTS = 100  # names tried when another recorder in the folder takes each one first
 _SAMPLE, _FRAME, _LINK = 0, 1, 2
 
 
@@ -316,14 +319,24 @@ class Recorder:
         self._make_room()
         if self.failed is not None:
             return
-        path = self._new_path()
-        f = self._open(path)
+        path, f = self._create_part()
         self._file, self._path = f, path
         self._lw = LogWriter(f, self.cfg.chunk_bytes, self._metadata, self.cfg.zstd_level)
         self._lw.close_chunk()
         self._opened_at_s = self._clock()
         self._chunk_started = time.monotonic()
         log.info("recording to %s", path.with_suffix(""))
+
+    def _create_part(self) -> tuple[Path, IO[bytes]]:
+        """Create the next free ``.part`` (exclusively). Another recorder in the folder may create the same name
+        first (the same second's stamp): then the next name, a bounded number of times."""
+        for _ in range(OPEN_ATTEMPTS):
+            path = self._new_path()
+            try:
+                return path, self._open(path)
+            except FileExistsError:
+                continue
+        raise FileExistsError(errno.EEXIST, f"no free file name in {self.dir} after {OPEN_ATTEMPTS} tries")
 
     def _finish_file(self, reason: str) -> None:
         lw, f, path = self._lw, self._file, self._path

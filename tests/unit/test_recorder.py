@@ -9,6 +9,7 @@ import json
 import logging
 import math
 import shutil
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -350,6 +351,49 @@ def test_crash_leftovers_are_recovered_at_start(tmp_path: Path, caplog: pytest.L
     data, _, summary = read_all(recovered)
     assert len(data["/samples/imu"]) >= 2000 and summary.statistics.message_count == info["messages"]
     assert any("recovered the crash leftover" in r.getMessage() for r in caplog.records)
+
+
+STAMP_FORMAT = "%Y%m%dT%H%M%SZ"  # the recorder's file-name stamp
+
+
+def test_two_recorders_that_pick_the_same_name_both_record(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # GIVEN two recorders in one folder, started in the same second, whose writers both pick the first free name
+    # and then create it at the same moment (each waits for the other before its first create)
+    real_strftime = time.strftime
+    monkeypatch.setattr(time, "strftime", lambda fmt, *t: "20260101T000000Z" if fmt == STAMP_FORMAT
+                        else real_strftime(fmt, *t))
+    both_named = threading.Barrier(2, timeout=10.0)
+
+    def racing_opener() -> Any:
+        first = [True]
+
+        def opener(path: Path) -> Any:
+            if first[0]:
+                first[0] = False
+                both_named.wait()
+            return open(path, "xb")  # the recorder closes it
+
+        return opener
+
+    cfg = RecordConfig(dir=str(tmp_path), fsync=False, sample_max_hz=0)
+    recs = [Recorder(cfg, opener=racing_opener()) for _ in range(2)]
+    # WHEN both record and stop
+    for rec in recs:
+        for k in range(100):
+            rec.record(*sample_result(k * 1000))
+    for rec in recs:
+        rec.close()
+    # THEN neither failed ("File exists"): the one that lost the name took the next, and each file is whole
+    names = []
+    for rec in recs:
+        s = rec.summary()
+        assert s["failed"] is None and s["records"] == 100
+        (name,) = s["files"]
+        data, _, summary = read_all(tmp_path / name)
+        assert len(data["/samples/imu"]) == 100 and summary is not None
+        names.append(name)
+    assert sorted(names) == ["companion-20260101T000000Z-001.mcap", "companion-20260101T000000Z-002.mcap"]
+    assert not list(tmp_path.glob("*.part"))
 
 
 def test_disk_care_deletes_the_oldest_logs_first(tmp_path: Path) -> None:
