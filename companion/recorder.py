@@ -20,8 +20,10 @@ fsynced), so a killed process loses at most the open chunk. The file being writt
 its summary and footer and loses the ``.part`` on rotation (``rotate_bytes``, ``rotate_s``), on disarm (with
 ``armed_only``) and on :meth:`close` (the daemon's stop path, SIGTERM/SIGINT included). At start every
 ``*.mcap.part`` left in the folder by a crash is recovered: what is readable is rewritten as a valid ``NAME.mcap``
-and what was lost is logged. Two recorders in one folder that pick the same name in the same second both get a
-file: the one that creates it second takes the next name.
+and what was lost is logged. A folder may be shared (two daemons, a study that builds several services in one run
+folder): the file being written is held under an exclusive ``flock`` until it is finished, and recovery leaves a
+locked ``.part`` alone (the kernel drops the lock of a process that dies, SIGKILL included, so a real leftover is
+unlocked); two recorders that pick the same name in the same second both get a file (the loser takes the next).
 
 Disk care: before each file and at each chunk the oldest finished logs are deleted beyond ``max_files`` and
 ``max_total_bytes`` and to keep ``min_free_bytes`` free; when the floor cannot be kept, or a write fails (a full
@@ -34,6 +36,7 @@ import collections
 import contextlib
 import dataclasses
 import errno
+import fcntl
 import logging
 import os
 import shutil
@@ -77,6 +80,47 @@ _SAMPLE, _FRAME, _LINK = 0, 1, 2
 
 def disk_free_bytes(path: Path) -> int:
     return shutil.disk_usage(path).free
+
+
+def try_lock(f: IO[bytes]) -> bool | None:
+    """Take an exclusive advisory lock on an open file, held until it is closed: True if taken, False if another
+    open file holds it, None if this file cannot be locked (an injected opener's object without a descriptor, a
+    file system without flock)."""
+    try:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    except (OSError, ValueError, AttributeError):  # io.UnsupportedOperation is an OSError and a ValueError
+        return None
+    return True
+
+
+def still_at(path: Path, f: IO[bytes]) -> bool:
+    """Whether ``path`` still names the file ``f`` has open (not renamed or unlinked by someone else meanwhile)."""
+    try:
+        named, held = os.stat(path), os.fstat(f.fileno())
+        return (named.st_dev, named.st_ino) == (held.st_dev, held.st_ino)
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def hold_leftover(part: Path) -> IO[bytes] | None:
+    """A ``.part`` opened and locked for recovery, or None when it is not to be recovered now: a live recorder holds
+    its lock (or another one is recovering it)."""
+    try:
+        f = open(part, "rb")  # noqa: SIM115 (the caller closes it, which drops the lock)
+    except FileNotFoundError:  # finished or recovered by its owner meanwhile
+        return None
+    except OSError as exc:
+        log.error("could not recover %s now: %s; kept for the next start", part.name, exc)
+        return None
+    locked = try_lock(f)
+    if locked is False or (locked and not still_at(part, f)):
+        f.close()
+        log.info("left %s alone: another recorder is writing it (or recovering it)", part.name)
+        return None
+    # locked, or the file system cannot lock (None): recovered as before, which is not safe in a shared folder
+    return f
 
 
 @dataclasses.dataclass
@@ -328,14 +372,26 @@ class Recorder:
         log.info("recording to %s", path.with_suffix(""))
 
     def _create_part(self) -> tuple[Path, IO[bytes]]:
-        """Create the next free ``.part`` (exclusively). Another recorder in the folder may create the same name
-        first (the same second's stamp): then the next name, a bounded number of times."""
+        """Create the next free ``.part`` (exclusively) and lock it. Another recorder in the folder may create the
+        same name first (the same second's stamp): then the next name, a bounded number of times."""
         for _ in range(OPEN_ATTEMPTS):
             path = self._new_path()
             try:
-                return path, self._open(path)
+                f = self._open(path)
             except FileExistsError:
                 continue
+            locked = try_lock(f)
+            if locked is None:
+                # no lock (an injected opener's file, say): recording goes on, but a recorder starting in this
+                # folder would take the file for a crash leftover
+                log.debug("recorder: %s cannot be locked; not safe to share the folder", path.name)
+                return path, f
+            # a recorder starting up may have locked the file between our create and our lock and taken it for a
+            # leftover (renamed or unlinked it): then it is not ours any more, and the next name is
+            if locked and still_at(path, f):
+                return path, f
+            with contextlib.suppress(OSError, ValueError):
+                f.close()
         raise FileExistsError(errno.EEXIST, f"no free file name in {self.dir} after {OPEN_ATTEMPTS} tries")
 
     def _finish_file(self, reason: str) -> None:
@@ -348,10 +404,10 @@ class Recorder:
         lw.finish()
         if self.cfg.fsync:
             os.fsync(f.fileno())
+        final = path.with_suffix("")  # drop ".part"
+        os.replace(path, final)  # before the close drops the lock: a finished .part is never seen unlocked
         f.close()
         self._lw = self._file = self._path = None
-        final = path.with_suffix("")  # drop ".part"
-        os.replace(path, final)
         self.files_finished.append(final.name)
         log.info("flight log %s finished (%s)", final.name, reason)
 
@@ -402,24 +458,31 @@ class Recorder:
 
     def _recover_leftovers(self) -> None:
         for part in sorted(self.dir.glob(f"*.mcap{PART}")):
-            final = part.with_suffix("")
-            if final.exists():
-                final = final.with_name(final.stem + "-recovered.mcap")
-            try:
-                rep = recover(part, final)
-            except (LogError, ValueError) as exc:  # not MCAP at all: set aside, never retried
-                log.error("could not recover %s: %s; renamed *.bad", part.name, exc)
-                with contextlib.suppress(OSError):
-                    final.unlink()
-                    part.rename(part.with_name(part.name + ".bad"))
+            held = hold_leftover(part)
+            if held is None:
                 continue
-            except OSError as exc:  # a full disk, say: keep the leftover and try again at the next start
-                log.error("could not recover %s now: %s; kept for the next start", part.name, exc)
-                with contextlib.suppress(OSError):
-                    final.unlink()
-                continue
-            part.unlink()
-            note = (f"{rep.messages} messages recovered; lost the {rep.lost_bytes} bytes after the last complete "
-                    f"chunk ({rep.error or 'no footer'})")
-            self.recovered.append(Recovered(final.name, rep.messages, rep.lost_bytes, note))
-            log.warning("recovered the crash leftover %s -> %s: %s", part.name, final.name, note)
+            with held:  # locked while it is recovered: two recorders starting at once do not both take it
+                self._recover(part)
+
+    def _recover(self, part: Path) -> None:
+        final = part.with_suffix("")
+        if final.exists():
+            final = final.with_name(final.stem + "-recovered.mcap")
+        try:
+            rep = recover(part, final)
+        except (LogError, ValueError) as exc:  # not MCAP at all: set aside, never retried
+            log.error("could not recover %s: %s; renamed *.bad", part.name, exc)
+            with contextlib.suppress(OSError):
+                final.unlink()
+                part.rename(part.with_name(part.name + ".bad"))
+            return
+        except OSError as exc:  # a full disk, say: keep the leftover and try again at the next start
+            log.error("could not recover %s now: %s; kept for the next start", part.name, exc)
+            with contextlib.suppress(OSError):
+                final.unlink()
+            return
+        part.unlink()
+        note = (f"{rep.messages} messages recovered; lost the {rep.lost_bytes} bytes after the last complete "
+                f"chunk ({rep.error or 'no footer'})")
+        self.recovered.append(Recovered(final.name, rep.messages, rep.lost_bytes, note))
+        log.warning("recovered the crash leftover %s -> %s: %s", part.name, final.name, note)

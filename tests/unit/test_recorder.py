@@ -396,6 +396,64 @@ def test_two_recorders_that_pick_the_same_name_both_record(tmp_path: Path, monke
     assert not list(tmp_path.glob("*.part"))
 
 
+def test_a_second_recorder_leaves_a_live_file_alone_and_recovers_a_dead_one(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.INFO)
+    cfg = RecordConfig(dir=str(tmp_path / "shared"), chunk_s=0.1, fsync=False, sample_max_hz=0)
+    # GIVEN a recorder writing in the folder, a chunk of its file on disk
+    live = Recorder(cfg)
+    for k in range(300):
+        live.record(*sample_result(k * 1000))
+    time.sleep(0.5)  # its writer has opened the file and closed a chunk
+    (live_part,) = (tmp_path / "shared").glob("*.mcap.part")
+    # and a dead writer's leftover beside it: a copy of a file being written (no footer, nobody holds its lock)
+    dead = Recorder(dataclasses.replace(cfg, dir=str(tmp_path / "dead")))
+    for k in range(500):
+        dead.record(*sample_result(k * 1000))
+    time.sleep(0.5)
+    (dead_part,) = (tmp_path / "dead").glob("*.mcap.part")
+    shutil.copy(dead_part, tmp_path / "shared" / "companion-20260101T000000Z-001.mcap.part")
+    dead.close()
+    # WHEN a second recorder starts in the folder
+    second = Recorder(dataclasses.replace(cfg, chunk_s=0.75))
+    # THEN it recovers the dead writer's leftover, as at any start, and leaves the live file alone (and says so)
+    (info,) = second.summary()["recovered"]
+    assert info["name"] == "companion-20260101T000000Z-001.mcap" and info["messages"] >= 500
+    assert live_part.exists()
+    assert any(f"left {live_part.name} alone" in r.getMessage() for r in caplog.records)
+    # and the live recorder finishes its own file with every record in it
+    for k in range(300, 600):
+        live.record(*sample_result(k * 1000))
+    live.close()
+    second.close()
+    s = live.summary()
+    assert s["failed"] is None and s["records"] == 600 and s["files"] == [live_part.name.removesuffix(".part")]
+    data, _, summary = read_all(live_part.with_suffix(""))
+    assert len(data["/samples/imu"]) == 600 and summary is not None
+    assert second.summary()["failed"] is None and not list((tmp_path / "shared").glob("*.part"))
+
+
+class NoDescriptor(io.BufferedWriter):
+    """A file an injected opener returns that has no descriptor to lock (a wrapper, say)."""
+
+    def fileno(self) -> int:
+        raise io.UnsupportedOperation("fileno")
+
+
+def test_a_file_that_cannot_be_locked_is_still_recorded(tmp_path: Path) -> None:
+    # an opener whose files cannot be locked: recording goes on (the folder is just not safe to share)
+    rec = Recorder(RecordConfig(dir=str(tmp_path), fsync=False, sample_max_hz=0),
+                   opener=lambda path: NoDescriptor(io.FileIO(path, "x")))
+    for k in range(100):
+        rec.record(*sample_result(k * 1000))
+    rec.close()
+    s = rec.summary()
+    assert s["failed"] is None
+    (name,) = s["files"]
+    data, _, _ = read_all(tmp_path / name)
+    assert len(data["/samples/imu"]) == 100
+
+
 def test_disk_care_deletes_the_oldest_logs_first(tmp_path: Path) -> None:
     for k in range(5):
         (tmp_path / f"companion-2026010{k}T000000Z-001.mcap").write_bytes(b"x" * 1000)
