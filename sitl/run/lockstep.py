@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
-from companion.config import ControlConfig
+from companion.config import CompanionConfig, ControlConfig
 from companion.geo import wrap_pi
 from companion.logs.layout import DIAGNOSTICS, RAW_IN, RAW_OUT
 from companion.mavlink.dialect import stamp_header
@@ -78,11 +78,16 @@ def _clock_ms(msg: Any) -> int | None:
 class Runner:
     def __init__(self, sc: Scenario, out_dir: Path, *, realtime: bool = False, companion: str | None = None,
                  in_process: bool = False, progress: TextIO | None = None, gcs_port: int | None = None,
-                 truth_mcap: bool = True, direct: bool = False) -> None:
+                 truth_mcap: bool = True, direct: bool = False,
+                 companion_config: CompanionConfig | None = None) -> None:
+        """``companion_config``: in process, the daemon's configuration, for a caller that flies its own (default:
+        the scenario's, recording into ``out_dir``); the run's one service is built with it."""
         in_process = in_process or direct
         if in_process and (companion or realtime):
             raise SitlError("--in-process runs the companion in this process, in lockstep: "
                             "it takes neither --companion nor --realtime")
+        if companion_config is not None and not in_process:
+            raise SitlError("a companion configuration is for the daemon in process (in_process or direct)")
         self.sc = sc
         self.out = out_dir
         self.truth_mcap = truth_mcap  # False: no truth.mcap (and no nav.* from the logs), truth.csv only
@@ -97,11 +102,11 @@ class Runner:
         if direct and self.sim.faults.acts_on_bytes:
             raise SitlError("--direct hands MAVLink messages over without bytes: a packet fault needs them "
                             "(use --in-process)")
-        self._direct: DirectDaemonPort | None = (DirectDaemonPort(sc, out_dir, lambda: self.sim.time_s) if direct
-                                                 else None)
+        self._direct: DirectDaemonPort | None = (DirectDaemonPort(sc, out_dir, lambda: self.sim.time_s,
+                                                                  companion_config) if direct else None)
         self.port: DaemonPort = (self._direct if self._direct is not None
-                                 else InProcessDaemonPort(sc, out_dir, lambda: self.sim.time_s) if in_process
-                                 else UdpDaemonPort(sc, out_dir, companion))
+                                 else InProcessDaemonPort(sc, out_dir, lambda: self.sim.time_s, companion_config)
+                                 if in_process else UdpDaemonPort(sc, out_dir, companion))
         # a ground station's port: it is sent the streams and answered; the flight is then paced to the wall clock
         self.gcs = GcsPort(gcs_port, system_id=sc.autopilot.system_id) if gcs_port is not None else None
         # monotonic s, by clock sample time (ms): the loop's messages built (the round trip's start)

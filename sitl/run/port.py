@@ -36,12 +36,15 @@ import time
 import traceback
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, BinaryIO, Protocol
+from typing import TYPE_CHECKING, Any, BinaryIO, Protocol
 
 import tomli_w
 
 from companion.errors import CompanionError
 from sitl.scenario import Scenario
+
+if TYPE_CHECKING:
+    from companion.config import CompanionConfig
 
 PX4_GPS_STREAM_HZ = 8.0  # sitl/fc/px4.py: GPS_RAW_INT's default rate
 PX4_IMU_STREAM_HZ = 50.0  # sitl/fc/px4.py: HIGHRES_IMU's default rate
@@ -313,15 +316,20 @@ class InProcessDaemonPort:
     step returned (the setpoint latency in process is the service's step, in this process; not when the simulator
     gets round to collecting it, e.g. after pacing a ground station to the wall clock)."""
 
-    def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float]) -> None:
+    def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float],
+                 config: CompanionConfig | None = None) -> None:
+        """``config``: the daemon's configuration, when a caller flies its own (default: the scenario's,
+        :func:`daemon_config`, recording into ``out_dir``)."""
         from companion.config import parse_config
         from companion.mavlink.transport import MemoryTransport
         from companion.service import CompanionService
 
         self.out = out_dir
-        data = daemon_config(sc, "udpin:127.0.0.1:0")
-        data["record"] = record_section(out_dir)
-        self.config = parse_config(data, "<sitl --in-process>")
+        if config is None:
+            data = daemon_config(sc, "udpin:127.0.0.1:0")
+            data["record"] = record_section(out_dir)
+            config = parse_config(data, "<sitl --in-process>")
+        self.config = config
         self.transport = MemoryTransport()
         self.service = CompanionService(self.config, transport=self.transport, clock=clock)
         # what the service wrote, each chunk with the time its step returned (CLOCK_REALTIME ns)
@@ -384,8 +392,9 @@ class DirectDaemonPort(InProcessDaemonPort):
 
     direct = True
 
-    def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float]) -> None:
-        super().__init__(sc, out_dir, clock)
+    def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float],
+                 config: CompanionConfig | None = None) -> None:
+        super().__init__(sc, out_dir, clock, config)
         self.description = "companion in process, direct (no MAVLink bytes)"
         self._out: list[Any] = []
         self._out_ns: int | None = None  # when the step that wrote them returned
