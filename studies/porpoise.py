@@ -13,16 +13,16 @@ from __future__ import annotations
 import bisect
 import math
 import statistics
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
+from companion.config import CompanionConfig, parse_config
 from companion.geo import LocalFrame, quat_to_euler
 from companion.mavlink.tlog import read_tlog
 from sitl.run.lockstep import Runner
-from sitl.run.port import InProcessDaemonPort, daemon_config
+from sitl.run.port import daemon_config
 from sitl.scenario import Scenario, parse_scenario
 from studies.estimator_error import ErrorLog
 
@@ -193,28 +193,21 @@ def skeleton_scenario(model: str = "arduplane-sitl-plane", duration_s: float = 1
     return parse_scenario(data, Path("<skeleton-porpoise>"), frozenset())
 
 
-class _SkeletonPort(InProcessDaemonPort):
-    """The in-process daemon with the recording's [hold] (thrust trim 0.5 is not a scenario key), or with the
-    mission law's sections (it downloads the east mission the scenario loaded into the flight controller)."""
-
-    def __init__(self, sc: Scenario, out_dir: Path, clock: Callable[[], float], hold: dict[str, float],
-                 guidance: dict[str, Any] | None = None) -> None:
-        from companion.config import parse_config
-        from companion.service import CompanionService
-
-        super().__init__(sc, out_dir, clock)
-        cfg = daemon_config(sc, "udpin:127.0.0.1:0")
-        cfg["hold"] = dict(hold)
-        cfg.update(guidance or {})
-        self.config = parse_config(cfg, "<skeleton-porpoise>")
-        self.service = CompanionService(self.config, transport=self.transport, clock=clock)
+def skeleton_config(sc: Scenario, hold: dict[str, float], guidance: dict[str, Any] | None = None) -> CompanionConfig:
+    """The daemon's configuration for the scenario with the recording's [hold] (thrust trim 0.5 is not a scenario
+    key), or with the mission law's sections (it downloads the east mission the scenario loaded into the flight
+    controller). No [record]: the study measures the flight, it keeps no flight log."""
+    cfg = daemon_config(sc, "udpin:127.0.0.1:0")
+    cfg["hold"] = dict(hold)
+    cfg.update(guidance or {})
+    return parse_config(cfg, "<skeleton-porpoise>")
 
 
 class _Recorder(Runner):
     def __init__(self, sc: Scenario, out_dir: Path, hold: dict[str, float],
                  guidance: dict[str, Any] | None = None) -> None:
-        super().__init__(sc, out_dir, in_process=True)
-        self.port = _SkeletonPort(sc, out_dir, lambda: self.sim.time_s, hold, guidance)
+        # the runner's one in-process service flies this configuration (no second, throwaway service beside it)
+        super().__init__(sc, out_dir, in_process=True, companion_config=skeleton_config(sc, hold, guidance))
         self.flight = Flight()
         self.errors = ErrorLog()
         self._t_engage: float | None = None

@@ -11,9 +11,11 @@ the simulator that was too kind: it holds where ArduPlane porpoised.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 
+import companion.service
 from studies.porpoise import (
     SKELETON_HOLD,
     TECS_SETTLE_S,
@@ -79,6 +81,24 @@ def test_sitl_replay_of_the_skeleton_hold(tmp_path: Path, recorded: Flight, reco
     else:
         assert why != []
         assert sim.alt_err_rms_m < 10.0 and sim.climb_swing_mps < 2.0  # it holds
+
+
+def test_the_study_flies_one_service_and_leaves_no_stray_flight_logs(tmp_path: Path,
+                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    # the daemon the study flies is the runner's one in-process service, with the skeleton's [hold] (it used to be a
+    # third one: two more were built in the run folder and thrown away, their recorders racing for its file names)
+    built: list[Any] = []
+
+    class Counted(companion.service.CompanionService):
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            built.append(self)
+
+    monkeypatch.setattr(companion.service, "CompanionService", Counted)
+    flight, result = simulated_flight(tmp_path, duration_s=15.0)
+    assert len(built) == 1 and built[0].config.hold.thrust_trim == SKELETON_HOLD["thrust_trim"]
+    assert result["link"]["set_attitude_targets"] > 0 and flight.pitch_demand_deg  # and it flew
+    assert not list(tmp_path.glob("companion-*.mcap*"))  # the study keeps no flight log
 
 
 TECS_CASES = [
