@@ -372,7 +372,7 @@ class Recorder:
         log.info("recording to %s", path.with_suffix(""))
 
     def _create_part(self) -> tuple[Path, IO[bytes]]:
-        """Create the next free ``.part`` (exclusively) and lock it. Another recorder in the folder may create the
+        """Create the next free ``.part`` (exclusively) and lock it. Another recorder in the folder may take the
         same name first (the same second's stamp): then the next name, a bounded number of times."""
         for _ in range(OPEN_ATTEMPTS):
             path = self._new_path()
@@ -385,11 +385,17 @@ class Recorder:
                 # no lock (an injected opener's file, say): recording goes on, but a recorder starting in this
                 # folder would take the file for a crash leftover
                 log.debug("recorder: %s cannot be locked; not safe to share the folder", path.name)
-                return path, f
             # a recorder starting up may have locked the file between our create and our lock and taken it for a
-            # leftover (renamed or unlinked it): then it is not ours any more, and the next name is
-            if locked and still_at(path, f):
+            # leftover (renamed or unlinked it): then it is not ours any more
+            ours = locked is None or (locked and still_at(path, f))
+            # the name was free when picked, but another recorder may have created, finished and renamed the same
+            # NAME.mcap since (the .part is free again): ours would replace that log when finished. NAME.mcap only
+            # ever comes from renaming NAME.mcap.part, which is ours now, so this check cannot go stale.
+            if ours and not path.with_suffix("").exists():
                 return path, f
+            if ours:
+                with contextlib.suppress(OSError):
+                    path.unlink()
             with contextlib.suppress(OSError, ValueError):
                 f.close()
         raise FileExistsError(errno.EEXIST, f"no free file name in {self.dir} after {OPEN_ATTEMPTS} tries")

@@ -396,6 +396,39 @@ def test_two_recorders_that_pick_the_same_name_both_record(tmp_path: Path, monke
     assert not list(tmp_path.glob("*.part"))
 
 
+def test_a_name_whose_log_was_finished_meanwhile_is_not_reused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # GIVEN a recorder that picks the first free name, then waits before it creates the file; meanwhile another
+    # recorder in the folder (the same second) picks the same name, records and finishes NAME.mcap
+    real_strftime = time.strftime
+    monkeypatch.setattr(time, "strftime", lambda fmt, *t: "20260101T000000Z" if fmt == STAMP_FORMAT
+                        else real_strftime(fmt, *t))
+    other_finished = threading.Event()
+
+    def late_opener(path: Path) -> Any:
+        assert other_finished.wait(10.0)
+        return open(path, "xb")  # the recorder closes it
+
+    cfg = RecordConfig(dir=str(tmp_path), fsync=False, sample_max_hz=0)
+    late = Recorder(cfg, opener=late_opener)
+    time.sleep(0.1)  # its writer has picked the name and waits
+    early = Recorder(cfg)
+    for k in range(100):
+        early.record(*sample_result(k * 1000))
+    early.close()
+    other_finished.set()
+    # WHEN the late one creates its file (the .part is free again) and records
+    for k in range(50):
+        late.record(*sample_result(k * 1000))
+    late.close()
+    # THEN it took the next name: the finished log is not replaced by the late one's
+    assert early.summary()["files"] == ["companion-20260101T000000Z-001.mcap"]
+    assert late.summary()["files"] == ["companion-20260101T000000Z-002.mcap"]
+    for name, n in (("companion-20260101T000000Z-001.mcap", 100), ("companion-20260101T000000Z-002.mcap", 50)):
+        data, _, _ = read_all(tmp_path / name)
+        assert len(data["/samples/imu"]) == n
+    assert not list(tmp_path.glob("*.part"))
+
+
 def test_a_second_recorder_leaves_a_live_file_alone_and_recovers_a_dead_one(
         tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     caplog.set_level(logging.INFO)
