@@ -9,6 +9,7 @@ import json
 import logging
 import math
 import shutil
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -350,6 +351,140 @@ def test_crash_leftovers_are_recovered_at_start(tmp_path: Path, caplog: pytest.L
     data, _, summary = read_all(recovered)
     assert len(data["/samples/imu"]) >= 2000 and summary.statistics.message_count == info["messages"]
     assert any("recovered the crash leftover" in r.getMessage() for r in caplog.records)
+
+
+STAMP_FORMAT = "%Y%m%dT%H%M%SZ"  # the recorder's file-name stamp
+
+
+def test_two_recorders_that_pick_the_same_name_both_record(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # GIVEN two recorders in one folder, started in the same second, whose writers both pick the first free name
+    # and then create it at the same moment (each waits for the other before its first create)
+    real_strftime = time.strftime
+    monkeypatch.setattr(time, "strftime", lambda fmt, *t: "20260101T000000Z" if fmt == STAMP_FORMAT
+                        else real_strftime(fmt, *t))
+    both_named = threading.Barrier(2, timeout=10.0)
+
+    def racing_opener() -> Any:
+        first = [True]
+
+        def opener(path: Path) -> Any:
+            if first[0]:
+                first[0] = False
+                both_named.wait()
+            return open(path, "xb")  # the recorder closes it
+
+        return opener
+
+    cfg = RecordConfig(dir=str(tmp_path), fsync=False, sample_max_hz=0)
+    recs = [Recorder(cfg, opener=racing_opener()) for _ in range(2)]
+    # WHEN both record and stop
+    for rec in recs:
+        for k in range(100):
+            rec.record(*sample_result(k * 1000))
+    for rec in recs:
+        rec.close()
+    # THEN neither failed ("File exists"): the one that lost the name took the next, and each file is whole
+    names = []
+    for rec in recs:
+        s = rec.summary()
+        assert s["failed"] is None and s["records"] == 100
+        (name,) = s["files"]
+        data, _, summary = read_all(tmp_path / name)
+        assert len(data["/samples/imu"]) == 100 and summary is not None
+        names.append(name)
+    assert sorted(names) == ["companion-20260101T000000Z-001.mcap", "companion-20260101T000000Z-002.mcap"]
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_a_name_whose_log_was_finished_meanwhile_is_not_reused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # GIVEN a recorder that picks the first free name, then waits before it creates the file; meanwhile another
+    # recorder in the folder (the same second) picks the same name, records and finishes NAME.mcap
+    real_strftime = time.strftime
+    monkeypatch.setattr(time, "strftime", lambda fmt, *t: "20260101T000000Z" if fmt == STAMP_FORMAT
+                        else real_strftime(fmt, *t))
+    other_finished = threading.Event()
+
+    def late_opener(path: Path) -> Any:
+        assert other_finished.wait(10.0)
+        return open(path, "xb")  # the recorder closes it
+
+    cfg = RecordConfig(dir=str(tmp_path), fsync=False, sample_max_hz=0)
+    late = Recorder(cfg, opener=late_opener)
+    time.sleep(0.1)  # its writer has picked the name and waits
+    early = Recorder(cfg)
+    for k in range(100):
+        early.record(*sample_result(k * 1000))
+    early.close()
+    other_finished.set()
+    # WHEN the late one creates its file (the .part is free again) and records
+    for k in range(50):
+        late.record(*sample_result(k * 1000))
+    late.close()
+    # THEN it took the next name: the finished log is not replaced by the late one's
+    assert early.summary()["files"] == ["companion-20260101T000000Z-001.mcap"]
+    assert late.summary()["files"] == ["companion-20260101T000000Z-002.mcap"]
+    for name, n in (("companion-20260101T000000Z-001.mcap", 100), ("companion-20260101T000000Z-002.mcap", 50)):
+        data, _, _ = read_all(tmp_path / name)
+        assert len(data["/samples/imu"]) == n
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_a_second_recorder_leaves_a_live_file_alone_and_recovers_a_dead_one(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.INFO)
+    cfg = RecordConfig(dir=str(tmp_path / "shared"), chunk_s=0.1, fsync=False, sample_max_hz=0)
+    # GIVEN a recorder writing in the folder, a chunk of its file on disk
+    live = Recorder(cfg)
+    for k in range(300):
+        live.record(*sample_result(k * 1000))
+    time.sleep(0.5)  # its writer has opened the file and closed a chunk
+    (live_part,) = (tmp_path / "shared").glob("*.mcap.part")
+    # and a dead writer's leftover beside it: a copy of a file being written (no footer, nobody holds its lock)
+    dead = Recorder(dataclasses.replace(cfg, dir=str(tmp_path / "dead")))
+    for k in range(500):
+        dead.record(*sample_result(k * 1000))
+    time.sleep(0.5)
+    (dead_part,) = (tmp_path / "dead").glob("*.mcap.part")
+    shutil.copy(dead_part, tmp_path / "shared" / "companion-20260101T000000Z-001.mcap.part")
+    dead.close()
+    # WHEN a second recorder starts in the folder
+    second = Recorder(dataclasses.replace(cfg, chunk_s=0.75))
+    # THEN it recovers the dead writer's leftover, as at any start, and leaves the live file alone (and says so)
+    (info,) = second.summary()["recovered"]
+    assert info["name"] == "companion-20260101T000000Z-001.mcap" and info["messages"] >= 500
+    assert live_part.exists()
+    assert any(f"left {live_part.name} alone" in r.getMessage() for r in caplog.records)
+    # and the live recorder finishes its own file with every record in it
+    for k in range(300, 600):
+        live.record(*sample_result(k * 1000))
+    live.close()
+    second.close()
+    s = live.summary()
+    assert s["failed"] is None and s["records"] == 600 and s["files"] == [live_part.name.removesuffix(".part")]
+    data, _, summary = read_all(live_part.with_suffix(""))
+    assert len(data["/samples/imu"]) == 600 and summary is not None
+    assert second.summary()["failed"] is None and not list((tmp_path / "shared").glob("*.part"))
+
+
+class NoDescriptor(io.BufferedWriter):
+    """A file an injected opener returns that has no descriptor to lock (a wrapper, say)."""
+
+    def fileno(self) -> int:
+        raise io.UnsupportedOperation("fileno")
+
+
+def test_a_file_that_cannot_be_locked_is_still_recorded(tmp_path: Path) -> None:
+    # an opener whose files cannot be locked: recording goes on (the folder is just not safe to share)
+    rec = Recorder(RecordConfig(dir=str(tmp_path), fsync=False, sample_max_hz=0),
+                   opener=lambda path: NoDescriptor(io.FileIO(path, "x")))
+    for k in range(100):
+        rec.record(*sample_result(k * 1000))
+    rec.close()
+    s = rec.summary()
+    assert s["failed"] is None
+    (name,) = s["files"]
+    data, _, _ = read_all(tmp_path / name)
+    assert len(data["/samples/imu"]) == 100
 
 
 def test_disk_care_deletes_the_oldest_logs_first(tmp_path: Path) -> None:
