@@ -457,8 +457,11 @@ class Recorder:
     def _make_room(self) -> None:
         """Delete the oldest finished logs beyond the count and size limits and to keep the free-space floor."""
         cfg = self.cfg
-        logs = self._logs()
-        sizes = {p: p.stat().st_size for p in logs}
+        sizes: dict[Path, int] = {}
+        for p in self._logs():
+            with contextlib.suppress(FileNotFoundError):  # deleted meanwhile (another recorder in the folder)
+                sizes[p] = p.stat().st_size
+        logs = list(sizes)
         total = sum(sizes.values())
         free = self._disk_free(self.dir)
         while logs and ((cfg.max_files and len(logs) + 1 > cfg.max_files)
