@@ -66,6 +66,7 @@ from companion.logs.layout import (
     metadata_for,
     result_records,
     sample_records,
+    writes_nothing,
 )
 from companion.logs.mcapio import LogError, recover
 from companion.types import FcStatus, Sample, StepResult
@@ -196,9 +197,7 @@ class Recorder:
             self.dropped += 1
             return
         due = self._thin_samples.sample_due(sample)
-        if (not due and result.nav is None and result.setpoint is None and result.mode_request is None
-                and not result.events and result.track is None and not result.diagnostics
-                and not isinstance(sample, FcStatus)):  # FcStatus: the writer follows arming (armed_only)
+        if not due and writes_nothing(result) and not isinstance(sample, FcStatus):  # FcStatus: arming (armed_only)
             self.thinned += 1
             return
         self._queue.append((_SAMPLE, int(self._clock() * 1e9), sample, result, due))

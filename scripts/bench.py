@@ -187,6 +187,8 @@ def recorder_rows(quick: bool) -> list[Row]:
             Row("recorder", f"{label}: file size per flight hour", p["mb_per_flight_hour"], "MB/h",
                 goal="<= 60 MB/h" if prof == "px4" else "",
                 met=_le(p["mb_per_flight_hour"], 60.0) if prof == "px4" else None),
+            Row("recorder", f"{label}: file size per flight hour, views at 5 Hz ([record] sample_max_hz and "
+                "foxglove_hz)", p["mb_per_flight_hour_views_5hz"], "MB/h"),
             Row("recorder", f"{label}: replay speed", p["replay_x_realtime"], "x real time",
                 goal=">= 100x" if prof == "px4" else "", met=_ge(p["replay_x_realtime"], 100.0) if prof == "px4"
                 else None, higher_is_better=True),

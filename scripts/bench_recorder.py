@@ -317,6 +317,9 @@ def main() -> None:
                 "recording_adds_pct": 100.0 * (rec - base) / base,
                 "recorder_cpu_us_per_record": (rec - base) / last["records"] * 1e6,
                 "mb_per_flight_hour": size_per_hour(cfg, batches, args.seconds, tmp),
+                # the same flight with the typed views thinned further (every frame stays in /mavlink/in)
+                "mb_per_flight_hour_views_5hz": size_per_hour(dataclasses.replace(cfg, record=dataclasses.replace(
+                    cfg.record, sample_max_hz=5.0, foxglove_hz=5.0)), batches, args.seconds, tmp),
                 "replay_x_realtime": statistics.median(rep),
                 "replay_x_per_cpu_second": statistics.median(rep_cpu),  # the same, per CPU second (a loaded machine)
             }

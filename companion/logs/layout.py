@@ -69,8 +69,11 @@ SAMPLE_TOPICS: dict[type, str] = {
     MissionCurrent: "/mission/current",
 }
 # The views are written with float32's 9 significant digits (latitudes and longitudes in full): the decoded samples
-# (their MAVLink sources are float32 or narrower integers, and every frame is in /mavlink/in anyway) and the Foxglove
-# messages. The core's outputs (/nav/estimate, setpoints, diagnostics, the tracker) and the truth keep every digit.
+# (their MAVLink sources are float32 or narrower integers, and every frame is in /mavlink/in anyway), the Foxglove
+# messages, and the estimator's and guidance's internals (/diagnostics, below: some 30 values at the setpoint rate
+# with the mission guidance, the largest channel of a flight at 15 MB/h in full, 32% less so). The core's outputs proper
+# (/nav/estimate, setpoints, the tracker) and the truth keep every digit: they are what a replay is compared with,
+# bit for bit.
 float32_digits((ImuSample, GpsFix, AirData, BaroSample, FcStatus, FcHealth, FcAttitude, FcPosition, fg.LocationFix,
                 fg.FrameTransform, fg.PoseInFrame, fg.Pose, fg.Vector3, fg.Quaternion),
                full=("lat_deg", "lon_deg", "latitude", "longitude"))
@@ -91,6 +94,8 @@ class Diagnostics:
     time_us: int
     values: dict[str, float]
 
+
+float32_digits((Diagnostics,))
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class LinkStatus:
@@ -167,6 +172,17 @@ def nav_records(nav: NavState, foxglove: bool = True) -> list[tuple[str, Any]]:
         (FG_TF, fg.FrameTransform(t, "map", "base_link", pose.position, pose.orientation)),
         (FG_POSE, fg.PoseInFrame(t, "map", pose)),
     ]
+
+
+# The StepResult fields result_records writes: a step with none of them set writes nothing (most steps: every
+# sample between two setpoint ticks). tests/unit/test_log_tools.py checks the list against StepResult's fields.
+RECORDED_RESULT_FIELDS = ("nav", "setpoint", "mode_request", "events", "track", "diagnostics")
+
+
+def writes_nothing(step: StepResult) -> bool:
+    """No record from this step (result_records would return none), found without building the list."""
+    return (step.nav is None and step.setpoint is None and step.mode_request is None and not step.events
+            and step.track is None and not step.diagnostics)
 
 
 def result_records(result: StepResult, foxglove_nav: bool = True) -> list[tuple[str, Any]]:

@@ -30,6 +30,7 @@ from companion.logs.layout import (
     raw_entries,
     result_records,
     sample_records,
+    writes_nothing,
 )
 from companion.logs.mcapio import LogError, ScanReport, read_metadata, scan
 from companion.logs.schema import from_jsonable, to_jsonable
@@ -90,17 +91,6 @@ class ReplayResult:
     source: ScanReport | None = None
 
 
-# The StepResult fields result_records writes: a step with none of them set writes nothing (most steps: every
-# sample between two setpoint ticks). tests/unit/test_log_tools.py checks the list against StepResult's fields.
-RECORDED_RESULT_FIELDS = ("nav", "setpoint", "mode_request", "events", "track", "diagnostics")
-
-
-def _nothing_out(step: StepResult) -> bool:
-    """No record from this step (result_records would return none), found without building the list."""
-    return (step.nav is None and step.setpoint is None and step.mode_request is None and not step.events
-            and step.track is None and not step.diagnostics)
-
-
 class _ReplaySink:
     """The replayed daemon's sink: every (sample, step result) pair into the new log, thinned as the recorder does."""
 
@@ -112,7 +102,7 @@ class _ReplaySink:
         self.result.samples += 1
         if self.thin.sample_due(sample):
             self.lw.write_many(sample_records(sample), self.log_ns)
-        if _nothing_out(step):
+        if writes_nothing(step):
             return
         records = result_records(step, self.thin.nav_due(step))
         outputs = self.result.outputs

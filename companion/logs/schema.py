@@ -9,7 +9,7 @@ for bit; a non-finite float (JSON has none) is written as null. The classes give
 recorder's views: decoded samples, Foxglove messages) have their floats written with 9 significant digits instead,
 float32's precision: a float32 value (what MAVLink carries) is given back exactly when read as float32, and about
 half of a double's 17 digits are noise bits no view needs. Fields named in ``full`` keep ``repr`` (latitudes and
-longitudes: 1e-7 degree at 180 needs 10 digits).
+longitudes: 1e-7 degree at 180 needs 10 digits); a ``Mapping[str, float]`` field's values get 9 digits too.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import dataclasses
 import enum
 import json
 import math
+import re
 import types
 import typing
 from collections.abc import Callable, Iterable, Mapping
@@ -192,6 +193,7 @@ def from_jsonable(tp: Any, value: Any) -> Any:
 
 # -- fast JSON: one generated function per dataclass ---------------------------------------------------------------
 _FAST: dict[type, Callable[[Any], str]] = {}
+_NON_FINITE = re.compile(r"[:,\[]-?(?:nan|inf)")  # a float written as nan or inf: a number follows : , or [
 _float_repr = float.__repr__  # what the json module writes for a float (and its subclasses, numpy's included)
 _string = json.encoder.encode_basestring_ascii
 _DIGITS9: dict[type, frozenset[str]] = {}  # class -> the float fields that keep repr precision
@@ -205,6 +207,12 @@ def float32_digits(classes: Iterable[type], full: Iterable[str] = ()) -> None:
         if cls in _FAST:
             raise RuntimeError(f"{cls.__name__} was serialised before float32_digits")
         _DIGITS9[cls] = keep
+
+
+def _floats9(values: Mapping[str, float]) -> str:
+    """A string-to-float mapping as a JSON object, its floats with 9 significant digits (an int or bool value raises
+    ValueError: :func:`fast_dumps` falls back to the full path)."""
+    return "{" + ",".join([f"{_string(k)}:{v:.9}" for k, v in values.items()]) + "}"
 
 
 def _opt(fn: Callable[[Any], str]) -> Callable[[Any], str]:
@@ -238,6 +246,8 @@ def _field_code(tp: Any, expr: str, env: dict[str, Any], short: bool = False, fi
         env[key] = fast_dumper(tp)
         return f"{key}({expr})"
     origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if short and origin in (dict, Mapping) and args == (str, float):
+        return f"_m9({expr})"
     if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
         items = ",".join("{" + _field_code(a, f"{expr}[{i}]", env, short) + "}" for i, a in enumerate(args))
         return f'f"[{items}]"'
@@ -251,8 +261,8 @@ def fast_dumper(cls: type) -> Callable[[Any], str]:
     if fn is not None:
         return fn
     hints = _hints(cls)
-    env: dict[str, Any] = {"_fr": _float_repr, "_s": _string, "_j": lambda v: _ENCODE(dict(v) if isinstance(
-        v, Mapping) else v)}
+    env: dict[str, Any] = {"_fr": _float_repr, "_s": _string, "_m9": _floats9, "_j": lambda v: _ENCODE(
+        dict(v) if isinstance(v, Mapping) else v)}
     full = _DIGITS9.get(cls)
     parts = []
     for i, f in enumerate(dataclasses.fields(cls)):
@@ -271,6 +281,6 @@ def fast_dumps(value: Any) -> bytes:
         text = fast_dumper(type(value))(value)
     except (TypeError, AttributeError, ValueError):
         return dumps(to_jsonable(value))
-    if "nan" in text or "inf" in text:
+    if ("nan" in text or "inf" in text) and _NON_FINITE.search(text):  # (keys and strings may hold the letters)
         return dumps(to_jsonable(value))
     return text.encode()

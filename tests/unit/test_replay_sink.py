@@ -9,8 +9,7 @@ from typing import Any
 
 import pytest
 
-from companion.logs.layout import result_records
-from companion.logs.replay import RECORDED_RESULT_FIELDS, _nothing_out
+from companion.logs.layout import RECORDED_RESULT_FIELDS, result_records, writes_nothing
 from companion.types import (
     AttitudeSetpoint,
     EngageEvent,
@@ -43,7 +42,7 @@ def test_every_step_result_field_is_known() -> None:
 
 
 def test_an_empty_step_writes_nothing() -> None:
-    assert _nothing_out(StepResult(10)) and result_records(StepResult(10)) == []
+    assert writes_nothing(StepResult(10)) and result_records(StepResult(10)) == []
 
 
 @pytest.mark.parametrize("name", sorted(SET))
@@ -51,4 +50,4 @@ def test_the_shortcut_agrees_with_result_records(name: str) -> None:
     step = StepResult(10, **{name: SET[name]})
     writes = bool(result_records(step)) or bool(result_records(step, foxglove_nav=False))
     assert writes == (name in RECORDED_RESULT_FIELDS)
-    assert _nothing_out(step) == (not writes)
+    assert writes_nothing(step) == (not writes)
