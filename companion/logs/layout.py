@@ -97,6 +97,7 @@ class Diagnostics:
 
 float32_digits((Diagnostics,))
 
+
 @dataclasses.dataclass(frozen=True, slots=True)
 class LinkStatus:
     """The link's state (disconnected, connected, streaming) when it changed."""

@@ -115,6 +115,20 @@ def test_views_have_float32_digits_and_the_core_outputs_every_digit() -> None:
     assert back["roll_rad"] == 0.1 + 0.2 and back["pos_ned_m"] == [1 / 3, 2 / 3, -1e-17]
 
 
+def test_diagnostics_have_9_digits_and_a_key_with_inf_in_it_keeps_the_fast_path() -> None:
+    # GIVEN the guidance's internals, one key with the letters "inf" in it, one value non-finite in a second record
+    values = {"guidance.infeasible": 0.0, "guidance.cross_track_m": -0.26422888166108666, "nav.tr_tas": 1e-30}
+    text = fast_dumps(layout.Diagnostics(1000, values))
+    # THEN each float has at most 9 significant digits (the key did not send it down the full-precision path)
+    assert text == b'{"time_us":1000,"values":{"guidance.infeasible":0.0,"guidance.cross_track_m":-0.264228882,' \
+        b'"nav.tr_tas":1e-30}}'
+    assert json.loads(text)["values"]["guidance.cross_track_m"] == -0.264228882
+    # and a real NaN or infinity still becomes null (JSON has none), an int value is written as an int
+    back = json.loads(fast_dumps(layout.Diagnostics(1000, {"nav.tr_gps_pos": math.nan, "guidance.wp_index": 2,
+                                                    "nav.x": -math.inf})))
+    assert back["values"] == {"nav.tr_gps_pos": None, "guidance.wp_index": 2, "nav.x": None}
+
+
 def test_a_non_finite_float_in_a_tuple_is_written_as_null() -> None:
     # a NaN from a broken sensor must not stop the recorder (the fallback writer did not look into tuples)
     text = json.loads(fast_dumps(ImuSample(1000, (math.nan, 0.0, math.inf), (0.0, 0.0, 0.0))))
@@ -209,6 +223,33 @@ def test_a_recorded_flight_reads_with_the_mcap_reader(flight_log: tuple[Path, di
 
 def sample_result(t_us: int) -> tuple[ImuSample, StepResult]:
     return ImuSample(t_us, (0.0, 0.0, -9.8), (0.0, 0.0, 0.0)), StepResult(t_us)
+
+
+def test_what_the_thinning_skips_is_never_queued_and_the_file_is_the_same(tmp_path: Path,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    # GIVEN a 250 Hz IMU at the default view rate (12.5 Hz), every 25th step with an estimate (a setpoint tick)
+    monkeypatch.setattr(recorder_module, "MAX_DEFER_S", 60.0)
+    rec = Recorder(RecordConfig(dir=str(tmp_path), fsync=False, sample_max_hz=12.5))
+    rec.loop_busy()  # the writer waits: what the loop queued can be counted
+    expected = layout.Thinning(12.5, 10.0)
+    due = nav = 0
+    for k in range(1000):
+        t_us = k * 4000
+        imu, empty = sample_result(t_us)
+        result = StepResult(t_us, nav=dataclasses.replace(_nav(), time_us=t_us)) if k % 25 == 0 else empty
+        due += expected.sample_due(imu)
+        nav += result.nav is not None
+        rec.record(imu, result)
+    # THEN only the due samples and the steps with an output were queued; the rest counted as thinned
+    queued = len(rec._queue)
+    assert 0 < queued < 200 and rec.thinned == 1000 - queued
+    rec.loop_idle()
+    rec.close()
+    s = rec.summary()
+    assert s["records"] == 1000 and s["thinned"] == rec.thinned and s["dropped"] == 0
+    # AND the file holds what the writer thinning alone gave before: every due sample, every estimate
+    data, _, _ = read_all(next(tmp_path.glob("*.mcap")))
+    assert len(data["/samples/imu"]) == due == 50 and len(data["/nav/estimate"]) == nav == 40
 
 
 def test_a_full_queue_drops_and_counts_and_says_so(tmp_path: Path) -> None:
