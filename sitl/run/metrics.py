@@ -22,6 +22,7 @@ import array
 import bisect
 import json
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -221,8 +222,82 @@ class MetricsRecorder:
         return out
 
 
-def _records(path: Path, topic: str) -> list[dict[str, Any]]:
-    return [json.loads(r.data) for r in scan(path, topics=frozenset((topic,)))]
+NAN = float("nan")
+
+
+class Columns:
+    """One topic's records as columns of floats (``array('d')``, NaN where a record lacks the field or holds null),
+    filled as the records are read: a two-hour mission flight's estimates, diagnostics and truth held as JSON dicts
+    took about 2 GB. A column's floats are the records' own, so the metrics' arithmetic is the same to the bit."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.names = names
+        self._cols = [array.array("d") for _ in names]
+        self._by_name = dict(zip(names, self._cols, strict=True))
+
+    def add(self, row: tuple[float, ...]) -> None:
+        for col, v in zip(self._cols, row, strict=True):
+            col.append(v)
+
+    def __getitem__(self, name: str) -> array.array[float]:
+        return self._by_name[name]
+
+    def __len__(self) -> int:
+        return len(self._cols[0])
+
+
+def _f(v: Any) -> float:
+    return NAN if v is None else float(v)
+
+
+def _vec(v: Any, n: int) -> tuple[float, ...]:
+    return (NAN,) * n if v is None else tuple(_f(x) for x in v[:n])
+
+
+# what the metrics read of each topic, and how a JSON record becomes a row of it
+EST_COLS = ("time_us", "lat_deg", "lon_deg", "alt_msl_m", "vel_n", "vel_e", "vel_d", "roll_rad", "pitch_rad",
+            "yaw_rad", "wind_n", "wind_e")
+
+
+def _estimate_row(r: dict[str, Any], wind_key: str = "wind_ne_mps") -> tuple[float, ...]:
+    return (float(r["time_us"]), r["lat_deg"], r["lon_deg"], r["alt_msl_m"], *_vec(r["vel_ned_mps"], 3),
+            r["roll_rad"], r["pitch_rad"], r["yaw_rad"], *_vec(r.get(wind_key), 2))
+
+
+def _truth_row(r: dict[str, Any]) -> tuple[float, ...]:
+    return _estimate_row(r, "wind_ned_mps")
+
+
+ATT_COLS = ("time_us", "roll_rad", "pitch_rad", "yaw_rad")
+POS_COLS = ("time_us", "lat_deg", "lon_deg", "alt_msl_m", "vel_n", "vel_e", "vel_d")
+DIAG_COLS = ("time_us", *(f"tr_{name}" for name in RATIO_TOPICS), "infeasible")
+
+
+def _attitude_row(r: dict[str, Any]) -> tuple[float, ...]:
+    return float(r["time_us"]), r["roll_rad"], r["pitch_rad"], r["yaw_rad"]
+
+
+def _position_row(r: dict[str, Any]) -> tuple[float, ...]:
+    return float(r["time_us"]), r["lat_deg"], r["lon_deg"], r["alt_msl_m"], *_vec(r["vel_ned_mps"], 3)
+
+
+def _diagnostics_row(r: dict[str, Any]) -> tuple[float, ...]:
+    values = r.get("values", {})
+    return (float(r.get("time_us", 0)), *(_f(values.get(f"nav.tr_{name}")) for name in RATIO_TOPICS),
+            _f(values.get("guidance.infeasible")))
+
+
+def columns(records: Iterable[dict[str, Any]], names: tuple[str, ...],
+            row: Callable[[dict[str, Any]], tuple[float, ...]]) -> Columns:
+    out = Columns(names)
+    for r in records:
+        out.add(row(r))
+    return out
+
+
+def truth_columns(path: Path) -> Columns:
+    """truth.mcap's states as columns, read as they are scanned."""
+    return columns((json.loads(r.data) for r in scan(path, topics=frozenset((TRUTH,)))), EST_COLS, _truth_row)
 
 
 def daemon_logs(out_dir: Path) -> list[Path]:
@@ -245,39 +320,55 @@ class ErrorSeries:
     err_wind_mps: np.ndarray | None  # None when the estimates carry no wind
 
 
-def error_series(estimates: list[dict[str, Any]], truth: list[dict[str, Any]], frame: LocalFrame) -> ErrorSeries:
-    """The errors of each estimate (JSON records: lat_deg, lon_deg, alt_msl_m, vel_ned_mps, roll/pitch/yaw_rad,
-    optionally wind_ne_mps) inside the truth's span, truth interpolated linearly (angles across the wrap)."""
-    t_truth = [r["time_us"] for r in truth]
+def _as_columns(records: Columns | list[dict[str, Any]], names: tuple[str, ...],
+                row: Callable[[dict[str, Any]], tuple[float, ...]]) -> Columns:
+    return records if isinstance(records, Columns) else columns(records, names, row)
+
+
+def error_series(estimates: Columns | list[dict[str, Any]], truth: Columns | list[dict[str, Any]],
+                 frame: LocalFrame) -> ErrorSeries:
+    """The errors of each estimate (columns of :data:`EST_COLS`, or JSON records: lat_deg, lon_deg, alt_msl_m,
+    vel_ned_mps, roll/pitch/yaw_rad, optionally wind_ne_mps) inside the truth's span, truth interpolated linearly
+    (angles across the wrap)."""
+    est = _as_columns(estimates, EST_COLS, _estimate_row)
+    tr = _as_columns(truth, EST_COLS, _truth_row)
+    t_truth = tr["time_us"]
+    t_lat, t_lon, t_alt = tr["lat_deg"], tr["lon_deg"], tr["alt_msl_m"]
+    t_vel = (tr["vel_n"], tr["vel_e"], tr["vel_d"])
+    t_att = (tr["roll_rad"], tr["pitch_rad"], tr["yaw_rad"])
+    t_wind = (tr["wind_n"], tr["wind_e"])
+    e_t, e_lat, e_lon, e_alt = est["time_us"], est["lat_deg"], est["lon_deg"], est["alt_msl_m"]
+    e_vel = (est["vel_n"], est["vel_e"], est["vel_d"])
+    e_att = (est["roll_rad"], est["pitch_rad"], est["yaw_rad"])
+    e_wind = (est["wind_n"], est["wind_e"])
     rows: list[list[float]] = []
     wind: list[float] = []
-    has_wind = bool(estimates) and all(e.get("wind_ne_mps") is not None for e in estimates)
-    for e in estimates if len(truth) >= 2 else ():
-        t = e["time_us"]
+    n_truth = len(tr)
+    has_wind = len(est) > 0 and not any(math.isnan(v) for v in e_wind[0])
+    for i in range(len(est)) if n_truth >= 2 else ():
+        t = e_t[i]
         k = bisect.bisect_right(t_truth, t)
-        if k == 0 or k >= len(truth):
+        if k == 0 or k >= n_truth:
             continue
-        a, b = truth[k - 1], truth[k]
-        w = (t - a["time_us"]) / (b["time_us"] - a["time_us"])
+        a, b = k - 1, k
+        w = (t - t_truth[a]) / (t_truth[b] - t_truth[a])
 
-        def lerp(key: str, a: dict[str, Any] = a, b: dict[str, Any] = b, w: float = w) -> float:
-            return float(a[key] + w * (b[key] - a[key]))
+        def lerp(col: array.array[float], a: int = a, b: int = b, w: float = w) -> float:
+            return float(col[a] + w * (col[b] - col[a]))
 
-        def angle(key: str, a: dict[str, Any] = a, b: dict[str, Any] = b, w: float = w) -> float:
-            return float(a[key] + w * wrap_pi(b[key] - a[key]))
+        def angle(col: array.array[float], a: int = a, b: int = b, w: float = w) -> float:
+            return float(col[a] + w * wrap_pi(col[b] - col[a]))
 
-        n_t, e_t, _ = frame.to_ned(lerp("lat_deg"), lerp("lon_deg"), lerp("alt_msl_m"))
-        n_e, e_e, _ = frame.to_ned(e["lat_deg"], e["lon_deg"], e["alt_msl_m"])
-        vt = [a["vel_ned_mps"][i] + w * (b["vel_ned_mps"][i] - a["vel_ned_mps"][i]) for i in range(3)]
-        rows.append([t * 1e-6, n_e - n_t, e_e - e_t, e["alt_msl_m"] - lerp("alt_msl_m"),
-                     math.dist(e["vel_ned_mps"], vt),
-                     math.degrees(wrap_pi(e["roll_rad"] - angle("roll_rad"))),
-                     math.degrees(wrap_pi(e["pitch_rad"] - angle("pitch_rad"))),
-                     math.degrees(wrap_pi(e["yaw_rad"] - angle("yaw_rad")))])
+        n_t, e_t_m, _ = frame.to_ned(lerp(t_lat), lerp(t_lon), lerp(t_alt))
+        n_e, e_e, _ = frame.to_ned(e_lat[i], e_lon[i], e_alt[i])
+        vt = [c[a] + w * (c[b] - c[a]) for c in t_vel]
+        rows.append([t * 1e-6, n_e - n_t, e_e - e_t_m, e_alt[i] - lerp(t_alt),
+                     math.dist([c[i] for c in e_vel], vt),
+                     *(math.degrees(wrap_pi(ec[i] - angle(tc))) for ec, tc in zip(e_att, t_att, strict=True))])
         if has_wind:
-            if "wind_ned_mps" in a and "wind_ned_mps" in b:
-                wt = [a["wind_ned_mps"][i] + w * (b["wind_ned_mps"][i] - a["wind_ned_mps"][i]) for i in range(2)]
-                wind.append(math.dist(e["wind_ne_mps"], wt))
+            if not (math.isnan(t_wind[0][a]) or math.isnan(t_wind[0][b])):
+                wt = [c[a] + w * (c[b] - c[a]) for c in t_wind]
+                wind.append(math.dist([c[i] for c in e_wind], wt))
             else:
                 has_wind = False
     m = np.array(rows, dtype=float).reshape(-1, 8)
@@ -289,9 +380,9 @@ def _rms(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(values))))
 
 
-def nav_errors(estimates: list[dict[str, Any]], truth: list[dict[str, Any]], frame: LocalFrame,
+def nav_errors(estimates: Columns | list[dict[str, Any]], truth: Columns | list[dict[str, Any]], frame: LocalFrame,
                window: tuple[float, float] | None, prefix: str = "") -> dict[str, float | None]:
-    """RMS errors of recorded estimates against recorded truth (both as JSON records), on the FC clock; the wind
+    """RMS errors of recorded estimates against recorded truth (columns or JSON records), on the FC clock; the wind
     error and the largest horizontal error too when ``prefix`` is empty (our estimate)."""
     s = error_series(estimates, truth, frame)
     sel = np.ones(s.t_s.shape, dtype=bool) if window is None else (s.t_s >= window[0]) & (s.t_s <= window[1])
@@ -337,60 +428,71 @@ def outage_errors(s: ErrorSeries, start_s: float, end_s: float) -> dict[str, flo
     return {"outage_drift_h_m": drift, "outage_reconverge_s": reconverge, "outage_jump_m": jump}
 
 
-def ratio_p95(diagnostics: list[dict[str, Any]], window: tuple[float, float] | None) -> dict[str, float | None]:
-    """95th percentile of each innovation test ratio in the recorded diagnostics (``nav.tr_*``), over the window;
-    ratios are held between fusions, so each distinct value counts once."""
+def ratio_p95(diagnostics: Columns | list[dict[str, Any]], window: tuple[float, float] | None
+              ) -> dict[str, float | None]:
+    """95th percentile of each innovation test ratio in the recorded diagnostics (``nav.tr_*``; columns of
+    :data:`DIAG_COLS` or JSON records), over the window; ratios are held between fusions, so each distinct value
+    counts once."""
+    diag = _as_columns(diagnostics, DIAG_COLS, _diagnostics_row)
+    times = diag["time_us"]
+    inside = range(len(diag)) if window is None else [
+        i for i, t in enumerate(times) if window[0] * 1e6 <= t <= window[1] * 1e6]
     out: dict[str, float | None] = {}
     for name in RATIO_TOPICS:
+        col = diag[f"tr_{name}"]
         values: list[float] = []
         last: float | None = None
-        for d in diagnostics:
-            if window is not None and not window[0] * 1e6 <= d["time_us"] <= window[1] * 1e6:
-                continue
-            v = d["values"].get(f"nav.tr_{name}")
+        for i in inside:
+            v: float | None = col[i]
+            if v is not None and math.isnan(v):
+                v = None  # not in the record
             if v is not None and v != last:
-                values.append(float(v))
+                values.append(v)
             last = v
         if values:
             out[f"tr_{name}_p95"] = float(np.percentile(values, 95))
     return out
 
 
-def fc_estimates(attitudes: list[dict[str, Any]], positions: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The flight controller's estimate as estimate records: each GLOBAL_POSITION_INT with the newest ATTITUDE."""
-    t_att = [a["time_us"] for a in attitudes]
-    out = []
-    for p in positions:
-        k = bisect.bisect_right(t_att, p["time_us"])
+def fc_estimates(attitudes: Columns, positions: Columns) -> Columns:
+    """The flight controller's estimate as estimate columns: each GLOBAL_POSITION_INT with the newest ATTITUDE."""
+    t_att = attitudes["time_us"]
+    att = (attitudes["roll_rad"], attitudes["pitch_rad"], attitudes["yaw_rad"])
+    pos = [positions[name] for name in POS_COLS]
+    out = Columns(EST_COLS)
+    for i, t in enumerate(positions["time_us"]):
+        k = bisect.bisect_right(t_att, t)
         if k == 0:
             continue
-        a = attitudes[k - 1]
-        out.append({"time_us": p["time_us"], "lat_deg": p["lat_deg"], "lon_deg": p["lon_deg"],
-                    "alt_msl_m": p["alt_msl_m"], "vel_ned_mps": p["vel_ned_mps"], "roll_rad": a["roll_rad"],
-                    "pitch_rad": a["pitch_rad"], "yaw_rad": a["yaw_rad"]})
+        out.add((*(c[i] for c in pos), *(c[k - 1] for c in att), NAN, NAN))
     return out
 
 
-def daemon_records(out_dir: Path, topics: frozenset[str]) -> dict[str, list[dict[str, Any]]]:
-    """The JSON records of these topics in the daemon's logs of a run folder, per topic, in log order (one scan)."""
-    recs: dict[str, list[dict[str, Any]]] = {t: [] for t in topics}
+NAV_TOPICS = frozenset((NAV, DIAGNOSTICS, SAMPLE_TOPICS[FcAttitude], SAMPLE_TOPICS[FcPosition]))
+_TOPIC_COLUMNS: dict[str, tuple[tuple[str, ...], Callable[[dict[str, Any]], tuple[float, ...]]]] = {
+    NAV: (EST_COLS, _estimate_row), DIAGNOSTICS: (DIAG_COLS, _diagnostics_row),
+    SAMPLE_TOPICS[FcAttitude]: (ATT_COLS, _attitude_row), SAMPLE_TOPICS[FcPosition]: (POS_COLS, _position_row)}
+
+
+def daemon_records(out_dir: Path, topics: frozenset[str] = NAV_TOPICS) -> dict[str, Columns]:
+    """What the metrics read of these topics (of :data:`NAV_TOPICS`) in the daemon's logs of a run folder, as columns
+    per topic, in log order (one scan; each record is reduced to its row as it is read)."""
+    recs = {t: Columns(_TOPIC_COLUMNS[t][0]) for t in topics}
+    rows = {t: _TOPIC_COLUMNS[t][1] for t in topics}
     for p in daemon_logs(out_dir):
         for r in scan(p, topics=topics):
-            recs[r.topic].append(json.loads(r.data))
+            recs[r.topic].add(rows[r.topic](json.loads(r.data)))
     return recs
-
-
-NAV_TOPICS = frozenset((NAV, DIAGNOSTICS, SAMPLE_TOPICS[FcAttitude], SAMPLE_TOPICS[FcPosition]))
 
 
 def nav_errors_from_logs(out_dir: Path, frame: LocalFrame, start_s: float | None, end_s: float | None,
                          outage_s: tuple[float, float] | None = None,
-                         truth: list[dict[str, Any]] | None = None,
-                         recs: dict[str, list[dict[str, Any]]] | None = None) -> dict[str, float | None]:
+                         truth: Columns | None = None,
+                         recs: dict[str, Columns] | None = None) -> dict[str, float | None]:
     """``nav.*`` from the daemon's MCAP logs and ``truth.mcap`` in a run folder ({} when either is missing): ours,
     the flight controller's (``fc_*``), the test ratios' p95 and, given a GPS outage (start, end), its figures.
 
-    ``truth``: the truth.mcap records if the caller has them already (else read back from the file); ``recs``: the
+    ``truth``: the truth.mcap states if the caller has them already (else read back from the file); ``recs``: the
     daemon's records of :data:`NAV_TOPICS` already scanned."""
     truth_path = out_dir / "truth.mcap"
     if not truth_path.exists() or not daemon_logs(out_dir):
@@ -398,7 +500,7 @@ def nav_errors_from_logs(out_dir: Path, frame: LocalFrame, start_s: float | None
     if recs is None:
         recs = daemon_records(out_dir, NAV_TOPICS)
     if truth is None:
-        truth = _records(truth_path, TRUTH)
+        truth = truth_columns(truth_path)
     window = (start_s, end_s) if start_s is not None and end_s is not None else None
     out = nav_errors(recs[NAV], truth, frame, window)
     fc = fc_estimates(recs[SAMPLE_TOPICS[FcAttitude]], recs[SAMPLE_TOPICS[FcPosition]])
@@ -410,17 +512,16 @@ def nav_errors_from_logs(out_dir: Path, frame: LocalFrame, start_s: float | None
 
 
 def infeasible_fraction_from_logs(out_dir: Path, start_s: float | None, end_s: float | None,
-                                  diagnostics: list[dict[str, Any]] | None = None) -> float | None:
+                                  diagnostics: Columns | None = None) -> float | None:
     """The share of the daemon's recorded diagnostics in the window that carry ``guidance.infeasible`` >= 0.5 (the
     path cannot be flown in this wind); None when no record in the window carries the key. ``diagnostics``: the
-    daemon's records of that topic already scanned."""
+    daemon's diagnostics already scanned."""
     n = flagged = 0
     if diagnostics is None:
         diagnostics = daemon_records(out_dir, frozenset((DIAGNOSTICS,)))[DIAGNOSTICS]
-    for rec in diagnostics:
-        value = rec.get("values", {}).get("guidance.infeasible")
-        t = rec.get("time_us", 0) / 1e6
-        if value is None or (start_s is not None and t < start_s) or (end_s is not None and t > end_s):
+    for t_us, value in zip(diagnostics["time_us"], diagnostics["infeasible"], strict=True):
+        t = t_us / 1e6
+        if math.isnan(value) or (start_s is not None and t < start_s) or (end_s is not None and t > end_s):
             continue
         n += 1
         flagged += value >= 0.5

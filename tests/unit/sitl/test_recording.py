@@ -4,6 +4,7 @@ comes from the daemon's recorded estimate against that truth on the flight contr
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from pathlib import Path
 
@@ -21,12 +22,17 @@ from sitl.run.metrics import (
     ERROR_KEYS,
     FC_KEYS,
     NAV_KEYS,
+    NAV_TOPICS,
     OUTAGE_KEYS,
     RATIO_KEYS,
+    Columns,
     ErrorSeries,
+    daemon_records,
+    error_series,
     nav_errors,
     outage_errors,
     ratio_p95,
+    truth_columns,
 )
 from sitl.scenario import load_scenario
 
@@ -62,6 +68,26 @@ def test_a_run_records_both_sides_and_measures_the_estimate(tmp_path: Path) -> N
     # `companion log plot` finds the truth beside the daemon's log and overlays it
     assert truth_beside(daemon_log) == tmp_path / "truth.mcap"
     assert len(plot(daemon_log, tmp_path / "plots")) == 4
+
+
+def test_the_metrics_read_the_logs_as_columns_and_score_them_as_the_records(tmp_path: Path) -> None:
+    # GIVEN a flight's logs
+    sc = load_scenario(HEADING_HOLD)
+    sc = dataclasses.replace(sc, scenario=dataclasses.replace(sc.scenario, duration_s=20.0, settle_s=5.0))
+    Runner(sc, tmp_path, in_process=True).run()
+    (daemon_log,) = tmp_path.glob("companion-*.mcap")
+    # WHEN read as columns (what sitl run does: a record is reduced to its row as it is read) and as JSON records
+    recs, truth = daemon_records(tmp_path, NAV_TOPICS), truth_columns(tmp_path / "truth.mcap")
+    assert isinstance(truth, Columns) and len(truth) == 1000 and len(recs["/nav/estimate"]) > 400
+    est_json = [json.loads(r.data) for r in scan(daemon_log, topics=frozenset(("/nav/estimate",)))]
+    truth_json = [json.loads(r.data) for r in scan(tmp_path / "truth.mcap", topics=frozenset(("/truth/state",)))]
+    frame = LocalFrame(est_json[0]["origin"]["lat_deg"], est_json[0]["origin"]["lon_deg"], 0.0)
+    # THEN the errors are the same to the bit
+    a, b = error_series(recs["/nav/estimate"], truth, frame), error_series(est_json, truth_json, frame)
+    assert a.t_s.size > 400
+    for x, y in zip(dataclasses.astuple(a), dataclasses.astuple(b), strict=True):
+        assert (x is None and y is None) or np.array_equal(x, y)
+    assert nav_errors(recs["/nav/estimate"], truth, frame, None) == nav_errors(est_json, truth_json, frame, None)
 
 
 def frames(path: Path, topic: str) -> list[bytes]:
