@@ -51,8 +51,10 @@ def level_flight(cfg: NavConfig, seconds: float = 10.0, imu_hz: float = 250.0) -
     dt_us = round(1e6 / imu_hz)
     for k in range(int(seconds * imu_hz)):
         t = k * dt_us
-        ekf.update(ImuSample(t, (*rng.normal(0, 0.05, 2), -G_MPS2 + rng.normal(0, 0.05)),
-                             tuple(rng.normal(0, 0.002, 3))))
+        ax, ay = rng.normal(0, 0.05, 2)
+        az = -G_MPS2 + float(rng.normal(0, 0.05))
+        gx, gy, gz = rng.normal(0, 0.002, 3)
+        ekf.update(ImuSample(t, (float(ax), float(ay), az), (float(gx), float(gy), float(gz))))
         if k % round(imu_hz / 5) == 0:
             lat, lon, h = frame.to_geodetic(SPEED * t * 1e-6 - SPEED * 0.22 + rng.normal(0, 0.5),
                                             rng.normal(0, 0.5), rng.normal(0, 0.8))

@@ -19,11 +19,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # studies/ is not installed: it lives in the checkout
 
-from companion.nav.trackers import KINDS, make_tracker  # noqa: E402
+from companion.nav.trackers import KINDS, Kind, make_tracker  # noqa: E402
 from studies import seed2  # noqa: E402
 
 
-def tracker_step_us(config: str, kind: str, steps: int) -> float:
+def tracker_step_us(config: str, kind: Kind, steps: int) -> float:
     sc = seed2.SCENARIOS["turn"]
     truth = seed2.simulate_truth(sc)
     x0 = seed2.true_layout_state(sc, truth.state[0])

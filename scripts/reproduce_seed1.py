@@ -37,7 +37,7 @@ from studies.seed1 import (
 )
 
 
-def fmt_roots(roots: CArray) -> str:
+def fmt_roots(roots: CArray | np.ndarray) -> str:
     seen: list[str] = []
     for r in sorted(roots, key=lambda v: (round(v.real, 6), -v.imag)):
         if r.imag < -1e-9:
