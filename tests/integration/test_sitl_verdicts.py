@@ -91,6 +91,7 @@ def test_a_paused_daemon_replaying_queued_samples_shows_misses_not_a_perfect_rat
     # the pause falls just after a send; 1.1 s seen in CI when it fell just before the runner's wait)
     assert c["setpoint_latency_max_ms"] > 1000.0
     assert c["setpoint_gap_max_s"] > 1.5  # ~2 s: 3 s of wall, 1 s waiting out the deadline, 2 s at real-time pace
-    # the 24 s window at 25 Hz lacks about 1 s of fresh setpoints (those answering the last second of the pause
-    # came within the deadline)
-    assert c["setpoint_rate_hz"] < 25.0 - c["setpoints_stale"] / 24.0 + 1e-9
+    # the stale ones are not counted as fresh: the ~24 s window at 25 Hz holds about 600 ticks, and at most that many
+    # fresh and stale setpoints together (one more at the window's edges: the daemon may answer every queued sample,
+    # 575 fresh + 26 stale seen in CI over a 24.02 s window); those answering the pause's last second are fresh
+    assert c["setpoint_rate_hz"] < 25.0 - (c["setpoints_stale"] - 1) / 24.0 + 1e-9
