@@ -227,8 +227,9 @@ NAN = float("nan")
 
 class Columns:
     """One topic's records as columns of floats (``array('d')``, NaN where a record lacks the field or holds null),
-    filled as the records are read: a two-hour mission flight's estimates, diagnostics and truth held as JSON dicts
-    took about 2 GB. A column's floats are the records' own, so the metrics' arithmetic is the same to the bit."""
+    filled as the records are read: held as JSON dicts, a 30-minute mission flight's estimates, diagnostics and FC
+    samples took 371 MB and its truth 143 MB. A column's floats are the records' own, so the metrics' arithmetic is
+    the same to the bit."""
 
     def __init__(self, names: tuple[str, ...]) -> None:
         self.names = names
