@@ -193,6 +193,13 @@ class SixDofModel:
         return 0.5 * self.mass_kg * (u * u + v * v + w * w) + 0.5 * rot - self.mass_kg * G0_MPS2 * x[D]
 
 
+def _kernel_available() -> bool:
+    """The compiled step is there (loaded now, if not before in this process)."""
+    from sitl.plant.six_dof_kernel import compiled_step
+
+    return compiled_step() is not None
+
+
 def _slew(actual: float, command: float, max_step: float, limit: float, lag: float = 1.0) -> float:
     """Towards the command (within the travel): a first-order lag (``lag`` = 1 - exp(-h / tau), 1: none), then the
     slew limit."""
@@ -231,8 +238,9 @@ class SixDofPlant:
         self.trim_result: TrimResult | None = None
         self.substeps = 0  # RK4 steps taken, for cost measurements
         # step() runs the numba kernel (sitl/plant/six_dof_kernel.py) when numba is there, else the Python model;
-        # the model's constants are read into the kernel on the first step (the model is not changed after)
-        self.compiled = compiled
+        # the kernel's machine code is loaded here (once per process), the model's constants read into it on the
+        # first step (the model is not changed after)
+        self.compiled = compiled and _kernel_available()
         self._kernel: tuple[Callable[..., None], np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # --- set-up -----------------------------------------------------------------------------------------------

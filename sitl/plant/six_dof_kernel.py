@@ -174,8 +174,17 @@ _COMPILED: list[Callable[..., None] | None] = []
 
 
 def compiled_step() -> Callable[..., None] | None:
-    """The compiled step (compiled, or loaded from numba's cache, on its first call), or None without numba."""
+    """The compiled step, or None without numba. Its machine code is compiled, or loaded from numba's cache, here,
+    once per process (about a second: numba's import and the cache's load), by a call that takes no step, with the
+    argument types ``SixDofPlant.step`` passes: so that second is spent when a plant is built, not in the first
+    step of a flight."""
     if not _COMPILED:
         fn: Callable[..., None] | None = JIT(_step) if JIT is not None else None
+        if fn is not None:
+            x = np.zeros(13)
+            x[6] = 1.0
+            v3 = np.zeros(3)
+            fn(x, v3.copy(), v3.copy(), v3.copy(), v3.copy(), np.zeros(N_PARAMS), 0, 0.005, 1.0, 0.0, 0.0, 0.0, 0.0,
+               1.225, 0.0, 0.0, 0.0, True, True)
         _COMPILED.append(fn)
     return _COMPILED[0]

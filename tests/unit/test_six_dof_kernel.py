@@ -4,6 +4,9 @@ same state to 1e-9 after 20 s of moving surfaces, wind and angular gusts, with a
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -43,3 +46,28 @@ def test_compiled_step_is_the_python_model(airframe: str, aero: bool, thrust: bo
     assert reference[-1] != reference[0]  # it moved
     worst = max(abs(a - b) for ra, rb in zip(reference, fast, strict=True) for a, b in zip(ra, rb, strict=True))
     assert worst < 1e-9
+
+
+READY = """
+from sitl.plant import Surfaces
+from sitl.plant.aero import load_six_dof_airframe
+from sitl.plant.six_dof import SixDofPlant
+from sitl.plant.six_dof_kernel import compiled_step
+
+plant = SixDofPlant(load_six_dof_airframe("xb-mia-6dof"), alt_amsl_m=684.0)
+trim = plant.start_at_trim(12.0, 0.0, (0.0, 0.0, 0.0))
+loaded = list(compiled_step().signatures)
+plant.step(0.02, Surfaces(trim.aileron, trim.elevator, trim.rudder, trim.throttle), (1.0, -2.0, 0.0))
+plant.step(0.02, Surfaces(0.1, trim.elevator, 0.0, 1.0), (0.0, 0.0, 0.0))
+print(len(loaded), len(compiled_step().signatures))
+"""
+
+
+def test_the_kernel_is_ready_when_the_plant_is_built() -> None:
+    """Building a plant loads the kernel's machine code (numba's import and cache, about a second) with the argument
+    types a step passes: the first step of a flight compiles nothing (a second signature would mean the warm-up
+    typed an argument differently, and the flight's first loop would pay the compile). In a process of its own:
+    this one's kernel was compiled by the tests above."""
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, "-c", READY], cwd=root, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["1", "1"]
