@@ -23,10 +23,12 @@ fsynced), so a killed process loses at most the open chunk. The file being writt
 its summary and footer and loses the ``.part`` on rotation (``rotate_bytes``, ``rotate_s``), on disarm (with
 ``armed_only``) and on :meth:`close` (the daemon's stop path, SIGTERM/SIGINT included). At start every
 ``*.mcap.part`` left in the folder by a crash is recovered: what is readable is rewritten as a valid ``NAME.mcap``
-and what was lost is logged. A folder may be shared (two daemons, a study that builds several services in one run
-folder): the file being written is held under an exclusive ``flock`` until it is finished, and recovery leaves a
-locked ``.part`` alone (the kernel drops the lock of a process that dies, SIGKILL included, so a real leftover is
-unlocked); two recorders that pick the same name in the same second both get a file (the loser takes the next).
+(written aside as ``NAME.mcap.recovering``, fsynced, renamed, and only then the leftover deleted: a recovery cut
+short is done again at the next start) and what was lost is logged. A folder may be shared (two daemons, a study
+that builds several services in one run folder): the file being written is held under an exclusive ``flock`` until
+it is finished, and recovery leaves a locked ``.part`` alone (the kernel drops the lock of a process that dies,
+SIGKILL included, so a real leftover is unlocked); two recorders that pick the same name in the same second both get
+a file (the loser takes the next).
 
 Disk care: before each file and at each chunk the oldest finished logs are deleted beyond ``max_files`` and
 ``max_total_bytes`` and to keep ``min_free_bytes`` free; when the floor cannot be kept, or a write fails (a full
@@ -125,6 +127,16 @@ def hold_leftover(part: Path) -> IO[bytes] | None:
         return None
     # locked, or the file system cannot lock (None): recovered as before, which is not safe in a shared folder
     return f
+
+
+def _free_name(final: Path) -> Path:
+    """``final``, or when a log of that name exists (a recovery that renamed its file but was cut short before it
+    deleted the leftover, say) the first free ``NAME-recovered[-N].mcap``: a recovery never replaces a log."""
+    candidate, n = final, 1
+    while candidate.exists():
+        candidate = final.with_name(f"{final.stem}-recovered{'' if n == 1 else f'-{n}'}.mcap")
+        n += 1
+    return candidate
 
 
 @dataclasses.dataclass
@@ -488,21 +500,18 @@ class Recorder:
                 self._recover(part)
 
     def _recover(self, part: Path) -> None:
-        final = part.with_suffix("")
-        if final.exists():
-            final = final.with_name(final.stem + "-recovered.mcap")
+        final = _free_name(part.with_suffix(""))
         try:
-            rep = recover(part, final)
+            # NAME.mcap appears only complete (written aside, then renamed), and the leftover goes only after it:
+            # a recovery cut short, even by a power cut, loses nothing and is done again at the next start
+            rep = recover(part, final, fsync=self.cfg.fsync)
         except (LogError, ValueError) as exc:  # not MCAP at all: set aside, never retried
             log.error("could not recover %s: %s; renamed *.bad", part.name, exc)
             with contextlib.suppress(OSError):
-                final.unlink()
                 part.rename(part.with_name(part.name + ".bad"))
             return
         except OSError as exc:  # a full disk, say: keep the leftover and try again at the next start
             log.error("could not recover %s now: %s; kept for the next start", part.name, exc)
-            with contextlib.suppress(OSError):
-                final.unlink()
             return
         part.unlink()
         note = (f"{rep.messages} messages recovered; lost the {rep.lost_bytes} bytes after the last complete "

@@ -8,6 +8,7 @@ as a valid one.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import io
 import json
@@ -200,8 +201,44 @@ def read_metadata(path: Path | str) -> dict[str, str]:
     return {}
 
 
-def recover(src: Path | str, dst: Path | str) -> ScanReport:
-    """Rewrite what is readable of ``src`` (for instance a file without footer) as a valid MCAP file ``dst``."""
+RECOVERING = ".recovering"  # the suffix of a recovery's file until it is complete
+
+
+def recover(src: Path | str, dst: Path | str, *, fsync: bool = False) -> ScanReport:
+    """Rewrite what is readable of ``src`` (for instance a file without footer) as a valid MCAP file ``dst``.
+
+    The new file is written as ``dst`` + ``.recovering`` and renamed to ``dst`` only once complete (with ``fsync``,
+    after its data and before the rename's directory entry reach the disk), so ``dst`` is never a half-written file:
+    a recovery cut short (a power cut at start, say) leaves ``src`` and at most that temporary file, which the next
+    recovery writes over. ``src`` is left as it is: the caller deletes it once ``dst`` is there."""
+    dst = Path(dst)
+    tmp = dst.with_name(dst.name + RECOVERING)
+    try:
+        rep = _rewrite(src, tmp, fsync)
+        os.replace(tmp, dst)
+    except Exception:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    if fsync:
+        fsync_dir(dst.parent)
+    return rep
+
+
+def fsync_dir(path: Path) -> None:
+    """Make a rename or creation in the folder ``path`` durable (where the platform can)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        with contextlib.suppress(OSError):
+            os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _rewrite(src: Path | str, dst: Path, fsync: bool) -> ScanReport:
     rep = ScanReport(str(src))
     meta = read_metadata(src)
     with open(dst, "wb") as out:
@@ -225,4 +262,7 @@ def recover(src: Path | str, dst: Path | str) -> ScanReport:
             writer.add_message(cid, r.log_ns, r.data, r.publish_ns)
         finish: Callable[[], None] = writer.finish  # untyped in mcap
         finish()
+        if fsync:
+            out.flush()
+            os.fsync(out.fileno())
     return rep

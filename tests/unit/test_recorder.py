@@ -9,6 +9,9 @@ import json
 import logging
 import math
 import shutil
+import signal
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -369,8 +372,8 @@ def test_a_full_disk_stops_recording_once_and_control_goes_on(tmp_path: Path,
     assert not list(tmp_path.glob("*.part"))
 
 
-def test_crash_leftovers_are_recovered_at_start(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
-    caplog.set_level(logging.INFO)
+def crash_leftover(tmp_path: Path) -> Path:
+    """A folder holding what a SIGKILL leaves: a .part without footer, 2000 IMU samples in complete chunks."""
     live, crashed = tmp_path / "live", tmp_path / "crashed"
     rec = Recorder(RecordConfig(dir=str(live), chunk_s=0.1, fsync=False, sample_max_hz=0))
     for k in range(2000):
@@ -379,8 +382,14 @@ def test_crash_leftovers_are_recovered_at_start(tmp_path: Path, caplog: pytest.L
     for k in range(2000, 2100):
         rec.record(*sample_result(k * 1000))
     time.sleep(0.02)
-    shutil.copytree(live, crashed)  # what a SIGKILL would leave now: a .part without footer
+    shutil.copytree(live, crashed)
     rec.close()
+    return crashed
+
+
+def test_crash_leftovers_are_recovered_at_start(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.INFO)
+    crashed = crash_leftover(tmp_path)
     (part,) = crashed.glob("*.part")
     rep = ScanReport(str(part))
     assert sum(1 for _ in scan(part, rep)) >= 2000 and not rep.complete and rep.error
@@ -392,6 +401,62 @@ def test_crash_leftovers_are_recovered_at_start(tmp_path: Path, caplog: pytest.L
     data, _, summary = read_all(recovered)
     assert len(data["/samples/imu"]) >= 2000 and summary.statistics.message_count == info["messages"]
     assert any("recovered the crash leftover" in r.getMessage() for r in caplog.records)
+
+
+DIES_RECOVERING = """
+import os, signal, sys
+from mcap.writer import Writer
+from companion.config import RecordConfig
+from companion.recorder import Recorder
+
+add, written = Writer.add_message, [0]
+def add_then_die(self, *args, **kwargs):
+    written[0] += 1
+    if written[0] == 1000:  # the power goes, halfway through the recovery
+        os.kill(os.getpid(), signal.SIGKILL)
+    return add(self, *args, **kwargs)
+Writer.add_message = add_then_die
+Recorder(RecordConfig(dir=sys.argv[1], fsync=True)).close()
+"""
+
+
+def test_a_recovery_cut_short_loses_nothing_and_is_done_again(tmp_path: Path) -> None:
+    # GIVEN a crash leftover, and a start that dies (SIGKILL: nothing of ours runs) halfway through recovering it
+    crashed = crash_leftover(tmp_path)
+    (part,) = crashed.glob("*.part")
+    root = Path(__file__).resolve().parents[2]
+    died = subprocess.run([sys.executable, "-c", DIES_RECOVERING, str(crashed)], cwd=root, capture_output=True,
+                          text=True, timeout=60, check=False)
+    assert died.returncode == -signal.SIGKILL, died.stderr
+    # THEN no log looks finished, the leftover is all there
+    assert not list(crashed.glob("*.mcap")) and part.exists()
+    # WHEN the next start recovers it
+    again = Recorder(RecordConfig(dir=str(crashed), fsync=False))
+    again.close()
+    # THEN one complete log holds it (under the leftover's name, not a second "-recovered" beside a broken one)
+    (info,) = again.summary()["recovered"]
+    assert info["name"] == part.name.removesuffix(".part") and info["messages"] >= 2000
+    data, _, summary = read_all(crashed / info["name"])
+    assert len(data["/samples/imu"]) >= 2000 and summary.statistics.message_count == info["messages"]
+    # the leftover and the half-written copy are gone; beside the recovered log only the new start's own
+    assert [p.name for p in crashed.iterdir() if not p.name.endswith(".mcap")] == []
+    assert len(list(crashed.glob("*-recovered*"))) == 0
+
+
+def test_a_recovery_never_replaces_a_log(tmp_path: Path) -> None:
+    # GIVEN a leftover whose name a finished log already has, and a "-recovered" one too (recoveries whose power
+    # went after the rename, before the leftover was deleted)
+    crashed = crash_leftover(tmp_path)
+    (part,) = crashed.glob("*.part")
+    final = part.with_suffix("")
+    taken = [final, final.with_name(final.stem + "-recovered.mcap")]
+    for p in taken:
+        p.write_bytes(b"a log of its own")
+    again = Recorder(RecordConfig(dir=str(crashed), fsync=False))
+    again.close()
+    (info,) = again.summary()["recovered"]
+    assert info["name"] == final.stem + "-recovered-2.mcap"
+    assert all(p.read_bytes() == b"a log of its own" for p in taken)
 
 
 STAMP_FORMAT = "%Y%m%dT%H%M%SZ"  # the recorder's file-name stamp
