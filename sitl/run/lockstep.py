@@ -58,6 +58,7 @@ DEADLINE_S = 1.0
 STARTUP_TIMEOUT_S = 60.0
 TRUTH_EVERY = 5  # loops: 10 Hz
 PROGRESS_EVERY_S = 10.0
+SETPOINTS_SEEN = 256  # the newest setpoints' identities kept, to tell a copy the link made (within a datagram)
 KEEP_SENT = 12000  # clock samples' send times kept (40 s at 50 Hz with 5 IMU samples a loop); older: stale
 
 __all__ = ["DEADLINE_S", "Runner", "SitlError"]
@@ -118,6 +119,8 @@ class Runner:
         self._timesync_answered = 0
         self.missed_deadlines = 0
         self.stale_setpoints = 0
+        self.duplicate_setpoints = 0  # copies of setpoints the link made (packet_duplication): taken, not counted
+        self._setpoints_seen: dict[tuple[float, int, int, int, int], None] = {}  # the newest, oldest first
         self.daemon_died_at_s: float | None = None
         self.daemon_heard = False
         self.killed_at_s: float | None = None  # [companion] kill_at_s: when the daemon was killed
@@ -184,8 +187,10 @@ class Runner:
         elif kind == "SET_ATTITUDE_TARGET":
             stats = self.sim.fc.stats
             accepted_before = stats.set_attitude_targets
-            self.sim.server.handle(msg, t)
-            if stats.set_attitude_targets > accepted_before:
+            self.sim.server.handle(msg, t)  # a copy the link made (packet_duplication) is taken again, as by an FC
+            if self._copy_of_taken(msg):
+                self.duplicate_setpoints += 1  # but it is not a setpoint the companion sent: not counted again
+            elif stats.set_attitude_targets > accepted_before:
                 self._last_taken_s = t
                 self.metrics.engaged(t)
                 key = int(msg.time_boot_ms)
@@ -205,6 +210,17 @@ class Runner:
                                       roundtrip_ms=None if roundtrip_s is None else roundtrip_s * 1000.0)
         else:
             self.sim.server.handle(msg, t)
+        return False
+
+    def _copy_of_taken(self, msg: Any) -> bool:
+        """Whether this setpoint is a second copy of one already taken (the same sender, clock sample and sequence
+        number: the daemon numbers every message it sends, so only the link repeats one)."""
+        key = (self._boot_s, int(msg.time_boot_ms), msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq())
+        if key in self._setpoints_seen:
+            return True
+        self._setpoints_seen[key] = None
+        if len(self._setpoints_seen) > SETPOINTS_SEEN:
+            del self._setpoints_seen[next(iter(self._setpoints_seen))]  # the oldest: the copies come right after
         return False
 
     def _wait_for_daemon(self) -> None:
@@ -399,6 +415,7 @@ class Runner:
                 "missed_deadlines": self.missed_deadlines + self.stale_setpoints,
                 "unanswered_loops": self.missed_deadlines,
                 "stale_setpoints": self.stale_setpoints,
+                "duplicate_setpoints": self.duplicate_setpoints,
                 "timesync_answers": self._timesync_answered,
                 "interval_requests": stats.interval_requests,
                 "intervals_denied": stats.intervals_denied,

@@ -8,6 +8,7 @@ from typing import Any
 
 import pytest
 
+from sitl.faults import PacketDuplication
 from sitl.run import InProcessDaemonPort, Runner
 from sitl.run.metrics import MetricsRecorder
 from sitl.scenario import load_scenario
@@ -73,3 +74,15 @@ def test_in_process_flight_has_no_gap_and_no_stale_setpoint(tmp_path: Path) -> N
     assert c["setpoints_stale"] == 0 and m["link"]["stale_setpoints"] == 0 and m["link"]["missed_deadlines"] == 0
     assert c["setpoint_gap_max_s"] == pytest.approx(0.04, abs=0.001)  # 25 Hz on a 50 Hz loop
     assert 0.0 < c["setpoint_latency_max_ms"] < 1000.0
+
+
+def test_a_setpoint_the_link_copied_is_taken_again_but_not_counted_again(tmp_path: Path) -> None:
+    # GIVEN half the frames sent twice (both ways) through the whole flight: the flight controller takes every copy
+    sc = short(duration_s=12.0, settle_s=2.0)
+    sc = dataclasses.replace(sc, faults=(*sc.faults, PacketDuplication(at_s=0.0, duration_s=60.0, rate=0.5)))
+    m = Runner(sc, tmp_path, in_process=True).run()
+    link, c = m["link"], m["control"]
+    assert link["duplicate_setpoints"] > 100
+    # THEN the setpoint rate is what the companion sent (25 Hz), not what the copies make of it (about 37.5 Hz)
+    assert c["setpoint_rate_hz"] == pytest.approx(25.0, abs=0.3)
+    assert link["set_attitude_targets"] >= link["duplicate_setpoints"] + 25 * 10
