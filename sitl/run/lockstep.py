@@ -19,7 +19,9 @@ its wake-up, logging and parsing after the setpoint arrived are outside it. (``t
 negative.) In process (``--in-process``, ``--direct``) sending steps the daemon: the start is taken before the
 hand-over and the end when the step that wrote the daemon's output returned (the service's step, in this
 process). The old end-to-end figure (the loop's ATTITUDE built -> the setpoint parsed and handled here) stays as
-``setpoint_roundtrip_*``; it also decides staleness. The packet faults act within the loop's datagram (none holds
+``setpoint_roundtrip_*``; it also decides staleness, and bounds the latency: the wire stamps are on the real-time
+clock, which NTP or an operator may step mid-flight, so a latency outside 0 .. its round trip is not counted
+(``link.latency_clock_steps``). The packet faults act within the loop's datagram (none holds
 bytes back to a later loop): a clock sample they drop has no setpoint to measure.
 """
 
@@ -58,6 +60,7 @@ DEADLINE_S = 1.0
 STARTUP_TIMEOUT_S = 60.0
 TRUTH_EVERY = 5  # loops: 10 Hz
 PROGRESS_EVERY_S = 10.0
+CLOCK_SLACK_MS = 0.5  # the real-time and monotonic clocks' disagreement allowed over one round trip (granularity)
 SETPOINTS_SEEN = 256  # the newest setpoints' identities kept, to tell a copy the link made (within a datagram)
 KEEP_SENT = 12000  # clock samples' send times kept (40 s at 50 Hz with 5 IMU samples a loop); older: stale
 
@@ -119,6 +122,7 @@ class Runner:
         self._timesync_answered = 0
         self.missed_deadlines = 0
         self.stale_setpoints = 0
+        self.clock_steps = 0  # setpoints whose latency a step of the real-time clock spoilt (not counted)
         self.duplicate_setpoints = 0  # copies of setpoints the link made (packet_duplication): taken, not counted
         self._setpoints_seen: dict[tuple[float, int, int, int, int], None] = {}  # the newest, oldest first
         self.daemon_died_at_s: float | None = None
@@ -199,6 +203,12 @@ class Runner:
                 on_wire_ns = self._att_on_wire_ns.get(key)
                 latency_ms = ((self._rx_ns - on_wire_ns) / 1e6 if on_wire_ns is not None and self._rx_ns is not None
                               else None)
+                if latency_ms is not None and roundtrip_s is not None and not (
+                        -CLOCK_SLACK_MS <= latency_ms <= roundtrip_s * 1000.0 + CLOCK_SLACK_MS):
+                    # the wire stamps are CLOCK_REALTIME, the round trip (which holds the wire-to-wire span) is
+                    # monotonic: outside it, the real-time clock was stepped (NTP, an operator) in between
+                    self.clock_steps += 1
+                    latency_ms = None
                 # stale: it answers a sample older than the deadline (in wall or simulated time), or one so old
                 # that we no longer hold it; such a setpoint is a miss, not a setpoint with a fine latency
                 # (time_boot_ms is on the FC's clock, which a reboot restarts from 0)
@@ -416,6 +426,7 @@ class Runner:
                 "unanswered_loops": self.missed_deadlines,
                 "stale_setpoints": self.stale_setpoints,
                 "duplicate_setpoints": self.duplicate_setpoints,
+                "latency_clock_steps": self.clock_steps,
                 "timesync_answers": self._timesync_answered,
                 "interval_requests": stats.interval_requests,
                 "intervals_denied": stats.intervals_denied,

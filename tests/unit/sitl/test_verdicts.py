@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import time
 from pathlib import Path
 from typing import Any
 
@@ -86,3 +87,23 @@ def test_a_setpoint_the_link_copied_is_taken_again_but_not_counted_again(tmp_pat
     # THEN the setpoint rate is what the companion sent (25 Hz), not what the copies make of it (about 37.5 Hz)
     assert c["setpoint_rate_hz"] == pytest.approx(25.0, abs=0.3)
     assert link["set_attitude_targets"] >= link["duplicate_setpoints"] + 25 * 10
+
+
+def test_a_step_of_the_real_time_clock_spoils_no_latency(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # GIVEN the real-time clock (the wire stamps') stepped 5 s ahead and back, again and again, for a while
+    # mid-flight (NTP, an operator): between some setpoints' two stamps it went ahead, between others back
+    runner = Runner(short(duration_s=12.0, settle_s=2.0), tmp_path, in_process=True)
+    real_ns, sim, calls = time.time_ns, runner.sim, [0]
+
+    def stepped_ns() -> int:
+        calls[0] += 1
+        ahead = 6.0 <= sim.time_s < 6.5 and calls[0] % 3 == 0
+        return real_ns() + (5_000_000_000 if ahead else 0)
+
+    monkeypatch.setattr(time, "time_ns", stepped_ns)
+    m = runner.run()
+    c = m["control"]
+    # THEN the setpoints the steps fell into are not counted with 5 s latencies; every other one is
+    assert 0.0 < c["setpoint_latency_max_ms"] < 1000.0
+    assert m["link"]["latency_clock_steps"] >= 2
+    assert c["setpoint_rate_hz"] == pytest.approx(25.0, abs=0.3)  # each still a setpoint, only its latency unknown
