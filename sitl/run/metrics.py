@@ -381,11 +381,12 @@ def _rms(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(values))))
 
 
-def nav_errors(estimates: Columns | list[dict[str, Any]], truth: Columns | list[dict[str, Any]], frame: LocalFrame,
-               window: tuple[float, float] | None, prefix: str = "") -> dict[str, float | None]:
-    """RMS errors of recorded estimates against recorded truth (columns or JSON records), on the FC clock; the wind
-    error and the largest horizontal error too when ``prefix`` is empty (our estimate)."""
-    s = error_series(estimates, truth, frame)
+def nav_errors(estimates: Columns | list[dict[str, Any]] | ErrorSeries, truth: Columns | list[dict[str, Any]],
+               frame: LocalFrame, window: tuple[float, float] | None, prefix: str = "") -> dict[str, float | None]:
+    """RMS errors of recorded estimates against recorded truth (columns or JSON records, or their
+    :func:`error_series` already made), on the FC clock; the wind error and the largest horizontal error too when
+    ``prefix`` is empty (our estimate)."""
+    s = estimates if isinstance(estimates, ErrorSeries) else error_series(estimates, truth, frame)
     sel = np.ones(s.t_s.shape, dtype=bool) if window is None else (s.t_s >= window[0]) & (s.t_s <= window[1])
     if not sel.any():
         return {}
@@ -503,12 +504,13 @@ def nav_errors_from_logs(out_dir: Path, frame: LocalFrame, start_s: float | None
     if truth is None:
         truth = truth_columns(truth_path)
     window = (start_s, end_s) if start_s is not None and end_s is not None else None
-    out = nav_errors(recs[NAV], truth, frame, window)
+    ours = error_series(recs[NAV], truth, frame)
+    out = nav_errors(ours, truth, frame, window)
     fc = fc_estimates(recs[SAMPLE_TOPICS[FcAttitude]], recs[SAMPLE_TOPICS[FcPosition]])
     out.update(nav_errors(fc, truth, frame, window, prefix="fc_"))
     out.update(ratio_p95(recs[DIAGNOSTICS], window))
     if outage_s is not None:
-        out.update(outage_errors(error_series(recs[NAV], truth, frame), *outage_s))
+        out.update(outage_errors(ours, *outage_s))
     return out
 
 
