@@ -7,8 +7,10 @@ command line) ends in one line on stderr and exit 2; paths the daemon will write
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -158,7 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def run_command(prog: str, args: argparse.Namespace) -> int:
-    """Run a subcommand: our errors become one line and exit 2, Ctrl-C exits 130 (shared with ``sitl``)."""
+    """Run a subcommand: our errors and the operating system's (a missing folder, a full disk) become one line and
+    exit 2, Ctrl-C exits 130, a closed pipe (``| head``) ends quietly with 141 as SIGPIPE would (shared with
+    ``sitl``). ``COMPANION_DEBUG=1`` shows the traceback of an OS error instead."""
     try:
         return int(args.func(args))
     except CompanionError as exc:
@@ -166,6 +170,16 @@ def run_command(prog: str, args: argparse.Namespace) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        with contextlib.suppress(OSError):  # no second error when Python flushes stdout at exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except OSError as exc:
+        if os.environ.get("COMPANION_DEBUG"):
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"{prog}: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -513,8 +513,13 @@ class Recorder:
         except OSError as exc:  # a full disk, say: keep the leftover and try again at the next start
             log.error("could not recover %s now: %s; kept for the next start", part.name, exc)
             return
-        part.unlink()
-        note = (f"{rep.messages} messages recovered; lost the {rep.lost_bytes} bytes after the last complete "
+        note = (f"{rep.messages} messages recovered; lost the {rep.tail_lost_bytes} bytes after the last complete "
                 f"chunk ({rep.error or 'no footer'})")
+        if rep.damaged_chunks:  # not a crash's doing: the bytes are kept for whoever wants to look closer
+            kept = part.with_name(part.name + ".damaged")
+            part.rename(kept)
+            note += f"; {rep.damage_text()}: the leftover is kept as {kept.name}"
+        else:
+            part.unlink()
         self.recovered.append(Recovered(final.name, rep.messages, rep.lost_bytes, note))
         log.warning("recovered the crash leftover %s -> %s: %s", part.name, final.name, note)

@@ -7,9 +7,30 @@ a terminal or with ``--progress``.
 from __future__ import annotations
 
 import argparse
+import os
+import struct
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from companion.logs.mcapio import LogError
+
+# what a file's content (another tool's MCAP, a damaged record that passed its CRC, bad metadata) can raise in the
+# readers: one line naming the file, not a traceback
+_CONTENT_ERRORS = (ValueError, KeyError, IndexError, TypeError, AttributeError, OverflowError, struct.error)
+
+
+def _reading(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+    def run(args: argparse.Namespace) -> int:
+        try:
+            return func(args)
+        except _CONTENT_ERRORS as exc:
+            if os.environ.get("COMPANION_DEBUG"):
+                raise
+            raise LogError(f"{args.file}: cannot read it: {type(exc).__name__}: {exc} "
+                           "(COMPANION_DEBUG=1 shows where)") from exc
+    return run
 
 
 class _Progress:
@@ -79,6 +100,10 @@ def _log_replay(args: argparse.Namespace) -> int:
         else:
             report = compare(args.file, args.out)
             print(compare_text(report))
+            if not any(r["recorded"] for r in report.values()):
+                print(f"--compare: {args.file} holds none of the core's outputs: nothing was compared",
+                      file=sys.stderr)
+                return 1
             if args.config is None and any(r["max_abs_diff"] != 0.0 for r in report.values()):
                 print("replay differs from the recording with the same configuration", file=sys.stderr)
                 return 1
@@ -119,7 +144,7 @@ def add_log_commands(sub: Any) -> None:
         if out:
             p.add_argument("--out", required=True, help=out)
         p.add_argument("--progress", action="store_true", help="show a progress bar even when not on a terminal")
-        p.set_defaults(func=func)
+        p.set_defaults(func=_reading(func))
         return p
 
     info = add("info", "channels, counts, rates, gaps, drops, engagement periods (works on a truncated file)",

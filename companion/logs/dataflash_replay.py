@@ -12,11 +12,14 @@ a DataFlash log, so no raw channels. The configuration defaults to the ``ins_ekf
 from __future__ import annotations
 
 import dataclasses
+import struct
 from pathlib import Path
 
 from companion.config import CompanionConfig
 from companion.factory import build_core
 from companion.logs.layout import LogWriter, Thinning, metadata_for, result_records, sample_records
+from companion.logs.mcapio import LogError
+from companion.logs.output import new_file
 from companion.logs.replay import Progress, ReplayResult
 from companion.mavlink.dataflash import read_flight
 
@@ -37,12 +40,19 @@ def replay_dataflash(src: Path | str, out: Path | str, config: CompanionConfig |
                      progress: Progress = None) -> ReplayResult:
     """Run the core over the raw sensors of the DataFlash log ``src``; write the samples and outputs to ``out``."""
     config = config or dataflash_config()
-    flight = read_flight(src)
+    if not Path(src).is_file():
+        raise LogError(f"{src}: no such file")
+    try:
+        flight = read_flight(src)
+    except (ValueError, IndexError, KeyError, struct.error) as exc:  # pymavlink's reader on what it cannot parse
+        raise LogError(f"{src}: not a DataFlash log we can read ({type(exc).__name__}: {exc})") from exc
+    if not flight.samples:
+        raise LogError(f"{src}: no IMU, GPS, airspeed or baro samples in it")
     core = build_core(config)
     result = ReplayResult()
     thin = Thinning(config.record.sample_max_hz, config.record.foxglove_hz)
     n = len(flight.samples)
-    with open(out, "wb") as f:
+    with new_file(out, src) as f:
         lw = LogWriter(f, 1024 * 1024, metadata_for(config), zstd_level=3)
         for k, sample in enumerate(flight.samples):
             step = core.step(sample)

@@ -15,6 +15,7 @@ from typing import Any
 
 from companion.logs.layout import raw_entries
 from companion.logs.mcapio import LogError, ScanReport, scan
+from companion.logs.output import output_folder
 from companion.mavlink.framing import frame_length
 
 
@@ -68,7 +69,7 @@ def export(path: Path | str, out_dir: Path | str, fmt: str = "csv",
         except ImportError as exc:
             raise LogError("--format parquet needs pyarrow (pip install pyarrow)") from exc
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     tables: dict[str, list[dict[str, Any]]] = {}
     rep = ScanReport(str(path))
     for r in scan(path, rep, progress):

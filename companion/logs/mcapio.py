@@ -42,19 +42,34 @@ class ScanReport:
     complete: bool = False  # the footer was read
     error: str = ""  # why reading stopped early
     messages: int = 0
+    damaged_chunks: int = 0  # complete chunk records whose content could not be read (CRC, compression): skipped
+    damaged_bytes: int = 0  # their compressed size
+    first_damage: str = ""  # what was wrong with the first of them, and where
     first_log_ns: int | None = None
     last_log_ns: int | None = None
     schemas: dict[str, bytes] = dataclasses.field(default_factory=dict)  # name -> schema data, as read
 
     @property
-    def lost_bytes(self) -> int:
+    def tail_lost_bytes(self) -> int:
+        """The bytes after the last complete record (a crash's unfinished chunk, or a cut)."""
         return 0 if self.complete else self.file_bytes - self.read_bytes
 
+    @property
+    def lost_bytes(self) -> int:
+        return self.tail_lost_bytes + self.damaged_bytes
+
+    def damage_text(self) -> str:
+        if not self.damaged_chunks:
+            return ""
+        return (f"{self.damaged_chunks} damaged chunk{'s' * (self.damaged_chunks != 1)} skipped ({self.damaged_bytes} "
+                f"bytes; the first: {self.first_damage}), the chunks around them read")
+
     def lost_text(self) -> str:
+        damage = self.damage_text()
         if self.complete:
-            return "complete (footer present)"
-        return (f"truncated: {self.lost_bytes} bytes after the last complete record were unreadable "
-                f"({self.error or 'end of file'}); the data before them is intact")
+            return "complete (footer present)" + (f"; {damage}" if damage else "")
+        return (f"truncated: {self.tail_lost_bytes} bytes after the last complete record were unreadable "
+                f"({self.error or 'end of file'}); " + (f"{damage}" if damage else "the data before them is intact"))
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -71,6 +86,8 @@ class Record:
 
 
 PROGRESS_EVERY_BYTES = 1 << 20  # how often scan() reports progress
+# what reading a record or a chunk's content can raise on bad bytes
+_UNREADABLE = (McapError, ValueError, struct.error, EOFError, KeyError, MemoryError, RuntimeError, zstandard.ZstdError)
 _REC = struct.Struct("<BQ")
 _MSG = struct.Struct("<HIQQ")
 
@@ -136,17 +153,30 @@ def scan(path: Path | str, report: ScanReport | None = None,
                 channels[rec.id] = (rec.topic, sch.name if sch else "", rec.message_encoding)
 
         while True:
+            start = f.tell()
             try:
                 rec = next(records)
-                inner = list(_chunk_records(_decompress(rec))) if isinstance(rec, Chunk) else None
             except StopIteration:
                 break
-            except (McapError, ValueError, struct.error, EOFError, KeyError, MemoryError, RuntimeError,
-                    zstandard.ZstdError) as exc:
+            except _UNREADABLE as exc:
                 if rep.read_bytes == 0 and f.tell() <= 8:
                     raise LogError(f"{path}: not an MCAP file ({exc})") from exc
                 rep.error = f"{type(exc).__name__}: {exc}"
                 break
+            inner = None
+            if isinstance(rec, Chunk):
+                try:
+                    inner = list(_chunk_records(_decompress(rec)))
+                except LogError:
+                    raise
+                except _UNREADABLE as exc:
+                    # the chunk record itself is whole (its length framed it): a flipped bit inside, not the end of
+                    # the file; skipped, and reading goes on with the next record
+                    if not rep.damaged_chunks:
+                        rep.first_damage = f"at byte {start}: {type(exc).__name__}: {exc}"
+                    rep.damaged_chunks += 1
+                    rep.damaged_bytes += len(rec.data)
+                    inner = []
             if inner is not None:
                 for item in inner:
                     if not isinstance(item, tuple):

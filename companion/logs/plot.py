@@ -19,6 +19,7 @@ from typing import Any
 from companion.errors import CompanionError
 from companion.logs.layout import DIAGNOSTICS, NAV, SAMPLE_TOPICS, SETPOINT, TRUTH
 from companion.logs.mcapio import scan
+from companion.logs.output import output_folder
 from companion.types import AirData, FcAttitude, FcPosition, GpsFix
 
 TOPICS = {NAV, SETPOINT, TRUTH, DIAGNOSTICS, SAMPLE_TOPICS[GpsFix], SAMPLE_TOPICS[FcPosition],
@@ -119,7 +120,7 @@ def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None
         raise CompanionError("log plot needs matplotlib: pip install 'companion-nav[plot]'") from exc
     data = _series(path, progress, truth or truth_beside(path))
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     gps, nav, fc, att = (data[SAMPLE_TOPICS[GpsFix]], data[NAV], data[SAMPLE_TOPICS[FcPosition]],
                          data[SAMPLE_TOPICS[FcAttitude]])
     air, sp, truth_rows, diag = data[SAMPLE_TOPICS[AirData]], data[SETPOINT], data[TRUTH], data[DIAGNOSTICS]

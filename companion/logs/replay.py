@@ -33,6 +33,7 @@ from companion.logs.layout import (
     writes_nothing,
 )
 from companion.logs.mcapio import LogError, ScanReport, read_metadata, scan
+from companion.logs.output import new_file
 from companion.logs.schema import from_jsonable, to_jsonable
 from companion.mavlink.decode import Decoder
 from companion.mavlink.dialect import new_codec
@@ -154,12 +155,16 @@ def replay(src: Path | str, out: Path | str, config: CompanionConfig | None = No
         frames = _mcap_frames(src, result.source, progress)
     # a replay thins as the recorder did; a conversion (offline, nothing to spare) keeps every decoded sample
     thin = Thinning(config.record.sample_max_hz if run_core else 0.0, config.record.foxglove_hz)
-    with open(out, "wb") as f:
+    with new_file(out, src) as f:
         lw = LogWriter(f, 1024 * 1024, metadata_for(config), zstd_level=3)
         if run_core:
             _fly_again(config, frames, lw, thin, result)
         else:
             _decode_only(frames, lw, thin, result)
+        if result.frames_in == 0:  # nothing was replayed: no new log that looks like one
+            raise LogError(f"{src}: no MAVLink frames to " + ("replay" if run_core else "convert") + (
+                " (is it a MAVLink .tlog?)" if is_tlog else
+                f" (its {RAW_IN} channel is empty: a log recorded by sitl run --direct holds none)"))
         lw.finish()
     return result
 

@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 
 import pytest
+from _mcap_bytes import chunk_spans
 from _sitl_flight import flight_config, start_flight
 
 from companion.cli import main
@@ -254,3 +255,86 @@ def test_replay_and_export_of_a_damaged_raw_block_fail_with_one_clear_line(tmp_p
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert "damaged raw block" in err and "/mavlink/in" in err and "Traceback" not in err
+
+
+def test_a_damaged_chunk_is_skipped_and_the_rest_of_the_flight_read(flight: Path, tmp_path: Path) -> None:
+    # GIVEN the flight's log with one bit flipped inside a chunk in its first half (an SD card's doing)
+    spans = chunk_spans(flight)
+    assert len(spans) > 10
+    start, end = spans[len(spans) // 3]
+    data = bytearray(flight.read_bytes())
+    data[end - 20] ^= 0x10
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    # THEN every other chunk is read: the messages after the damage too, and log info says where it was
+    whole, part = log_info(flight), log_info(damaged)
+    assert whole["messages"] - 300 < part["messages"] < whole["messages"]
+    assert part["lost_bytes"] > 0 and "1 damaged chunk skipped" in part["integrity"] and f"byte {start}" in part[
+        "integrity"]
+    assert max(r.log_ns for r in scan(damaged)) == max(r.log_ns for r in scan(flight))
+
+
+def test_replay_refuses_to_write_over_its_input(flight: Path, tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    copy = tmp_path / "flight.mcap"
+    copy.write_bytes(flight.read_bytes())
+    link = tmp_path / "link.mcap"
+    link.symlink_to(copy)
+    for out in (copy, link):
+        assert main(["log", "replay", str(copy), "--out", str(out)]) == 2
+        assert "would be overwritten" in capsys.readouterr().err
+    assert copy.read_bytes() == flight.read_bytes()
+
+
+def test_a_failed_replay_or_conversion_leaves_no_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    damaged = tmp_path / "damaged.mcap"
+    _log_with_a_damaged_raw_block(damaged)  # fails after the new log's first chunks were written
+    not_tlog = tmp_path / "random.tlog"
+    not_tlog.write_bytes(bytes(range(256)) * 40)
+    for argv in (["log", "replay", str(damaged), "--out", str(tmp_path / "a.mcap")],
+                 ["log", "convert", str(not_tlog), "--out", str(tmp_path / "b.mcap")]):
+        assert main(argv) == 2
+        assert "Traceback" not in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["damaged.mcap", "random.tlog"]  # nor a .partial
+
+
+def test_bad_input_and_output_paths_give_one_line(flight: Path, tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    foreign = tmp_path / "foreign.mcap"  # another tool's file, with a /nav/estimate that is not ours
+    with open(foreign, "wb") as f:
+        from mcap.writer import Writer
+
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("x", "jsonschema", b"{}")
+        cid = w.register_channel("/nav/estimate", "json", sid)
+        w.add_message(cid, 1, b'{"lat": 1.0}', 1)
+        w.add_message(cid, 2, b"not json", 2)
+        w.finish()
+    cases = [
+        (["log", "info", str(foreign)], "cannot read it"),
+        (["log", "plot", str(foreign), "--out", str(tmp_path / "png")], "cannot read it"),
+        (["log", "replay", str(flight), "--out", str(tmp_path / "no" / "such" / "x.mcap")], "no folder"),
+        (["log", "export", str(flight), "--out", str(flight)], "is a file, not a folder"),
+        (["log", "replay", str(tmp_path / "missing.bin"), "--out", str(tmp_path / "x.mcap")], "no such file"),
+    ]
+    for argv, said in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert said in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, (argv, err)
+
+
+def test_compare_with_nothing_to_compare_fails(flight: Path, tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    # GIVEN a log that holds MAVLink but none of the core's outputs (the simulator's side of a flight, say)
+    from companion.config import CompanionConfig
+    from companion.logs.layout import RAW_IN, LogWriter, metadata_for
+
+    bare = tmp_path / "bare.mcap"
+    with open(bare, "wb") as f:
+        lw = LogWriter(f, 1 << 20, metadata_for(CompanionConfig()))
+        for r in scan(flight, topics=frozenset((RAW_IN,))):
+            lw.write_raw_block(RAW_IN, r.data, r.log_ns, r.publish_ns // 1000)
+        lw.finish()
+    assert main(["log", "replay", str(bare), "--out", str(tmp_path / "r.mcap"), "--compare"]) == 1
+    assert "nothing was compared" in capsys.readouterr().err

@@ -20,6 +20,7 @@ from typing import Any
 import jsonschema
 import numpy as np
 import pytest
+from _mcap_bytes import chunk_spans
 from _sitl_flight import flight_config, start_flight
 from mcap.reader import make_reader
 
@@ -753,3 +754,20 @@ def test_after_a_deferral_runs_out_the_writer_writes_the_whole_backlog(tmp_path:
     # THEN one deferral for the backlog (and at most one more for the chunk's close), not one per DEFER_BATCH
     assert len(timeouts) <= 3, timeouts
     rec.close()
+
+
+def test_a_leftover_with_a_damaged_chunk_is_recovered_around_it_and_kept(tmp_path: Path) -> None:
+    # GIVEN a crash leftover with a bit flipped inside its first chunk (so not the crash's unfinished tail)
+    crashed = crash_leftover(tmp_path)
+    (part,) = crashed.glob("*.part")
+    (_, first_end), *_ = chunk_spans(part)
+    data = bytearray(part.read_bytes())
+    data[first_end - 20] ^= 0x01
+    part.write_bytes(bytes(data))
+    again = Recorder(RecordConfig(dir=str(crashed), fsync=False))
+    again.close()
+    # THEN the rest is recovered, and the damaged leftover is kept beside it, not deleted
+    (info,) = again.summary()["recovered"]
+    assert "1 damaged chunk skipped" in info["note"] and ".part.damaged" in info["note"]
+    assert (crashed / (part.name + ".damaged")).read_bytes() == bytes(data)
+    assert not part.exists()
