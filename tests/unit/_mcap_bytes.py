@@ -10,7 +10,7 @@ from mcap.stream_reader import StreamReader
 
 def chunk_spans(path: Path) -> list[tuple[int, int]]:
     """(start, end) byte offsets of the file's complete chunk records, in file order."""
-    spans = []
+    spans: list[tuple[int, int]] = []
     with open(path, "rb") as f:
         records = StreamReader(f, emit_chunks=True).records
         while True:
