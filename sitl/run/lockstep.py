@@ -329,8 +329,9 @@ class Runner:
                         log.warning("t=%.2f s: no answer from the companion within %.1f s; running on at real-time "
                                     "pace until it answers", t, DEADLINE_S)
                         wall0 = time.monotonic() - t
-                else:
-                    answered = self._receive(max(0.0, wall0 + t - time.monotonic()), until_ts1=ts1)
+                else:  # real-time pace: what arrives until this loop's wall time (in --realtime, all of it)
+                    answered = self._receive(max(0.0, wall0 + t - time.monotonic()),
+                                             until_ts1=None if self.realtime else ts1)
                     if answered and not self.realtime:
                         lockstep = True
                 self._record(t)

@@ -95,3 +95,11 @@ def test_a_paused_daemon_replaying_queued_samples_shows_misses_not_a_perfect_rat
     # fresh and stale setpoints together (one more at the window's edges: the daemon may answer every queued sample,
     # 575 fresh + 26 stale seen in CI over a 24.02 s window); those answering the pause's last second are fresh
     assert c["setpoint_rate_hz"] < 25.0 - (c["setpoints_stale"] - 1) / 24.0 + 1e-9
+
+
+def test_realtime_paces_the_flight_to_the_wall_clock(tmp_path: Path) -> None:
+    # GIVEN --realtime (for a daemon that cannot be in lockstep: the real thing on its own clock)
+    m = Runner(short(4.0, settle_s=1.0), tmp_path, realtime=True).run()
+    # THEN 4 simulated seconds take 4 wall seconds (before, each loop went on as soon as the daemon answered)
+    assert 0.9 < m["speed_factor"] < 1.02
+    assert m["control"]["setpoint_rate_hz"] == pytest.approx(25.0, abs=1.5)
