@@ -189,7 +189,9 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
         raise ConfigError(f"{path}: unknown section [{unknown[0]}]; known: {', '.join(sorted(known))}")
     if "scenario" not in data:
         raise ConfigError(f"{path}: the [scenario] section is required (name, duration_s, seed)")
-    companion = dict(data.get("companion", {})) if isinstance(data.get("companion", {}), dict) else {}
+    if not isinstance(data.get("companion", {}), dict):
+        raise ConfigError(f"{path}: companion = {data['companion']!r}: must be a table ([companion])")
+    companion = dict(data.get("companion", {}))
     nav_table = companion.pop("nav", {})
     tables = {**data, "companion": companion} if "companion" in data else data
     sections = {name: load_section(cls, tables.get(name, {}), path, name) for name, cls in SECTIONS.items()}
@@ -226,6 +228,14 @@ def parse_scenario(data: dict[str, Any], path: Path, metric_keys: frozenset[str]
         raise ConfigError(f"{path}: companion.guidance = \"mission\" needs a [mission] (waypoints or file) for the "
                           "flight controller to hold and the companion to download")
     faults = parse_faults(data.get("faults", []), path, sections["autopilot"].profile, PROFILES[profile].modes)
+    # what starts after the flight's end never acts: a scenario that says it would pass without testing it
+    late = [f"faults[{i}] at_s = {f.at_s:g}" for i, f in enumerate(faults) if f.at_s >= meta.duration_s]
+    kill_at = sections["companion"].kill_at_s
+    if kill_at is not None and kill_at >= meta.duration_s:
+        late.append(f"companion.kill_at_s = {kill_at:g}")
+    if late:
+        raise ConfigError(f"{path}: {', '.join(late)}: not before the flight's end (scenario.duration_s = "
+                          f"{meta.duration_s:g}), so it would never happen")
     return Scenario(path=path, thresholds=thresholds, faults=faults, companion_nav=MappingProxyType(dict(nav_table)),
                     **sections)
 

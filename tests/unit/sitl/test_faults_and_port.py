@@ -5,12 +5,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import tomllib
 from pathlib import Path
 
 import pytest
 
 from companion.config import parse_config
+from companion.errors import ConfigError
 from sitl.faults import FaultSeam
 from sitl.run import Runner, Simulation
 from sitl.run.port import daemon_config, daemon_config_text
@@ -82,3 +84,15 @@ def test_in_process_takes_neither_companion_nor_realtime(tmp_path: Path) -> None
     sc = load_scenario(HEADING_HOLD)
     with pytest.raises(SitlError, match="--in-process"):
         Runner(sc, tmp_path, in_process=True, companion="127.0.0.1:14550")
+
+
+@pytest.mark.parametrize(("table", "said"), [
+    ({"faults": [{"kind": "gps_dropout", "at_s": 30.0, "duration_s": 5.0}]}, "faults[0] at_s = 30"),
+    ({"companion": {"kill_at_s": 45.0}}, "companion.kill_at_s = 45"),
+    ({"companion": 5}, "companion = 5: must be a table"),
+])
+def test_what_would_never_happen_or_is_no_table_is_refused(table: dict[str, object], said: str) -> None:
+    # a fault at or after the end of a 30 s flight never acts: the scenario would pass without testing it
+    with pytest.raises(ConfigError, match=re.escape(said)):
+        parse_scenario({"scenario": {"name": "t", "duration_s": 30.0, "settle_s": 5.0}, **table}, Path("t.toml"),
+                       frozenset())
