@@ -42,15 +42,21 @@ def _run(args: argparse.Namespace) -> int:
           flush=True)
     runner = Runner(scenario, out, realtime=args.realtime, companion=args.companion, in_process=args.in_process,
                     direct=args.direct, progress=sys.stdout, gcs_port=args.gcs_port, truth_mcap=not args.no_truth_mcap)
+    if runner.earlier_logs:
+        print(f"sitl: {out} holds {len(runner.earlier_logs)} daemon log(s) of an earlier run: left alone, and not "
+              "read for this run's metrics or report", file=sys.stderr, flush=True)
     metrics = runner.run()
     print(summary_text(metrics), flush=True)
-    logs = ", ".join(str(p) for p in sorted(out.glob("*.mcap")))
-    print(f"sitl: wrote {out / 'metrics.json'}, {out / 'truth.csv'}, {logs}", flush=True)
+    from sitl.run.metrics import daemon_logs
+
+    mcaps = [*([out / "truth.mcap"] if (out / "truth.mcap").exists() else []), *daemon_logs(out, runner.earlier_logs)]
+    print(f"sitl: wrote {out / 'metrics.json'}, {out / 'truth.csv'}, {', '.join(str(p) for p in mcaps)}", flush=True)
     if not args.no_report:
         from sitl.run.report import ReportError, write_report
 
         try:
-            print(f"sitl: wrote {write_report(out, scenario, runner.sim.frame)}", flush=True)
+            print(f"sitl: wrote {write_report(out, scenario, runner.sim.frame, earlier=runner.earlier_logs)}",
+                  flush=True)
         except ReportError as exc:  # the flight's verdict stands without its pictures
             print(f"sitl: no report: {exc}", file=sys.stderr, flush=True)
     return 0 if metrics["pass"] else 1

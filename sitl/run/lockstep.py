@@ -46,6 +46,7 @@ from sitl.run.metrics import (
     MetricsRecorder,
     daemon_records,
     infeasible_fraction_from_logs,
+    log_names,
     nav_errors_from_logs,
 )
 from sitl.run.mission_metrics import MissionTracker, legs_from_items
@@ -94,6 +95,8 @@ class Runner:
             raise SitlError("a companion configuration is for the daemon in process (in_process or direct)")
         self.sc = sc
         self.out = out_dir
+        # the daemon logs an earlier run left in the folder: left alone, and never read as this run's
+        self.earlier_logs = log_names(out_dir) if out_dir.is_dir() else frozenset()
         self.truth_mcap = truth_mcap  # False: no truth.mcap (and no nav.* from the logs), truth.csv only
         self.realtime = realtime
         self.progress = progress
@@ -448,7 +451,7 @@ class Runner:
             self.metrics.mission.finish(self.sim.time_s, self.sim.truth)
         # the daemon's logs scanned once; the truth read back from truth.mcap after the flight (kept in memory, a
         # two-hour flight's 360,000 truth records grew the simulator by 195 MB: tests/integration/test_soak.py)
-        recs = daemon_records(self.out, NAV_TOPICS)
+        recs = daemon_records(self.out, NAV_TOPICS, self.earlier_logs)
         measured: dict[str, float | None] = {
             "infeasible_fraction": infeasible_fraction_from_logs(self.out, self.metrics.window_start_s,
                                                                  self.metrics.window_end_s, recs[DIAGNOSTICS])}
@@ -458,7 +461,8 @@ class Runner:
         dropout = next((f for f in self.sc.faults if isinstance(f, GpsDropout) and f.duration_s is not None), None)
         outage = (dropout.at_s, dropout.at_s + (dropout.duration_s or 0.0)) if dropout is not None else None
         self.metrics.nav_measured = nav_errors_from_logs(self.out, self.sim.frame, self.metrics.window_start_s,
-                                                         self.metrics.window_end_s, outage, None, recs)
+                                                         self.metrics.window_end_s, outage, None, recs,
+                                                         self.earlier_logs)
         result = self.metrics.result(
             scenario=self.sc.scenario.name, seed=self.sc.scenario.seed, sim_time_s=self.sim.time_s,
             wall_time_s=flight_wall_s, thresholds=self.sc.thresholds, extra_failures=failures, extra=extra,

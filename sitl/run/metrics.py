@@ -301,9 +301,17 @@ def truth_columns(path: Path) -> Columns:
     return columns((json.loads(r.data) for r in scan(path, topics=frozenset((TRUTH,)))), EST_COLS, _truth_row)
 
 
-def daemon_logs(out_dir: Path) -> list[Path]:
-    """The daemon's flight logs in a run folder (a crashed daemon's ``.part`` included), oldest first."""
-    return sorted([*out_dir.glob("companion-*.mcap"), *out_dir.glob("companion-*.mcap.part")])
+def daemon_logs(out_dir: Path, earlier: frozenset[str] = frozenset()) -> list[Path]:
+    """The daemon's flight logs in a run folder (a crashed daemon's ``.part`` included), oldest first; without those
+    named in ``earlier`` (:func:`log_names`: an earlier run's in the same folder, which this run must not read)."""
+    logs = [*out_dir.glob("companion-*.mcap"), *out_dir.glob("companion-*.mcap.part")]
+    return sorted(p for p in logs if p.name.removesuffix(".part") not in earlier)
+
+
+def log_names(out_dir: Path) -> frozenset[str]:
+    """The names of the daemon's logs in a run folder now, ``.part`` dropped (a leftover the next daemon recovers
+    keeps its name)."""
+    return frozenset(p.name.removesuffix(".part") for p in daemon_logs(out_dir))
 
 
 RECONVERGED_FOR_S = 5.0  # re-converged: the error stays below the threshold this long
@@ -476,12 +484,13 @@ _TOPIC_COLUMNS: dict[str, tuple[tuple[str, ...], Callable[[dict[str, Any]], tupl
     SAMPLE_TOPICS[FcAttitude]: (ATT_COLS, _attitude_row), SAMPLE_TOPICS[FcPosition]: (POS_COLS, _position_row)}
 
 
-def daemon_records(out_dir: Path, topics: frozenset[str] = NAV_TOPICS) -> dict[str, Columns]:
+def daemon_records(out_dir: Path, topics: frozenset[str] = NAV_TOPICS,
+                   earlier: frozenset[str] = frozenset()) -> dict[str, Columns]:
     """What the metrics read of these topics (of :data:`NAV_TOPICS`) in the daemon's logs of a run folder, as columns
     per topic, in log order (one scan; each record is reduced to its row as it is read)."""
     recs = {t: Columns(_TOPIC_COLUMNS[t][0]) for t in topics}
     rows = {t: _TOPIC_COLUMNS[t][1] for t in topics}
-    for p in daemon_logs(out_dir):
+    for p in daemon_logs(out_dir, earlier):
         for r in scan(p, topics=topics):
             recs[r.topic].add(rows[r.topic](json.loads(r.data)))
     return recs
@@ -490,17 +499,18 @@ def daemon_records(out_dir: Path, topics: frozenset[str] = NAV_TOPICS) -> dict[s
 def nav_errors_from_logs(out_dir: Path, frame: LocalFrame, start_s: float | None, end_s: float | None,
                          outage_s: tuple[float, float] | None = None,
                          truth: Columns | None = None,
-                         recs: dict[str, Columns] | None = None) -> dict[str, float | None]:
+                         recs: dict[str, Columns] | None = None,
+                         earlier: frozenset[str] = frozenset()) -> dict[str, float | None]:
     """``nav.*`` from the daemon's MCAP logs and ``truth.mcap`` in a run folder ({} when either is missing): ours,
     the flight controller's (``fc_*``), the test ratios' p95 and, given a GPS outage (start, end), its figures.
 
     ``truth``: the truth.mcap states if the caller has them already (else read back from the file); ``recs``: the
-    daemon's records of :data:`NAV_TOPICS` already scanned."""
+    daemon's records of :data:`NAV_TOPICS` already scanned; ``earlier``: logs of an earlier run, not read."""
     truth_path = out_dir / "truth.mcap"
-    if not truth_path.exists() or not daemon_logs(out_dir):
+    if not truth_path.exists() or not daemon_logs(out_dir, earlier):
         return {}
     if recs is None:
-        recs = daemon_records(out_dir, NAV_TOPICS)
+        recs = daemon_records(out_dir, NAV_TOPICS, earlier)
     if truth is None:
         truth = truth_columns(truth_path)
     window = (start_s, end_s) if start_s is not None and end_s is not None else None

@@ -74,8 +74,8 @@ def _truth(out_dir: Path, frame: LocalFrame) -> Series:
             "pitch": c("pitch_deg", d2r), "yaw": c("yaw_deg", d2r), "wind_n": nan, "wind_e": nan}
 
 
-def _daemon(out_dir: Path, frame: LocalFrame) -> tuple[Series | None, Series | None]:
-    logs = daemon_logs(out_dir)
+def _daemon(out_dir: Path, frame: LocalFrame, earlier: frozenset[str]) -> tuple[Series | None, Series | None]:
+    logs = daemon_logs(out_dir, earlier)
     nav = [r for p in logs for r in _records(p, NAV)]
     sp = [r for p in logs for r in _records(p, SETPOINT)]
     est: Series | None = None
@@ -111,8 +111,10 @@ def _interp_angle(t: np.ndarray, tt: np.ndarray, a: np.ndarray) -> np.ndarray:
     return _wrap(np.interp(t, tt, np.unwrap(a)))
 
 
-def write_report(out_dir: Path, sc: Scenario, frame: LocalFrame, name: str = REPORT_NAME) -> Path:
-    """Draw the run in ``out_dir`` into ``out_dir / name``; the file's path."""
+def write_report(out_dir: Path, sc: Scenario, frame: LocalFrame, name: str = REPORT_NAME,
+                 earlier: frozenset[str] = frozenset()) -> Path:
+    """Draw the run in ``out_dir`` into ``out_dir / name``; the file's path. ``earlier``: the daemon logs of an
+    earlier run in the folder (:attr:`Runner.earlier_logs`), not drawn."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -122,7 +124,7 @@ def write_report(out_dir: Path, sc: Scenario, frame: LocalFrame, name: str = REP
     if not (out_dir / "truth.mcap").exists() and not (out_dir / "truth.csv").exists():
         raise ReportError(f"{out_dir}: no truth.mcap or truth.csv to draw a report from")
     tr = _truth(out_dir, frame)
-    est, sp = _daemon(out_dir, frame)
+    est, sp = _daemon(out_dir, frame, earlier)
     fig = Figure(figsize=(16, 13), dpi=90)
     FigureCanvasAgg(fig)
     axes = fig.subplots(3, 3).ravel()

@@ -107,3 +107,19 @@ def test_a_step_of_the_real_time_clock_spoils_no_latency(tmp_path: Path, monkeyp
     assert 0.0 < c["setpoint_latency_max_ms"] < 1000.0
     assert m["link"]["latency_clock_steps"] >= 2
     assert c["setpoint_rate_hz"] == pytest.approx(25.0, abs=0.3)  # each still a setpoint, only its latency unknown
+
+
+def test_a_run_into_a_used_folder_reads_only_its_own_logs(tmp_path: Path) -> None:
+    # GIVEN a folder holding an earlier flight's logs (and a crash leftover of it), and a different flight
+    first = short(duration_s=12.0, settle_s=2.0)
+    Runner(first, tmp_path / "used", in_process=True).run()
+    (leftover,) = (tmp_path / "used").glob("companion-*.mcap")
+    (tmp_path / "used" / ("companion-19990101T000000Z-001.mcap.part")).write_bytes(leftover.read_bytes()[:50_000])
+    second = dataclasses.replace(first, start=dataclasses.replace(first.start, heading_deg=180.0))
+    # WHEN it is flown there and in a fresh folder
+    used = Runner(second, tmp_path / "used", in_process=True)
+    assert len(used.earlier_logs) == 2
+    again, fresh = used.run(), Runner(second, tmp_path / "fresh", in_process=True).run()
+    # THEN its figures are its own (the earlier flight's estimates were 180 deg off its truth)
+    assert again["nav"] == fresh["nav"] and again["nav"]["yaw_err_rms_deg"] is not None
+    assert len(list((tmp_path / "used").glob("companion-*.mcap"))) == 3  # the earlier ones are left alone
