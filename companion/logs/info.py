@@ -1,8 +1,10 @@
 """``companion log info``: what a log holds (channels, counts, rates, gaps), what it lost (truncation, drops), when
 the companion was flying (engagement periods) and how healthy the estimate was. Works on a file without footer.
 
-Typed channels count records, timed on the flight controller's clock (``publish_time``); the raw channels count
-MAVLink frames, timed on the local clock of each read or send (in either layout's raw encoding)."""
+Typed channels count records, timed on the flight controller's clock (``publish_time``), which runs on across a
+reboot of the flight controller (each ``/fc/reboot`` record adds the clock's jump back, so rates, gaps, spans and
+engagement periods stay right); the raw channels count MAVLink frames, timed on the local clock of each read or send
+(in either layout's raw encoding)."""
 
 from __future__ import annotations
 
@@ -12,10 +14,12 @@ from pathlib import Path
 from typing import Any
 
 from companion.logs.export import split_frames
-from companion.logs.layout import ENGAGEMENT, LINK, NAV, RAW_IN, RAW_OUT, RECORDER, raw_entries
+from companion.logs.layout import ENGAGEMENT, LINK, NAV, RAW_IN, RAW_OUT, RECORDER, SAMPLE_TOPICS, raw_entries
 from companion.logs.mcapio import ScanReport, scan
 from companion.logs.rawblock import RawBlockError
+from companion.types import FcReboot
 
+FC_REBOOT = SAMPLE_TOPICS[FcReboot]
 GAP_FACTOR = 5.0  # a gap: an interval this many times the channel's median interval, and at least GAP_MIN_S
 GAP_MIN_S = 0.5
 
@@ -64,6 +68,8 @@ def log_info(path: Path | str, progress: Callable[[float], None] | None = None) 
     recorder: dict[str, Any] | None = None
     fc_first = fc_last = None
     damaged, first_damage = 0, ""
+    reboots: list[float] = []  # when the FC's clock restarted, on the clock that runs on across reboots (s)
+    offset_ns = 0  # what the reboots so far took off the FC's clock
     for r in scan(path, rep, progress):
         ch = channels.get(r.topic)
         if ch is None:
@@ -79,8 +85,12 @@ def log_info(path: Path | str, progress: Callable[[float], None] | None = None) 
             for log_ns, data in entries:
                 ch.add(log_ns, len(split_frames(data)))
             continue
-        ch.add(r.publish_ns)
-        t_fc = r.publish_ns / 1e9
+        if r.topic == FC_REBOOT:
+            j = r.json()
+            offset_ns += max(0, int(j["previous_time_us"]) - int(j["time_us"])) * 1000
+            reboots.append((r.publish_ns + offset_ns) / 1e9)
+        ch.add(r.publish_ns + offset_ns)
+        t_fc = (r.publish_ns + offset_ns) / 1e9
         fc_first = t_fc if fc_first is None else min(fc_first, t_fc)
         fc_last = t_fc if fc_last is None else max(fc_last, t_fc)
         if r.topic == NAV:
@@ -116,6 +126,7 @@ def log_info(path: Path | str, progress: Callable[[float], None] | None = None) 
         "messages": rep.messages,
         "duration_s": duration,
         "fc_time_s": [fc_first, fc_last],
+        "fc_reboots_s": reboots,
         "channels": table,
         "recorder_dropped": None if recorder is None else recorder["dropped"],
         "engagement_periods_fc_s": _periods(engage, fc_last or 0.0),
@@ -132,6 +143,8 @@ def info_text(d: dict[str, Any]) -> str:
     lines = [
         f"{d['file']}: {d['messages']} messages, {d['duration_s']:.1f} s (local clock), FC time "
         f"{f(d['fc_time_s'][0])} .. {f(d['fc_time_s'][1])} s, {d['file_bytes'] / 1e6:.2f} MB",
+        *([f"flight controller rebooted at FC time {', '.join(f'{t:.1f}' for t in d['fc_reboots_s'])} s (its clock "
+           "restarted; the FC times here run on across it)"] if d["fc_reboots_s"] else []),
         f"integrity: {d['integrity']}",
         "recorder drops: " + ("unknown (no /recorder record)" if d["recorder_dropped"] is None
                               else str(d["recorder_dropped"])),

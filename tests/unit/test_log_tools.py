@@ -338,3 +338,26 @@ def test_compare_with_nothing_to_compare_fails(flight: Path, tmp_path: Path,
         lw.finish()
     assert main(["log", "replay", str(bare), "--out", str(tmp_path / "r.mcap"), "--compare"]) == 1
     assert "nothing was compared" in capsys.readouterr().err
+
+
+def test_info_runs_the_fc_clock_on_across_a_reboot(tmp_path: Path) -> None:
+    # GIVEN 10 s of the FC's attitude at 12.5 Hz, a reboot (its clock back from 10.0 to 1.0 s), 10 s more
+    from companion.config import CompanionConfig
+    from companion.logs.layout import SAMPLE_TOPICS, LogWriter, metadata_for
+    from companion.types import FcAttitude, FcReboot
+
+    path = tmp_path / "reboot.mcap"
+    with open(path, "wb") as f:
+        lw = LogWriter(f, 1 << 20, metadata_for(CompanionConfig()))
+        for k in range(125):
+            lw.write(SAMPLE_TOPICS[FcAttitude], FcAttitude(k * 80_000, 0.0, 0.0, 0.0, (0.0, 0.0, 0.0)), k * 80_000_000)
+        lw.write(SAMPLE_TOPICS[FcReboot], FcReboot(1_000_000, 10_000_000), 10_000_000_000)
+        for k in range(125):
+            t_us, log_ns = 1_000_000 + k * 80_000, 10_000_000_000 + k * 80_000_000
+            lw.write(SAMPLE_TOPICS[FcAttitude], FcAttitude(t_us, 0.0, 0.0, 0.0, (0.0, 0.0, 0.0)), log_ns)
+        lw.finish()
+    d = log_info(path)
+    # THEN the span, the rate and the reboot are the flight's, not those of an FC clock that went back
+    (att,) = [c for c in d["channels"] if c["topic"] == "/fc/attitude"]
+    assert att["rate_hz"] == pytest.approx(12.5, rel=0.01) and att["gaps"] == 0
+    assert d["fc_time_s"] == pytest.approx([0.0, 19.92]) and d["fc_reboots_s"] == [10.0]
