@@ -268,14 +268,19 @@ def _check_mission(m: MissionSection, path: Path) -> None:
     if m.file is not None and m.waypoints:
         raise ConfigError(f"{path}: [mission] takes waypoints or file, not both")
     for k, wp in enumerate(m.waypoints):
-        if (len(wp) != 3 or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in wp)
-                or not (-90.0 <= wp[0] <= 90.0 and -180.0 <= wp[1] <= 180.0)):
-            raise ConfigError(f"{path}: mission.waypoints[{k}] = {list(wp)!r}: expected [lat_deg, lon_deg, alt_m]")
+        if (not isinstance(wp, (list, tuple)) or len(wp) != 3
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in wp)
+                or not (-90.0 <= wp[0] <= 90.0 and -180.0 <= wp[1] <= 180.0 and -1000.0 <= wp[2] <= 100_000.0)):
+            shown = list(wp) if isinstance(wp, (list, tuple)) else wp
+            raise ConfigError(f"{path}: mission.waypoints[{k}] = {shown!r}: expected [lat_deg, lon_deg, alt_m] "
+                              "(finite; latitude -90..90, longitude -180..180, altitude -1000..100000 m)")
     if m.file is not None:
         try:
             mission_items(m, path)  # a missing or malformed file stops here
         except ConfigError as exc:
             raise ConfigError(f"{path}: mission.file: {exc}") from exc
+        except (UnicodeDecodeError, ValueError) as exc:
+            raise ConfigError(f"{path}: mission.file = {m.file!r}: not a mission file we can read ({exc})") from exc
 
 
 def mission_items(m: MissionSection, path: Path) -> list[Any]:
@@ -298,6 +303,8 @@ def load_scenario(path: Path | str) -> Scenario:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the scenario: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a scenario (TOML is UTF-8 text): {exc}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from exc
     return parse_scenario(data, path, METRIC_KEYS)

@@ -90,9 +90,19 @@ def test_in_process_takes_neither_companion_nor_realtime(tmp_path: Path) -> None
     ({"faults": [{"kind": "gps_dropout", "at_s": 30.0, "duration_s": 5.0}]}, "faults[0] at_s = 30"),
     ({"companion": {"kill_at_s": 45.0}}, "companion.kill_at_s = 45"),
     ({"companion": 5}, "companion = 5: must be a table"),
+    ({"mission": {"waypoints": [1, 2, 3]}}, "mission.waypoints[0] = 1: expected [lat_deg, lon_deg, alt_m]"),
+    ({"mission": {"waypoints": [[-35.0, 149.0, 1e300]]}}, "mission.waypoints[0] = [-35.0, 149.0, 1e+300]"),
+    ({"mission": {"waypoints": [[-35.0, 149.0, math.nan]]}}, "mission.waypoints[0] = [-35.0, 149.0, nan]"),
 ])
 def test_what_would_never_happen_or_is_no_table_is_refused(table: dict[str, object], said: str) -> None:
     # a fault at or after the end of a 30 s flight never acts: the scenario would pass without testing it
     with pytest.raises(ConfigError, match=re.escape(said)):
         parse_scenario({"scenario": {"name": "t", "duration_s": 30.0, "settle_s": 5.0}, **table}, Path("t.toml"),
                        frozenset())
+
+
+def test_a_scenario_that_is_not_text_is_refused_by_name(tmp_path: Path) -> None:
+    path = tmp_path / "flight.mcap"
+    path.write_bytes(b"\x89MCAP0\r\n" + bytes(range(256)))
+    with pytest.raises(ConfigError, match="not a scenario"):
+        load_scenario(path)
