@@ -7,13 +7,14 @@ types. Errors name the file, the key and the value. Every field is in SI units; 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from companion.errors import ConfigError
-from companion.params import DEG_TO_RAD, load_section, param
+from companion.params import DEG_TO_RAD, load_section, overlay, param
 from companion.types import LogLevel, Profile, TrackerKind
 
 
@@ -393,6 +394,26 @@ RENAMED = {("control", "max_input_age_s"): "control.max_attitude_age_s"}
 def parse_config(data: Mapping[str, Any], source: str = "<config>") -> CompanionConfig:
     """Validate a parsed configuration document; ``source`` names it in errors (a file name)."""
     source = str(source)
+    _check_sections(data, source)
+    sections = {name: load_section(cls, data.get(name, {}), source, name) for name, cls in SECTIONS.items()}
+    config = CompanionConfig(**sections)
+    check_related(config, source)
+    return config
+
+
+def overlay_config(base: CompanionConfig, data: Mapping[str, Any], source: str = "<config>") -> CompanionConfig:
+    """``base`` with the keys the document ``data`` sets (each validated as by :func:`parse_config`), every other
+    key as in ``base``: ``log replay --config`` over the recorded configuration."""
+    source = str(source)
+    _check_sections(data, source)
+    changes = {name: overlay(getattr(base, name), load_section(cls, data[name], source, name), data[name])
+               for name, cls in SECTIONS.items() if name in data}
+    config = dataclasses.replace(base, **changes)
+    check_related(config, source)
+    return config
+
+
+def _check_sections(data: Mapping[str, Any], source: str) -> None:
     unknown = sorted(set(data) - set(SECTIONS))
     if unknown:
         raise ConfigError(f"{source}: unknown section [{unknown[0]}]; known sections: {', '.join(SECTIONS)}")
@@ -401,10 +422,6 @@ def parse_config(data: Mapping[str, Any], source: str = "<config>") -> Companion
         if isinstance(table, Mapping) and key in table:
             raise ConfigError(f"{source}: {section}.{key} was renamed {new} (each input now has its own freshness "
                               f"limit: max_attitude_age_s, max_gps_age_s, max_airspeed_age_s)")
-    sections = {name: load_section(cls, data.get(name, {}), source, name) for name, cls in SECTIONS.items()}
-    config = CompanionConfig(**sections)
-    check_related(config, source)
-    return config
 
 
 def check_related(config: CompanionConfig, source: str = "<config>") -> None:

@@ -8,11 +8,12 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from companion.config import CompanionConfig, parse_config
+from companion.config import CompanionConfig, overlay_config, parse_config
 from companion.errors import ConfigError
 
 
-def load_config(path: Path | str) -> CompanionConfig:
+def load_config(path: Path | str, base: CompanionConfig | None = None) -> CompanionConfig:
+    """The configuration file ``path``; with ``base``, the keys it sets over ``base`` (the rest as in ``base``)."""
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -29,4 +30,4 @@ def load_config(path: Path | str) -> CompanionConfig:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
     except ValueError as exc:  # e.g. an integer beyond Python's digit limit for int()
         raise ConfigError(f"{path}: not a usable TOML document: {str(exc).splitlines()[0][:120]}") from None
-    return parse_config(data, str(path))
+    return parse_config(data, str(path)) if base is None else overlay_config(base, data, str(path))

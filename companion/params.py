@@ -172,6 +172,19 @@ def load_section(cls: type[T], table: Mapping[str, Any], file: Path | str, secti
     return cls(**values)
 
 
+def overlay(base: T, parsed: T, table: Mapping[str, Any]) -> T:
+    """``base`` with the fields whose keys ``table`` (a TOML table) names taken from ``parsed`` (that table loaded by
+    :func:`load_section`), nested tables alike; every other field as in ``base``."""
+    fields = {key_of(f): f for f in dataclasses.fields(base)}  # type: ignore[arg-type]
+    changes = {}
+    for key, value in table.items():
+        name = fields[key].name
+        new, old = getattr(parsed, name), getattr(base, name)
+        changes[name] = (overlay(old, new, value) if isinstance(value, Mapping) and dataclasses.is_dataclass(old)
+                         else new)
+    return dataclasses.replace(base, **changes)  # type: ignore[type-var]
+
+
 def key_of(field: dataclasses.Field[Any]) -> str:
     """The name users write for a field: its ``key`` if declared, else the field's own name."""
     key = field.metadata.get("key")

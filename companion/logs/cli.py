@@ -79,17 +79,19 @@ def _log_export(args: argparse.Namespace) -> int:
 
 
 def _log_replay(args: argparse.Namespace) -> int:
-    from companion.logs.replay import compare, compare_text, replay
-
-    config = None
-    if args.config:
-        from companion.config_file import load_config
-
-        config = load_config(args.config)
-    bar = _progress(args, "replaying")
-    from companion.logs.dataflash_replay import is_dataflash, replay_dataflash
+    from companion.logs.dataflash_replay import dataflash_config, is_dataflash, replay_dataflash
+    from companion.logs.replay import compare, compare_text, recorded_config, replay
 
     dataflash = is_dataflash(args.file)
+    config = None
+    if args.config:  # its keys over the configuration the replay would run with otherwise
+        from companion.config import CompanionConfig
+        from companion.config_file import load_config
+
+        tlog = str(args.file).lower().endswith(".tlog")
+        base = dataflash_config() if dataflash else None if tlog else recorded_config(args.file)
+        config = load_config(args.config, base or CompanionConfig())
+    bar = _progress(args, "replaying")
     res = replay_dataflash(args.file, args.out, config, bar) if dataflash else replay(args.file, args.out, config, bar)
     if bar:
         bar.end()
@@ -155,7 +157,8 @@ def add_log_commands(sub: Any) -> None:
     replay = add("replay", "re-run the core over the recorded MAVLink and write a new log", _log_replay,
                  "the new .mcap", "the flight log (.mcap), a MAVLink .tlog or an ArduPilot DataFlash .bin/.log "
                  "(its raw IMU/GPS/ARSP/BARO; the ins_ekf estimator unless --config)")
-    replay.add_argument("--config", help="replay with this configuration instead of the recorded one")
+    replay.add_argument("--config", help="replay with the keys of this configuration file over the recorded "
+                        "configuration (the rest as recorded)")
     replay.add_argument("--compare", action="store_true",
                         help="print the largest difference per output channel (exit 1 if any, without --config)")
     add("convert", "a MAVLink .tlog into our layout (decoded samples and raw frames)", _log_convert, "the .mcap",

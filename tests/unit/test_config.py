@@ -91,3 +91,18 @@ def test_document_lists_every_key() -> None:
     text = document(HoldConfig, "hold")
     assert "| `heading_deg` | `0.0` | a number in [-360, 360] (deg) |" in text
     assert "| `max_bank_deg` | `30.0` | a number in [5, 60] (deg) |" in text
+
+
+def test_an_overlay_sets_only_the_keys_it_names_and_checks_them_with_the_rest() -> None:
+    from companion.config import overlay_config
+
+    base = parse_config({"hold": {"heading_deg": 45.0, "airspeed_mps": 12.0}, "tecs": {"throttle_max": 0.9}})
+    tuned = overlay_config(base, {"hold": {"airspeed_mps": 14.0}, "nav": {"gps_delay_s": 0.1}})
+    assert tuned.hold.heading_rad == pytest.approx(math.radians(45.0))  # as in the base (a key with a unit)
+    assert tuned.hold.airspeed_mps == 14.0 and tuned.nav.gps_delay_s == 0.1
+    assert tuned.tecs == base.tecs and tuned.link == base.link
+    # a key valid alone but not with the base's others: refused as parse_config would
+    with pytest.raises(ConfigError, match="throttle_trim"):
+        overlay_config(base, {"tecs": {"throttle_trim": 0.95}})
+    with pytest.raises(ConfigError, match=re.escape("unknown key hold.heading")):
+        overlay_config(base, {"hold": {"heading": 1.0}})

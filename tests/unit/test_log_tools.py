@@ -361,3 +361,17 @@ def test_info_runs_the_fc_clock_on_across_a_reboot(tmp_path: Path) -> None:
     (att,) = [c for c in d["channels"] if c["topic"] == "/fc/attitude"]
     assert att["rate_hz"] == pytest.approx(12.5, rel=0.01) and att["gaps"] == 0
     assert d["fc_time_s"] == pytest.approx([0.0, 19.92]) and d["fc_reboots_s"] == [10.0]
+
+
+def test_replay_config_changes_only_the_keys_it_sets(flight: Path, tmp_path: Path) -> None:
+    # GIVEN a configuration file with one key, which changes no output (the recording used an EKF tracker and a
+    # hold that are not the defaults)
+    conf = tmp_path / "one-key.toml"
+    conf.write_text("[record]\nzstd_level = 5\n", encoding="utf-8")
+    out = tmp_path / "again.mcap"
+    assert main(["log", "replay", str(flight), "--out", str(out), "--config", str(conf)]) == 0
+    # THEN the replay ran with the recorded configuration but for that key: every output the same
+    report = compare(flight, out)
+    assert report["/nav/track"]["recorded"] > 0
+    assert all(r["max_abs_diff"] == 0.0 for r in report.values()), report
+    assert recorded_config(out).record.zstd_level == 5  # type: ignore[union-attr]
