@@ -7,6 +7,7 @@ a terminal or with ``--progress``.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import struct
 import sys
@@ -14,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from companion.errors import CompanionError
 from companion.logs.mcapio import LogError
 
 # what a file's content (another tool's MCAP, a damaged record that passed its CRC, bad metadata) can raise in the
@@ -24,13 +26,22 @@ _CONTENT_ERRORS = (ValueError, KeyError, IndexError, TypeError, AttributeError, 
 def _reading(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
     def run(args: argparse.Namespace) -> int:
         try:
-            return func(args)
-        except _CONTENT_ERRORS as exc:
-            if os.environ.get("COMPANION_DEBUG"):
-                raise
-            raise LogError(f"{args.file}: cannot read it: {type(exc).__name__}: {exc} "
-                           "(COMPANION_DEBUG=1 shows where)") from exc
+            return _one_line(func, args)
+        except (CompanionError, OSError) as exc:
+            if getattr(args, "json", False):  # a script reading stdout gets JSON on every path
+                print(json.dumps({"file": str(args.file), "error": str(exc)}))
+            raise
     return run
+
+
+def _one_line(func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
+    try:
+        return func(args)
+    except _CONTENT_ERRORS as exc:
+        if os.environ.get("COMPANION_DEBUG"):
+            raise
+        raise LogError(f"{args.file}: cannot read it: {type(exc).__name__}: {exc} "
+                       "(COMPANION_DEBUG=1 shows where)") from exc
 
 
 class _Progress:
@@ -49,6 +60,7 @@ class _Progress:
 
     def end(self) -> None:
         if self.shown:
+            self(1.0)  # done: the bar ends full (the reports come every MiB read)
             sys.stderr.write("\n")
 
 
@@ -71,10 +83,16 @@ def _log_export(args: argparse.Namespace) -> int:
     from companion.logs.export import export
 
     bar = _progress(args, "exporting")
+    out = Path(args.out)
+    before = {p.name for p in out.glob(f"*.{args.format}")} if out.is_dir() else set()
     files = export(args.file, args.out, args.format, bar)
     if bar:
         bar.end()
     print(f"{len(files)} tables in {args.out}")
+    others = before - {p.name for p in files}
+    if others:  # another flight's tables beside these would pass for this one's: said, left alone
+        print(f"note: {args.out} also holds {len(others)} table(s) this export did not write (another log's?), "
+              f"e.g. {sorted(others)[0]}", file=sys.stderr)
     return 0
 
 

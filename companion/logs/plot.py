@@ -102,6 +102,12 @@ def _series(path: Path | str, progress: Callable[[float], None] | None,
     return got
 
 
+def _legend(ax: Any, **kwargs: Any) -> None:
+    """A legend where there is something to name (matplotlib warns of an empty one)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kwargs)
+
+
 def truth_beside(path: Path | str) -> Path | None:
     """The simulator's truth.mcap in the same folder (``sitl run --out DIR`` leaves both there), if any."""
     candidate = Path(path).parent / "truth.mcap"
@@ -119,11 +125,14 @@ def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None
     except ImportError as exc:
         raise CompanionError("log plot needs matplotlib: pip install 'companion-nav[plot]'") from exc
     data = _series(path, progress, truth or truth_beside(path))
-    out = Path(out_dir)
-    output_folder(out)
     gps, nav, fc, att = (data[SAMPLE_TOPICS[GpsFix]], data[NAV], data[SAMPLE_TOPICS[FcPosition]],
                          data[SAMPLE_TOPICS[FcAttitude]])
     air, sp, truth_rows, diag = data[SAMPLE_TOPICS[AirData]], data[SETPOINT], data[TRUTH], data[DIAGNOSTICS]
+    if not any((gps, nav, fc, att, air, sp, truth_rows, diag)):
+        raise CompanionError(f"{path}: nothing to plot (no GPS, estimate, FC estimate, air data, setpoints, truth or "
+                             "diagnostics records)")
+    out = Path(out_dir)
+    output_folder(out)
     ref = next((r for r in (*gps, *fc, *nav, *truth_rows) if r.get("lat_deg") is not None), None)
     written: list[Path] = []
 
@@ -151,7 +160,7 @@ def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None
     ax.set_ylabel("north (m)")
     ax.set_title("ground track")
     ax.axis("equal")
-    ax.legend()
+    _legend(ax)
     save(fig, "ground_track.png")
 
     fig, ax = plt.subplots(figsize=(10, 4))
@@ -160,7 +169,7 @@ def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None
             ax.plot(t(rows), [r["alt_msl_m"] for r in rows], style, label=label, markersize=2)
     ax.set_xlabel("FC time (s)")
     ax.set_ylabel("altitude AMSL (m)")
-    ax.legend()
+    _legend(ax)
     save(fig, "altitude.png")
 
     fig, ax = plt.subplots(figsize=(10, 4))
@@ -174,7 +183,7 @@ def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None
         ax.plot(t(rows), [float(r["airspeed_tas_mps"]) for r in rows], ":", label="truth TAS")
     ax.set_xlabel("FC time (s)")
     ax.set_ylabel("airspeed (m/s)")
-    ax.legend()
+    _legend(ax)
     save(fig, "airspeed.png")
 
     fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
@@ -184,7 +193,7 @@ def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None
             if rows and not (label == "setpoint" and key == "yaw_rad"):
                 ax.plot(t(rows), [math.degrees(r[key]) for r in rows], style, label=label, markersize=2)
         ax.set_ylabel(key.replace("_rad", " (deg)"))
-        ax.legend(loc="upper right")
+        _legend(ax, loc="upper right")
     axes[-1].set_xlabel("FC time (s)")
     save(fig, "attitude.png")
 
@@ -211,7 +220,7 @@ def plot(path: Path | str, out_dir: Path | str, progress: Callable[[float], None
                 ax.set_title(panel.title, fontsize=8, loc="left")
                 ax.set_ylabel(panel.ylabel, fontsize=7)
                 ax.tick_params(labelsize=7)
-                ax.legend(fontsize=6, loc="upper right", ncol=min(len(panel.keys), 4))
+                _legend(ax, fontsize=6, loc="upper right", ncol=min(len(panel.keys), 4))
             axes[-1, 0].set_xlabel("FC time (s)")
             save(fig, figure)
     return written

@@ -184,7 +184,7 @@ def test_progress_bars_go_to_stderr_only_when_asked(flight: Path, capsys: pytest
         assert "reading [" not in capsys.readouterr().err  # not a terminal, not asked
         assert main(["log", "info", str(flight), "--progress"]) == 0
         err = capsys.readouterr().err
-        assert "reading [" in err and err.endswith("\n")
+        assert "reading [" in err and err.endswith("100%\n")  # it ends full
     finally:
         mcapio.PROGRESS_EVERY_BYTES = step
 
@@ -375,3 +375,32 @@ def test_replay_config_changes_only_the_keys_it_sets(flight: Path, tmp_path: Pat
     assert report["/nav/track"]["recorded"] > 0
     assert all(r["max_abs_diff"] == 0.0 for r in report.values()), report
     assert recorded_config(out).record.zstd_level == 5  # type: ignore[union-attr]
+
+
+def test_plot_of_a_log_with_nothing_to_plot_fails_with_one_line(tmp_path: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    other = tmp_path / "other.mcap"
+    with open(other, "wb") as f:
+        from mcap.writer import Writer
+
+        w = Writer(f)
+        w.start()
+        cid = w.register_channel("/camera/status", "json", 0)
+        w.add_message(cid, 1, b'{"ok": true}', 1)
+        w.finish()  # type: ignore[no-untyped-call]
+    assert main(["log", "plot", str(other), "--out", str(tmp_path / "png")]) == 2
+    assert "nothing to plot" in capsys.readouterr().err
+    assert not (tmp_path / "png").exists()  # no folder of blank figures
+
+
+def test_json_on_every_path_and_a_note_on_tables_of_another_export(flight: Path, tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["log", "info", "--json", str(tmp_path / "missing.mcap")]) == 2
+    out = capsys.readouterr()
+    assert "No such file" in json.loads(out.out)["error"]
+    tables = tmp_path / "tables"
+    tables.mkdir()
+    (tables / "old.flight.csv").write_text("a\n1\n", encoding="utf-8")
+    assert main(["log", "export", str(flight), "--out", str(tables)]) == 0
+    assert "1 table(s) this export did not write" in capsys.readouterr().err
+    assert (tables / "old.flight.csv").exists()  # left alone
