@@ -68,6 +68,9 @@ class ScanReport:
         damage = self.damage_text()
         if self.complete:
             return "complete (footer present)" + (f"; {damage}" if damage else "")
+        if not self.tail_lost_bytes:
+            return ("truncated at the end of a complete record (no footer; nothing after it was lost); "
+                    + (damage or "the data is intact"))
         return (f"truncated: {self.tail_lost_bytes} bytes after the last complete record were unreadable "
                 f"({self.error or 'end of file'}); " + (f"{damage}" if damage else "the data before them is intact"))
 
@@ -160,8 +163,9 @@ def scan(path: Path | str, report: ScanReport | None = None,
                 break
             except _UNREADABLE as exc:
                 if rep.read_bytes == 0 and f.tell() <= 8:
-                    raise LogError(f"{path}: not an MCAP file ({exc})") from exc
-                rep.error = f"{type(exc).__name__}: {exc}"
+                    raise LogError(f"{path}: " + ("an empty file" if rep.file_bytes == 0 else
+                                                  f"not an MCAP file ({exc or type(exc).__name__})")) from exc
+                rep.error = f"{type(exc).__name__}: {exc}" if str(exc) else "end of file"
                 break
             inner = None
             if isinstance(rec, Chunk):
@@ -209,6 +213,8 @@ def scan(path: Path | str, report: ScanReport | None = None,
             if progress is not None and rep.file_bytes and f.tell() - last_progress > PROGRESS_EVERY_BYTES:
                 last_progress = f.tell()
                 progress(f.tell() / rep.file_bytes)
+        if rep.complete and rep.error:  # the footer was read, but not the magic after it: the file was cut there
+            rep.complete = False
         if not rep.complete and not rep.error:
             rep.error = "no footer"
         if rep.complete:

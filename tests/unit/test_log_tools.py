@@ -404,3 +404,15 @@ def test_json_on_every_path_and_a_note_on_tables_of_another_export(flight: Path,
     assert main(["log", "export", str(flight), "--out", str(tables)]) == 0
     assert "1 table(s) this export did not write" in capsys.readouterr().err
     assert (tables / "old.flight.csv").exists()  # left alone
+
+
+def test_integrity_of_a_file_cut_in_its_last_bytes_and_of_an_empty_one(flight: Path, tmp_path: Path,
+                                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(flight.read_bytes()[:-4])  # inside the magic after the footer
+    d = log_info(cut)
+    assert not d["complete"] and "truncated: 4 bytes" in d["integrity"]
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    assert main(["log", "info", str(empty)]) == 2
+    assert "an empty file" in capsys.readouterr().err
