@@ -114,6 +114,9 @@ def _log_replay(args: argparse.Namespace) -> int:
     if bar:
         bar.end()
     print(f"replayed {res.frames_in} frames, {res.samples} samples ({res.faults} faults) into {args.out}")
+    if res.source is not None and (res.source.damaged_chunks or not res.source.complete):
+        # what could not be read was not replayed: a comparison covers the rest only
+        print(f"note: {args.file}: {res.source.lost_text()}", file=sys.stderr)
     if args.compare:
         if str(args.file).lower().endswith(".tlog") or dataflash:
             print("--compare: a .tlog or DataFlash log holds no recorded outputs of ours to compare with")
