@@ -49,6 +49,8 @@ def check_writable_file(path: str | Path, what: str) -> Path:
 
 def check_writable_dir(path: str | Path, what: str) -> Path:
     """A directory we will write into: created if missing, and a file tried in it now (one line)."""
+    if not str(path).strip():
+        raise ConfigError(f"{what} is empty: give a folder (. for this one)")
     path = Path(path)
     try:
         path.mkdir(parents=True, exist_ok=True)

@@ -104,7 +104,7 @@ def test_sitl_out_and_companion_port_are_checked_before_flying(tmp_path: Path) -
     blocker = tmp_path / "file"
     blocker.write_text("x", encoding="utf-8")
     scenario = Path(__file__).resolve().parents[2] / "sitl" / "scenarios" / "heading-hold.toml"
-    for extra, needle in ((["--out", str(blocker / "out")], "--out"),
+    for extra, needle in ((["--out", str(blocker / "out")], "--out"), (["--out", ""], "--out is empty"),
                           (["--out", str(tmp_path / "o"), "--companion", "127.0.0.1:99999"],
                            "port 99999 is out of range")):
         proc = subprocess.run([sys.executable, "-m", "sitl", "run", str(scenario), *extra], check=False,
