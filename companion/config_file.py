@@ -8,8 +8,11 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from companion.config import CompanionConfig, overlay_config, parse_config
+import tomli_w
+
+from companion.config import SECTIONS, CompanionConfig, overlay_config, parse_config
 from companion.errors import ConfigError
+from companion.params import to_table
 
 
 def load_config(path: Path | str, base: CompanionConfig | None = None) -> CompanionConfig:
@@ -31,3 +34,8 @@ def load_config(path: Path | str, base: CompanionConfig | None = None) -> Compan
     except ValueError as exc:  # e.g. an integer beyond Python's digit limit for int()
         raise ConfigError(f"{path}: not a usable TOML document: {str(exc).splitlines()[0][:120]}") from None
     return parse_config(data, str(path)) if base is None else overlay_config(base, data, str(path))
+
+
+def config_toml(config: CompanionConfig) -> str:
+    """``config`` as a configuration file that loads it again (every key, the units users write)."""
+    return tomli_w.dumps({name: to_table(getattr(config, name)) for name in SECTIONS})

@@ -185,6 +185,32 @@ def overlay(base: T, parsed: T, table: Mapping[str, Any]) -> T:
     return dataclasses.replace(base, **changes)  # type: ignore[type-var]
 
 
+def to_table(obj: Any) -> dict[str, Any]:
+    """A section made by :func:`load_section` as the TOML table that loads it again: the keys users write, values in
+    their declared units, enums as their values; a None value is left out (TOML has no null)."""
+    table: dict[str, Any] = {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if value is None:
+            continue
+        if dataclasses.is_dataclass(value):
+            table[key_of(f)] = to_table(value)
+            continue
+        scale = f.metadata.get("scale")
+        table[key_of(f)] = _plain(value if scale is None else value / scale)
+    return table
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, enum.Enum):
+        return value.value
+    if isinstance(value, (tuple, list)):
+        return [_plain(v) for v in value]
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    return value
+
+
 def key_of(field: dataclasses.Field[Any]) -> str:
     """The name users write for a field: its ``key`` if declared, else the field's own name."""
     key = field.metadata.get("key")

@@ -71,6 +71,17 @@ def _progress(args: argparse.Namespace, label: str) -> _Progress | None:
 def _log_info(args: argparse.Namespace) -> int:
     from companion.logs.info import info_json, info_text, log_info
 
+    if args.config:
+        from companion.config_file import config_toml
+        from companion.logs.replay import recorded_config
+
+        config = recorded_config(args.file)
+        if config is None:
+            raise LogError(f"{args.file}: no recorded configuration in it (not a log of our daemon's?)")
+        print(f"# the configuration {args.file} was recorded with (a file for companion run --config, or to edit\n"
+              "# for log replay --config: the keys you keep there replace the recorded ones)\n" + config_toml(config),
+              end="")
+        return 0
     bar = _progress(args, "reading")
     d = log_info(args.file, bar)
     if bar:
@@ -173,6 +184,8 @@ def add_log_commands(sub: Any) -> None:
     info = add("info", "channels, counts, rates, gaps, drops, engagement periods (works on a truncated file)",
                _log_info, None)
     info.add_argument("--json", action="store_true", help="print JSON")
+    info.add_argument("--config", action="store_true",
+                      help="print the configuration the log was recorded with, as a configuration file")
     export = add("export", "one table per channel", _log_export, "folder for the tables")
     export.add_argument("--format", choices=["csv", "parquet"], default="csv")
     replay = add("replay", "re-run the core over the recorded MAVLink and write a new log", _log_replay,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -106,3 +107,14 @@ def test_an_overlay_sets_only_the_keys_it_names_and_checks_them_with_the_rest() 
         overlay_config(base, {"tecs": {"throttle_trim": 0.95}})
     with pytest.raises(ConfigError, match=re.escape("unknown key hold.heading")):
         overlay_config(base, {"hold": {"heading": 1.0}})
+
+
+def test_config_toml_loads_the_same_configuration_again() -> None:
+    from companion.config_file import config_toml
+
+    tuned = parse_config({"hold": {"heading_deg": 33.3, "max_bank_deg": 27.0}, "tracker": {"kind": "ukf"},
+                          "link": {"gcs_system_ids": [255, 250]}, "nav": {"estimator": "ins_ekf"}})
+    text = config_toml(tuned)
+    assert "heading_deg = 33.3" in text  # the key and the unit users write, not heading_rad
+    again = parse_config(tomllib.loads(text))
+    assert again == tuned and config_toml(again) == text

@@ -416,3 +416,17 @@ def test_integrity_of_a_file_cut_in_its_last_bytes_and_of_an_empty_one(flight: P
     empty.write_bytes(b"")
     assert main(["log", "info", str(empty)]) == 2
     assert "an empty file" in capsys.readouterr().err
+
+
+def test_info_config_prints_the_recorded_configuration_as_a_file_that_loads_it_again(
+        flight: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from companion.config_file import load_config
+
+    assert main(["log", "info", "--config", str(flight)]) == 0
+    conf = tmp_path / "recorded.toml"
+    conf.write_text(capsys.readouterr().out, encoding="utf-8")
+    assert load_config(conf) == recorded_config(flight)  # every key, the tracker and the hold the test flight used
+    # and as a --config for a replay it changes nothing
+    out = tmp_path / "again.mcap"
+    assert main(["log", "replay", str(flight), "--out", str(out), "--config", str(conf)]) == 0
+    assert all(r["max_abs_diff"] == 0.0 for r in compare(flight, out).values())
