@@ -321,6 +321,8 @@ class Runner:
                 for ms in clock_ms_sent:  # the loop's one datagram carried them all: it is on the wire
                     if self._sent_ns is not None:
                         self._att_on_wire_ns[ms] = self._sent_ns
+                if truth_log is not None:  # the loop's state, written while the daemon works on its messages
+                    truth_log.truth(sim.truth)
                 if self.gcs is not None:
                     self.gcs.serve(sim.server, t)
                     self.gcs.send([*sim.server.last_streams, *sim.server.answers(GCS_LINK)])
@@ -338,8 +340,6 @@ class Runner:
                     if answered and not self.realtime:
                         lockstep = True
                 self._record(t)
-                if truth_log is not None:
-                    truth_log.truth(sim.truth)
                 if sim.loop % TRUTH_EVERY == 0:
                     truth.write(t, sim.truth, sim.fc.demands, sim.fc.mode)
                 if self.progress is not None and t >= next_progress:
