@@ -25,22 +25,23 @@ GAP_MIN_S = 0.5
 
 
 class _Channel:
-    __slots__ = ("count", "first_ns", "gaps", "intervals", "largest_gap_ns", "last_ns", "schema")
+    __slots__ = ("count", "first_ns", "gaps", "intervals", "largest_gap_ns", "last_ns", "prev_ns", "schema")
 
     def __init__(self, schema: str) -> None:
         self.schema = schema
         self.count = 0
-        self.first_ns = self.last_ns = 0
-        self.intervals: list[int] = []
+        self.first_ns = self.last_ns = self.prev_ns = 0  # the earliest and latest time (another writer's file may
+        self.intervals: list[int] = []  # not be in order: its channel still spans first .. last), the one before
         self.gaps = 0
         self.largest_gap_ns = 0
 
     def add(self, t_ns: int, n: int = 1) -> None:
         if self.count:
-            self.intervals.append(t_ns - self.last_ns)
+            self.intervals.append(t_ns - self.prev_ns)
+            self.first_ns, self.last_ns = min(self.first_ns, t_ns), max(self.last_ns, t_ns)
         else:
-            self.first_ns = t_ns
-        self.last_ns = t_ns
+            self.first_ns = self.last_ns = t_ns
+        self.prev_ns = t_ns
         self.count += n
 
 

@@ -45,9 +45,19 @@ class ScanReport:
     damaged_chunks: int = 0  # complete chunk records whose content could not be read (CRC, compression): skipped
     damaged_bytes: int = 0  # their compressed size
     first_damage: str = ""  # what was wrong with the first of them, and where
-    first_log_ns: int | None = None
-    last_log_ns: int | None = None
+    first_log_ns: int | None = None  # the earliest log time read (another writer's file may not be in order)
+    last_log_ns: int | None = None  # the latest
     schemas: dict[str, bytes] = dataclasses.field(default_factory=dict)  # name -> schema data, as read
+
+    def saw(self, log_ns: int) -> None:
+        """One message read, at this log time."""
+        self.messages += 1
+        if self.first_log_ns is None or self.last_log_ns is None:
+            self.first_log_ns = self.last_log_ns = log_ns
+        elif log_ns < self.first_log_ns:
+            self.first_log_ns = log_ns
+        elif log_ns > self.last_log_ns:
+            self.last_log_ns = log_ns
 
     @property
     def tail_lost_bytes(self) -> int:
@@ -189,20 +199,14 @@ def scan(path: Path | str, report: ScanReport | None = None,
                     ch = channels.get(item[0])
                     if ch is None:
                         continue
-                    rep.messages += 1
-                    if rep.first_log_ns is None:
-                        rep.first_log_ns = item[1]
-                    rep.last_log_ns = item[1]
+                    rep.saw(item[1])
                     if topics is not None and ch[0] not in topics:
                         continue
                     yield Record(ch[0], ch[1], ch[2], item[1], item[2], item[3])
             elif isinstance(rec, Message):
                 ch = channels.get(rec.channel_id)
                 if ch is not None:
-                    rep.messages += 1
-                    if rep.first_log_ns is None:
-                        rep.first_log_ns = rec.log_time
-                    rep.last_log_ns = rec.log_time
+                    rep.saw(rec.log_time)
                     if topics is None or ch[0] in topics:
                         yield Record(ch[0], ch[1], ch[2], rec.log_time, rec.publish_time, rec.data)
             elif isinstance(rec, (Schema, Channel)):

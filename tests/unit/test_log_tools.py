@@ -430,3 +430,24 @@ def test_info_config_prints_the_recorded_configuration_as_a_file_that_loads_it_a
     out = tmp_path / "again.mcap"
     assert main(["log", "replay", str(flight), "--out", str(out), "--config", str(conf)]) == 0
     assert all(r["max_abs_diff"] == 0.0 for r in compare(flight, out).values())
+
+
+def test_info_on_another_writers_file_out_of_time_order_spans_its_earliest_to_latest(tmp_path: Path) -> None:
+    # GIVEN another writer's file, its messages not in log-time order (MCAP allows it): 0.0 .. 9.9 s, shuffled
+    from mcap.writer import Writer
+
+    path = tmp_path / "shuffled.mcap"
+    times = [(k * 37) % 100 for k in range(100)]  # every 0.1 s step once, out of order
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        cid = w.register_channel("/camera/status", "json", 0)
+        for k in times:
+            w.add_message(cid, 1_000_000_000 + k * 100_000_000, b'{"ok": true}', k * 100_000_000)
+        w.finish()  # type: ignore[no-untyped-call]
+    d = log_info(path)
+    # THEN the duration and the channel's rate come from its earliest and latest message, not its first and last
+    assert d["duration_s"] == pytest.approx(9.9)
+    (cam,) = d["channels"]
+    assert cam["rate_hz"] == pytest.approx(99 / 9.9)
+    assert d["fc_time_s"] == pytest.approx([0.0, 9.9])
