@@ -197,6 +197,9 @@ def recorder_rows(quick: bool) -> list[Row]:
             rows.append(Row("recorder", f"{label}: the daemon process's share of a core with recording",
                             100 * p["daemon_process_core_share_with"], "%",
                             100 * p["daemon_process_core_share_without"], "without recording"))
+        if p.get("daemon_process_mb_per_flight_hour") is not None:
+            rows.append(Row("recorder", f"{label}: the daemon process's file size per flight hour (wall-clock log "
+                            "times)", p["daemon_process_mb_per_flight_hour"], "MB/h"))
     return rows
 
 

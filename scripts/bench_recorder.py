@@ -8,7 +8,10 @@
    recorder does at real time;
 3. replay speed: flight seconds replayed per wall second and per CPU second (``companion log replay``);
 4. the real daemon process (``companion run``) fed the same stream over loopback UDP at real time: its share of one
-   core (utime + stime from /proc) without and with recording.
+   core (utime + stime from /proc) without and with recording, and what its log grew by per flight hour while it
+   was fed (chunks, their message indexes and their records in the summary; not the file's fixed parts, which a
+   30 s file would spread over too few seconds; each end within one chunk, ``chunk_s``): its log times are the
+   wall clock's, as in flight.
 
 Two input streams, both fed to a CompanionService on a MemoryTransport and a simulated clock in 20 ms batches:
 - ``arduplane``: what the simulator's ArduPlane emulator sends the daemon in the heading-hold scenario (captured
@@ -161,9 +164,11 @@ def _cpu_ticks(pid: int) -> int:
     return int(fields[11]) + int(fields[12])  # utime + stime
 
 
-def daemon_share(cfg: CompanionConfig, batches: list[bytes], seconds: float, record_dir: Path | None) -> float:
+def daemon_share(cfg: CompanionConfig, batches: list[bytes], seconds: float, record_dir: Path | None
+                 ) -> tuple[float, float | None]:
     """The real ``companion run`` process fed the stream over loopback UDP at real time: its CPU share of one core
-    over ``seconds`` of flight (from /proc), with or without recording."""
+    over ``seconds`` of flight (from /proc), with or without recording; and with recording, the size of what it
+    wrote in MB per flight hour (its log times are the wall clock's, as in flight)."""
     import os
     import signal
     import socket
@@ -199,16 +204,43 @@ def daemon_share(cfg: CompanionConfig, batches: list[bytes], seconds: float, rec
             except TimeoutError:
                 continue
         n = min(len(batches), round(seconds / BATCH_S))
+        part0 = _part_bytes(record_dir)
         ticks0, wall0 = _cpu_ticks(proc.pid), time.monotonic()
         for k in range(n):
             sock.sendto(batches[k], ("127.0.0.1", port))
             time.sleep(max(0.0, wall0 + (k + 1) * BATCH_S - time.monotonic()))
         share = (_cpu_ticks(proc.pid) - ticks0) / os.sysconf("SC_CLK_TCK") / (time.monotonic() - wall0)
+        part1 = _part_bytes(record_dir)
     finally:
         sock.close()
         proc.send_signal(signal.SIGTERM)
         proc.wait(20)
-    return share
+    if record_dir is None or part0 is None or part1 is None:
+        return share, None
+    return share, (part1[1] - part0[1] + _chunk_index_bytes(record_dir / part1[0], part0[1], part1[1])
+                   ) / 1e6 * 3600.0 / (n * BATCH_S)
+
+
+def _part_bytes(record_dir: Path | None) -> tuple[str, int] | None:
+    """The file being written (its final name) and its size, or None (not recording, or not one file)."""
+    parts = list(record_dir.glob("*.mcap.part")) if record_dir is not None else []
+    return (parts[0].name.removesuffix(".part"), parts[0].stat().st_size) if len(parts) == 1 else None
+
+
+def _chunk_index_bytes(path: Path, start: int, end: int) -> int:
+    """The summary's chunk index records of the chunks that begin between file offsets ``start`` and ``end``: what
+    those chunks add to the file besides themselves and their message indexes."""
+    from mcap.data_stream import RecordBuilder
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    b = RecordBuilder()
+    for ci in summary.chunk_indexes:
+        if start <= ci.chunk_start_offset < end:
+            ci.write(b)
+    return int(b.count)
 
 
 def caller_cost_us(n: int = 200_000) -> float:
@@ -324,10 +356,11 @@ def main() -> None:
                 "replay_x_per_cpu_second": statistics.median(rep_cpu),  # the same, per CPU second (a loaded machine)
             }
             if args.daemon_seconds > 0:
-                off = daemon_share(cfg, batches, args.daemon_seconds, None)
-                on = daemon_share(cfg, batches, args.daemon_seconds, tmp / "daemon-logs")
+                off, _ = daemon_share(cfg, batches, args.daemon_seconds, None)
+                on, mb_h = daemon_share(cfg, batches, args.daemon_seconds, tmp / "daemon-logs")
                 results[name].update(daemon_process_core_share_without=off, daemon_process_core_share_with=on,
-                                     daemon_process_recording_adds_pct=100.0 * (on - off) / off)
+                                     daemon_process_recording_adds_pct=100.0 * (on - off) / off,
+                                     daemon_process_mb_per_flight_hour=mb_h)
     print(json.dumps(results, indent=2))
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
