@@ -3,12 +3,17 @@ the companion was flying (engagement periods) and how healthy the estimate was. 
 
 Typed channels count records, timed on the flight controller's clock (``publish_time``), which runs on across a
 reboot of the flight controller (each ``/fc/reboot`` record adds the clock's jump back, so rates, gaps, spans and
-engagement periods stay right); the raw channels count MAVLink frames, timed on the local clock of each read or send
-(in either layout's raw encoding)."""
+engagement periods stay right). The raw channels count MAVLink frames (in either layout's raw encoding), timed on
+that clock too: each read or send has its local time, which :class:`_FcClock` maps onto the FC clock by the typed
+records (each has both). So a SITL flight flown 20x faster than real time has its frame rates and gaps per flight
+second, like its typed channels, not 20x theirs. A file without typed records (a converted tlog) is timed on its
+local clock."""
 
 from __future__ import annotations
 
+import bisect
 import json
+from array import array
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -45,6 +50,35 @@ class _Channel:
         self.count += n
 
 
+class _FcClock:
+    """The local clock mapped onto the FC clock, from the typed records: each carries both (its read's local time,
+    its sample's FC time). Per read the newest FC time, kept non-decreasing; between two reads linear, before the
+    first and after the last at the local clock's pace. Without any pair the local clock stands in."""
+
+    def __init__(self) -> None:
+        self.local = array("q")
+        self.fc = array("q")
+
+    def add(self, log_ns: int, fc_ns: int) -> None:
+        if not self.local or log_ns > self.local[-1]:
+            self.local.append(log_ns)
+            self.fc.append(max(fc_ns, self.fc[-1]) if self.fc else fc_ns)
+        elif log_ns == self.local[-1] and fc_ns > self.fc[-1]:
+            self.fc[-1] = fc_ns
+
+    def at(self, log_ns: int) -> int:
+        local, fc = self.local, self.fc
+        if not local:
+            return log_ns
+        i = bisect.bisect_right(local, log_ns)
+        if i == 0:
+            return fc[0] - (local[0] - log_ns)
+        if i == len(local):
+            return fc[-1] + (log_ns - local[-1])
+        a, b = local[i - 1], local[i]
+        return fc[i - 1] + (fc[i] - fc[i - 1]) * (log_ns - a) // (b - a)
+
+
 def _periods(events: list[tuple[float, str]], end_s: float) -> list[list[float]]:
     out: list[list[float]] = []
     start: float | None = None
@@ -71,6 +105,8 @@ def log_info(path: Path | str, progress: Callable[[float], None] | None = None) 
     damaged, first_damage = 0, ""
     reboots: list[float] = []  # when the FC's clock restarted, on the clock that runs on across reboots (s)
     offset_ns = 0  # what the reboots so far took off the FC's clock
+    raw: dict[str, list[tuple[int, int]]] = {}  # per raw topic, each read's or send's local time and frames
+    clock = _FcClock()
     for r in scan(path, rep, progress):
         ch = channels.get(r.topic)
         if ch is None:
@@ -83,14 +119,15 @@ def log_info(path: Path | str, progress: Callable[[float], None] | None = None) 
                 if damaged == 1:
                     first_damage = str(exc)
                 continue
-            for log_ns, data in entries:
-                ch.add(log_ns, len(split_frames(data)))
+            raw.setdefault(r.topic, []).extend((log_ns, len(split_frames(data))) for log_ns, data in entries)
             continue
         if r.topic == FC_REBOOT:
             j = r.json()
             offset_ns += max(0, int(j["previous_time_us"]) - int(j["time_us"])) * 1000
             reboots.append((r.publish_ns + offset_ns) / 1e9)
         ch.add(r.publish_ns + offset_ns)
+        if r.publish_ns:
+            clock.add(r.log_ns, r.publish_ns + offset_ns)
         t_fc = (r.publish_ns + offset_ns) / 1e9
         fc_first = t_fc if fc_first is None else min(fc_first, t_fc)
         fc_last = t_fc if fc_last is None else max(fc_last, t_fc)
@@ -103,6 +140,10 @@ def log_info(path: Path | str, progress: Callable[[float], None] | None = None) 
             links.append((t_fc, r.json()["state"]))
         elif r.topic == RECORDER:
             recorder = r.json()
+    for topic, reads in raw.items():
+        ch = channels[topic]
+        for log_ns, n in reads:
+            ch.add(clock.at(log_ns), n)
     table = []
     for topic, ch in sorted(channels.items()):
         iv = sorted(ch.intervals)

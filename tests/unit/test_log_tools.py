@@ -451,3 +451,38 @@ def test_info_on_another_writers_file_out_of_time_order_spans_its_earliest_to_la
     (cam,) = d["channels"]
     assert cam["rate_hz"] == pytest.approx(99 / 9.9)
     assert d["fc_time_s"] == pytest.approx([0.0, 9.9])
+
+
+def test_info_times_the_raw_frames_on_the_fc_clock_like_a_sitl_flown_faster_than_real_time(tmp_path: Path) -> None:
+    # GIVEN a log as a lockstep SITL writes it at 20x real time: 20 s of FC time in 1 s of local time, a read of two
+    # frames every 20 ms of FC time, none for 2 s of FC time (0.1 s local) from 10 s on; chunks closed every 0.75 s
+    # of local time (15 s of FC time) and 10 s of the FC's attitude
+    from companion.config import CompanionConfig
+    from companion.logs.layout import RAW_IN, SAMPLE_TOPICS, LogWriter, metadata_for
+    from companion.types import FcAttitude
+
+    frame = bytes.fromhex("fd09000001010000000000000000000003035e1b")  # a HEARTBEAT (its CRC is not checked here)
+    path = tmp_path / "sitl.mcap"
+    with open(path, "wb") as f:
+        lw = LogWriter(f, 1 << 20, metadata_for(CompanionConfig()))
+        closed = 0
+        for k in range(1000):
+            t_us = k * 20_000
+            if 10_000_000 <= t_us < 12_000_000:
+                continue
+            log_ns = 1_000_000_000 + t_us * 1000 // 20
+            lw.write_raw(RAW_IN, frame + frame, log_ns, max(t_us - 20_000, 0))  # the FC time known before the read
+            if k % 4 == 0:
+                lw.write(SAMPLE_TOPICS[FcAttitude], FcAttitude(t_us, 0.0, 0.0, 0.0, (0.0, 0.0, 0.0)), log_ns)
+            if log_ns - 1_000_000_000 >= (closed + 1) * 750_000_000:
+                lw.close_chunk()
+                closed += 1
+        lw.finish()
+    d = log_info(path)
+    # THEN the raw channel's rate and gap are per FC second, as the typed channel's, not 20x them
+    (raw,) = [c for c in d["channels"] if c["topic"] == RAW_IN]
+    assert raw["count"] == 2 * 900
+    assert raw["rate_hz"] == pytest.approx((2 * 900 - 1) / 19.98, rel=0.01)
+    assert raw["gaps"] == 1 and raw["largest_gap_s"] == pytest.approx(2.02, abs=0.01)
+    (att,) = [c for c in d["channels"] if c["topic"] == "/fc/attitude"]
+    assert att["rate_hz"] == pytest.approx(224 / 19.92) and att["gaps"] == 1
