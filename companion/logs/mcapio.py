@@ -181,9 +181,7 @@ def scan(path: Path | str, report: ScanReport | None = None,
             if isinstance(rec, Chunk):
                 try:
                     inner = list(_chunk_records(_decompress(rec)))
-                except LogError:
-                    raise
-                except _UNREADABLE as exc:
+                except _UNREADABLE as exc:  # (not LogError: an unknown compression fails the file, said once)
                     # the chunk record itself is whole (its length framed it): a flipped bit inside, not the end of
                     # the file; skipped, and reading goes on with the next record
                     if not rep.damaged_chunks:
