@@ -65,8 +65,8 @@ def _mcap_frames(path: Path | str, rep: ScanReport, progress: Progress) -> Reads
         yield (r.data if r.encoding == RAW_ENCODING else None), entries
 
 
-def _tlog_frames(path: Path | str, ours: tuple[int, int]) -> Reads:
-    for unix_us, msg in read_tlog(path):
+def _tlog_frames(path: Path | str, ours: tuple[int, int], progress: Progress) -> Reads:
+    for unix_us, msg in read_tlog(path, progress):
         mine = (msg.get_srcSystem(), msg.get_srcComponent()) == ours
         yield None, [(RAW_OUT if mine else RAW_IN, unix_us * 1000, 0, bytes(msg.get_msgbuf()))]
 
@@ -149,7 +149,7 @@ def replay(src: Path | str, out: Path | str, config: CompanionConfig | None = No
     if is_tlog:
         if not src.is_file():
             raise LogError(f"{src}: no such file")
-        frames = _tlog_frames(src, ours)
+        frames = _tlog_frames(src, ours, progress)
     else:
         assert result.source is not None
         frames = _mcap_frames(src, result.source, progress)

@@ -486,3 +486,14 @@ def test_info_times_the_raw_frames_on_the_fc_clock_like_a_sitl_flown_faster_than
     assert raw["gaps"] == 1 and raw["largest_gap_s"] == pytest.approx(2.02, abs=0.01)
     (att,) = [c for c in d["channels"] if c["topic"] == "/fc/attitude"]
     assert att["rate_hz"] == pytest.approx(224 / 19.92) and att["gaps"] == 1
+
+
+def test_a_tlog_conversion_shows_its_progress(shared_data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    from companion.mavlink import tlog
+
+    monkeypatch.setattr(tlog, "PROGRESS_EVERY_BYTES", 64 * 1024, raising=False)  # the recording is 0.8 MB
+    src = shared_data / "arduplane-sitl-skeleton-hold.tlog"
+    assert main(["log", "convert", str(src), "--out", str(tmp_path / "c.mcap"), "--progress"]) == 0
+    err = capsys.readouterr().err
+    assert "converting [" in err and err.count("%") > 3 and err.endswith("100%\n")
