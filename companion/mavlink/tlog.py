@@ -10,7 +10,6 @@ from typing import Any
 from companion.mavlink.dialect import new_codec
 from companion.mavlink.framing import frame_length
 
-
 PROGRESS_EVERY_BYTES = 1 << 20
 
 
