@@ -105,7 +105,7 @@ def log_info(path: Path | str, progress: Callable[[float], None] | None = None) 
     damaged, first_damage = 0, ""
     reboots: list[float] = []  # when the FC's clock restarted, on the clock that runs on across reboots (s)
     offset_ns = 0  # what the reboots so far took off the FC's clock
-    raw: dict[str, list[tuple[int, int]]] = {}  # per raw topic, each read's or send's local time and frames
+    raw: dict[str, tuple[array[int], array[int]]] = {}  # per raw topic, each read's or send's local time, frames
     clock = _FcClock()
     for r in scan(path, rep, progress):
         ch = channels.get(r.topic)
@@ -119,7 +119,10 @@ def log_info(path: Path | str, progress: Callable[[float], None] | None = None) 
                 if damaged == 1:
                     first_damage = str(exc)
                 continue
-            raw.setdefault(r.topic, []).extend((log_ns, len(split_frames(data))) for log_ns, data in entries)
+            times, frames = raw.setdefault(r.topic, (array("q"), array("I")))
+            for log_ns, data in entries:
+                times.append(log_ns)
+                frames.append(len(split_frames(data)))
             continue
         if r.topic == FC_REBOOT:
             j = r.json()
@@ -140,9 +143,9 @@ def log_info(path: Path | str, progress: Callable[[float], None] | None = None) 
             links.append((t_fc, r.json()["state"]))
         elif r.topic == RECORDER:
             recorder = r.json()
-    for topic, reads in raw.items():
+    for topic, (times, frames) in raw.items():
         ch = channels[topic]
-        for log_ns, n in reads:
+        for log_ns, n in zip(times, frames, strict=True):
             ch.add(clock.at(log_ns), n)
     table = []
     for topic, ch in sorted(channels.items()):
