@@ -167,8 +167,8 @@ def _cpu_ticks(pid: int) -> int:
 def daemon_share(cfg: CompanionConfig, batches: list[bytes], seconds: float, record_dir: Path | None
                  ) -> tuple[float, float | None]:
     """The real ``companion run`` process fed the stream over loopback UDP at real time: its CPU share of one core
-    over ``seconds`` of flight (from /proc), with or without recording; and with recording, the size of what it
-    wrote in MB per flight hour (its log times are the wall clock's, as in flight)."""
+    over ``seconds`` of flight (from /proc), with or without recording; and with recording, what its log grew by
+    in MB per flight hour while it was fed (see item 4 of the module's docstring)."""
     import os
     import signal
     import socket

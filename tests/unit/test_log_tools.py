@@ -459,9 +459,11 @@ def test_info_times_the_raw_frames_on_the_fc_clock_like_a_sitl_flown_faster_than
     # of local time (15 s of FC time) and 10 s of the FC's attitude
     from companion.config import CompanionConfig
     from companion.logs.layout import RAW_IN, SAMPLE_TOPICS, LogWriter, metadata_for
+    from companion.mavlink.dialect import mavlink
     from companion.types import FcAttitude
 
-    frame = bytes.fromhex("fd09000001010000000000000000000003035e1b")  # a HEARTBEAT (its CRC is not checked here)
+    fc = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    frame = bytes(fc.heartbeat_encode(1, 12, 0, 0, 4).pack(fc))  # a whole HEARTBEAT frame
     path = tmp_path / "sitl.mcap"
     with open(path, "wb") as f:
         lw = LogWriter(f, 1 << 20, metadata_for(CompanionConfig()))
